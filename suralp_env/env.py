@@ -1,0 +1,377 @@
+"""`SuralpWalk-v0`: the SURALP biped walking in MuJoCo, observed through raw sensors."""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from suralp_env import constants as C
+from suralp_env.gait import GaitParams
+from suralp_env.model import RobotParams, build_model
+from suralp_env.physics import SuralpPhysics, tilt_from_quat
+from suralp_env.sensors import SensorModel, SensorNoise
+from suralp_env.walker import make_reference
+
+OBSERVATION_TABLE: tuple[tuple[str, int, str, str], ...] = (
+    ("accelerometer", 3, "m/s^2", "IMU site frame (specific force, reads +g standing)"),
+    ("gyro", 3, "rad/s", "IMU site frame"),
+    ("joint_pos", 12, "rad", "joint encoders, JOINT_NAMES order"),
+    ("joint_vel", 12, "rad/s", "joint encoders"),
+    ("gait_clock", 2, "-", "sin, cos of the gait-cycle phase (2 steps per cycle)"),
+    ("planned_contact", 2, "-", "planned contact [right, left] as 0/1"),
+    ("prev_action", 12, "-", "previous action in [-1, 1]"),
+)
+"""(name, size, unit, frame/meaning) of each observation slice, in order."""
+
+REWARD_TERMS = ("forward_velocity", "alive", "upright", "action_rate", "energy")
+
+
+_BAD_STATE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+_SETTLED: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _settled_state(model: mujoco.MjModel, reference) -> tuple[np.ndarray, np.ndarray]:
+    """Initial (qpos, qvel): the t = 0 pose after 0.5 s of holding it on the floor.
+
+    Placed at zero penetration the robot would start by sinking into its soft
+    contacts; starting from the settled state makes t = 0 a true standstill.
+    Cached per (robot, gait) pair; the settling time does not count as episode time.
+    """
+    key = (reference.plan.params, model.nq, float(model.body_mass.sum()))
+    if key not in _SETTLED:
+        data = mujoco.MjData(model)
+        data.qpos[:] = reference.initial_qpos()
+        data.ctrl[:] = reference.servo_target[0]
+        for _ in range(int(round(0.5 / model.opt.timestep))):
+            mujoco.mj_step(model, data)
+        _SETTLED[key] = (data.qpos.copy(), data.qvel.copy())
+    return _SETTLED[key]
+
+
+class SuralpWalkEnv(gym.Env):
+    """The SURALP biped (12-DoF legs, 114 kg) walking the paper's 10.1 s timeline.
+
+    Observation (float32, see `OBSERVATION_TABLE` and `observation_structure`): the
+    latest raw sample of the trunk IMU and the 12 joint encoders, the gait clock,
+    the planned contact flags and the previous action. No privileged state: the
+    ground truth goes to ``info`` (see ``docs/env.md`` for every key).
+
+    Action: float32 Box [-1, 1]^12, in `constants.JOINT_NAMES` order. With
+    ``action_mode="residual"`` it offsets the scripted walker's joint targets by
+    ``action * action_scale_rad`` (zero action walks); with ``"absolute"`` the
+    targets are ``nominal_pose + action * absolute_scale_rad``.
+
+    Keyword arguments (units in brackets):
+        robot (RobotParams): the model; defaults to the paper's Table II.
+        gait (GaitParams): the walking pattern; ``GaitParams(mode="continuous")``
+            walks without stopping.
+        control_substeps (int): 1 kHz simulation steps per env step [10 -> 100 Hz].
+        action_mode ("residual" | "absolute"): see above.
+        action_scale_rad (float): residual scale [rad], default 0.02.
+        absolute_scale_rad (float): absolute-mode scale [rad], default 0.5.
+        target_speed_mps (float | None): forward speed to track [m/s]; None tracks
+            the planned CoM velocity of the walk.
+        forward_velocity_weight, alive_weight, upright_weight, action_rate_weight,
+            energy_weight (float): reward weights; see `REWARD_TERMS`.
+        velocity_tolerance_mps (float): width of the velocity-tracking kernel [m/s].
+        min_trunk_height_m (float): terminate below this trunk height [0.45 m].
+        max_tilt_rad (float): terminate beyond this trunk tilt [0.7 rad].
+        sensor_noise (SensorNoise): IMU and encoder noise; ideal by default.
+        friction_range (tuple | None): foot friction drawn per episode from U(lo, hi).
+        payload_mass_range_kg (tuple | None): extra trunk mass per episode, U(lo, hi).
+        push_force_range_n (tuple | None): magnitude of random horizontal trunk
+            pushes, U(lo, hi) [N]; None disables pushes.
+        push_duration_s (float): length of each push [s].
+        push_interval_s (tuple): time between push starts, U(lo, hi) [s].
+        render_mode ("rgb_array" | "depth_array" | "human" | None), width, height.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        *,
+        robot: RobotParams | None = None,
+        gait: GaitParams | None = None,
+        control_substeps: int = 10,
+        action_mode: Literal["residual", "absolute"] = "residual",
+        action_scale_rad: float = 0.02,
+        absolute_scale_rad: float = 0.5,
+        target_speed_mps: float | None = None,
+        forward_velocity_weight: float = 1.0,
+        alive_weight: float = 1.0,
+        upright_weight: float = 1.0,
+        action_rate_weight: float = 0.1,
+        energy_weight: float = 1e-4,
+        velocity_tolerance_mps: float = 0.25,
+        min_trunk_height_m: float = 0.45,
+        max_tilt_rad: float = 0.7,
+        sensor_noise: SensorNoise | None = None,
+        friction_range: tuple[float, float] | None = None,
+        payload_mass_range_kg: tuple[float, float] | None = None,
+        push_force_range_n: tuple[float, float] | None = None,
+        push_duration_s: float = 0.1,
+        push_interval_s: tuple[float, float] = (2.0, 4.0),
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+    ) -> None:
+        if action_mode not in ("residual", "absolute"):
+            raise ValueError(f"action_mode must be 'residual' or 'absolute', got {action_mode!r}")
+        if control_substeps < 1:
+            raise ValueError(f"control_substeps must be >= 1, got {control_substeps}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        for name, rng_ in (
+            ("friction_range", friction_range),
+            ("payload_mass_range_kg", payload_mass_range_kg),
+            ("push_force_range_n", push_force_range_n),
+            ("push_interval_s", push_interval_s),
+        ):
+            if rng_ is not None and not (len(rng_) == 2 and 0 <= rng_[0] <= rng_[1]):
+                raise ValueError(f"{name} must be (lo, hi) with 0 <= lo <= hi, got {rng_}")
+        self.robot = robot or RobotParams()
+        self.gait = gait or GaitParams(dt_s=self.robot.timestep_s)
+        self.reference = make_reference(self.robot, self.gait)
+        self.plan = self.reference.plan
+        self.model = build_model(self.robot)
+        self.data = mujoco.MjData(self.model)
+        self.physics = SuralpPhysics(self.model)
+        self.n_substeps = control_substeps
+        self.dt = control_substeps * self.robot.timestep_s
+        self.action_mode = action_mode
+        self.action_scale_rad = action_scale_rad
+        self.absolute_scale_rad = absolute_scale_rad
+        self.target_speed_mps = target_speed_mps
+        self.weights = {
+            "forward_velocity": forward_velocity_weight,
+            "alive": alive_weight,
+            "upright": upright_weight,
+            "action_rate": action_rate_weight,
+            "energy": energy_weight,
+        }
+        self.velocity_tolerance_mps = velocity_tolerance_mps
+        self.min_trunk_height_m = min_trunk_height_m
+        self.max_tilt_rad = max_tilt_rad
+        self.sensor_model = SensorModel(sensor_noise or SensorNoise())
+        self.friction_range = friction_range
+        self.payload_mass_range_kg = payload_mass_range_kg
+        self.push_force_range_n = push_force_range_n
+        self.push_duration_s = push_duration_s
+        self.push_interval_s = push_interval_s
+        self._nominal_trunk_mass = float(self.model.body_mass[self.physics.trunk_body])
+        self._nominal_pose = self.reference.q[0].copy()
+        self._settled_qpos, self._settled_qvel = _settled_state(self.model, self.reference)
+        com_vel = np.gradient(self.plan.com[:, 0], self.robot.timestep_s)
+        self._planned_speed = com_vel
+
+        self.observation_structure: dict[str, slice] = {}
+        start = 0
+        for name, size, _unit, _frame in OBSERVATION_TABLE:
+            self.observation_structure[name] = slice(start, start + size)
+            start += size
+        self.observation_space = spaces.Box(-np.inf, np.inf, (start,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (12,), dtype=np.float32)
+
+        self.render_mode = render_mode
+        self._renderer = None
+        self._render_size = (width, height)
+        self._step = 0
+        self._prev_action = np.zeros(12)
+        self._push_until = -1.0
+        self._next_push = np.inf
+        self._push_force = np.zeros(3)
+        self._last_obs = np.zeros(start, dtype=np.float32)
+
+    # ------------------------------------------------------------------ episode
+    @property
+    def time_s(self) -> float:
+        return self._step * self.robot.timestep_s
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        rng = self.np_random
+        if self.friction_range is not None:
+            m.geom_friction[self.physics.corner_geoms, 0] = rng.uniform(*self.friction_range)
+        if self.payload_mass_range_kg is not None:
+            extra = rng.uniform(*self.payload_mass_range_kg)
+            m.body_mass[self.physics.trunk_body] = self._nominal_trunk_mass + extra
+            mujoco.mj_setConst(m, d)
+        d.qpos[:] = self._settled_qpos
+        d.qvel[:] = self._settled_qvel
+        d.ctrl[:] = self.reference.servo_target[0]
+        mujoco.mj_forward(m, d)
+        self.physics.total_mass = float(m.body_subtreemass[self.physics.trunk_body])
+        self.sensor_model.reset()
+        self._step = 0
+        self._prev_action = np.zeros(12)
+        self._push_force = np.zeros(3)
+        self._push_until = -1.0
+        self._next_push = (
+            rng.uniform(*self.push_interval_s) if self.push_force_range_n is not None else np.inf
+        )
+        rows = d.sensordata[None, :].copy()
+        raw = self.physics.raw_samples(rows)
+        self.sensor_model.apply(raw, rng)
+        obs = self._observation(raw, 0)
+        info = {"time_s": 0.0, "diverged": False}
+        return obs, info
+
+    def step(self, action):
+        action = self._validate_action(action)
+        m, d = self.model, self.data
+        n = self.n_substeps
+        rows = np.empty((n, m.nsensordata))
+        push = np.zeros((n, 3))
+        k0 = self._step
+        plan_idx = np.minimum(np.arange(k0, k0 + n), len(self.plan) - 1)
+        if self.action_mode == "residual":
+            targets = self.reference.servo_target[plan_idx] + self.action_scale_rad * action
+        else:
+            targets = np.broadcast_to(self._nominal_pose + self.absolute_scale_rad * action,
+                                      (n, 12))
+        diverged = False
+        for i in range(n):
+            self._update_push(self.time_s)
+            d.xfrc_applied[self.physics.trunk_body, :3] = self._push_force
+            push[i] = self._push_force
+            d.ctrl[:] = targets[i]
+            mujoco.mj_step(m, d)
+            rows[i] = d.sensordata
+            self._step += 1
+            if any(d.warning[w].number for w in _BAD_STATE_WARNINGS):
+                diverged = True  # MuJoCo has reset the data: the episode is over
+                break
+        if diverged or not (np.isfinite(d.qpos).all() and np.isfinite(rows[: i + 1]).all()):
+            return self._diverged_step(action)
+
+        raw = self.physics.raw_samples(rows)
+        self.sensor_model.apply(raw, self.np_random)
+        truth = self.physics.truth(rows, push)
+        obs = self._observation(raw, plan_idx[-1])
+        power = np.abs(np.einsum("ij,ij->i", rows[:, self.physics.joint_effort],
+                                 rows[:, self.physics.joint_vel])).mean()
+        reward, terms = self._reward(truth, action, float(power))
+        terminated = self._fallen(truth)
+        truncated = False
+        self._prev_action = action
+        sensors = dict(raw)
+        sensors["t_s"] = plan_idx * self.robot.timestep_s
+        info = {
+            "time_s": self.time_s,
+            "sensors": sensors,
+            "planned_contact": self.plan.contact[plan_idx],
+            "planned_phase": self.plan.phase[plan_idx],
+            "truth": truth,
+            "true_corner_forces": truth["corner_forces"][-1],
+            "true_cop": truth["cop_in_foot"][-1],
+            "diverged": False,
+            "fell": terminated,
+        }
+        info.update({f"reward_{k}": v for k, v in terms.items()})
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    # ----------------------------------------------------------------- helpers
+    def _validate_action(self, action) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (12,):
+            raise ValueError(f"action must have shape (12,), got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {a}")
+        return np.clip(a, -1.0, 1.0)
+
+    def _update_push(self, t: float) -> None:
+        if self.push_force_range_n is None:
+            return
+        if t >= self._push_until:
+            self._push_force = np.zeros(3)
+        if t >= self._next_push:
+            rng = self.np_random
+            mag = rng.uniform(*self.push_force_range_n)
+            ang = rng.uniform(0.0, 2 * np.pi)
+            self._push_force = np.array([mag * np.cos(ang), mag * np.sin(ang), 0.0])
+            self._push_until = t + self.push_duration_s
+            self._next_push = t + rng.uniform(*self.push_interval_s)
+
+    def _observation(self, raw: dict[str, np.ndarray], plan_idx: int) -> np.ndarray:
+        phase = 2 * np.pi * self.plan.gait_phase[plan_idx]
+        obs = np.concatenate(
+            [
+                raw["accelerometer"][-1],
+                raw["gyro"][-1],
+                raw["joint_pos"][-1],
+                raw["joint_vel"][-1],
+                [np.sin(phase), np.cos(phase)],
+                self.plan.contact[plan_idx].astype(float),
+                self._prev_action,
+            ]
+        ).astype(np.float32)
+        self._last_obs = obs
+        return obs
+
+    def _tilt(self, truth: dict[str, np.ndarray]) -> float:
+        return float(tilt_from_quat(truth["base_quat"][-1]))
+
+    def _reward(self, truth, action, mean_power_w):
+        k = min(self._step - 1, len(self.plan) - 1)
+        target = self._planned_speed[k] if self.target_speed_mps is None else self.target_speed_mps
+        v_err = truth["com_vel"][-1, 0] - target
+        da = action - self._prev_action
+        tilt = self._tilt(truth)
+        self._last_tilt = tilt
+        w = self.weights
+        terms = {
+            "forward_velocity": w["forward_velocity"]
+            * math.exp(-((v_err / self.velocity_tolerance_mps) ** 2)),
+            "alive": w["alive"],
+            "upright": -w["upright"] * tilt**2,
+            "action_rate": -w["action_rate"] * float(np.dot(da, da)) / 12.0,
+            "energy": -w["energy"] * mean_power_w,
+        }
+        return float(sum(terms.values())), terms
+
+    def _fallen(self, truth) -> bool:
+        return bool(
+            truth["base_pos"][-1, 2] < self.min_trunk_height_m
+            or self._last_tilt > self.max_tilt_rad
+        )
+
+    def _diverged_step(self, action):
+        """The simulation blew up: end the episode, flag it, keep the process alive."""
+        self._prev_action = action
+        info = {"time_s": self.time_s, "diverged": True, "fell": False}
+        info.update({f"reward_{k}": 0.0 for k in REWARD_TERMS})
+        return self._last_obs.copy(), 0.0, True, False, info
+
+    # ---------------------------------------------------------------- render
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode=...")
+            return None
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            w, h = self._render_size
+            self._renderer = MujocoRenderer(
+                self.model, self.data, width=w, height=h, camera_name=C.TRACKING_CAMERA
+            )
+        return self._renderer.render(self.render_mode)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

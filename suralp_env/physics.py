@@ -1,0 +1,172 @@
+"""Named access to what the robot measures and to the simulator's ground truth.
+
+In the manner of dm_control's ``Physics``: sensor slices are resolved from names
+once, and every reading comes from rows of ``MjData.sensordata`` recorded after
+each `mj_step` (one row per 1 kHz substep). Those rows describe the state at
+the *start* of that step, the state whose contact forces drove it; so raw
+samples and truth in a row are always consistent.
+
+Truth definitions (all world frame unless the name says otherwise):
+- corner normal force: MuJoCo touch sensor at each contact sphere, equal to the
+  normal component of `mj_contactForce` (checked in the tests);
+- foot wrench: the net contact wrench on the foot (a MuJoCo ``contact`` sensor
+  with ``reduce="netforce"``, which reports the reaction on the ground about a
+  force-weighted point): force in world axes, moment about the foot-frame
+  origin in foot axes;
+- CoP in the foot frame: (-M_y / F_z, M_x / F_z) of that wrench, foot axes;
+- CoM acceleration: Newton's law over the whole robot,
+  c_ddot = (sum of foot forces + applied push) / m + g (exact for the free-base
+  model; the tests check it against the CoM trajectory differentiated).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from suralp_env import constants as C
+
+MIN_NORMAL_FORCE_N = 1.0
+"""A foot carrying less than this normal force counts as not in contact (truth)."""
+
+
+class SuralpPhysics:
+    """Sensor slices of a SURALP model and conversions of recorded rows.
+
+    Args:
+        model: a model built by `suralp_env.model.build_model`.
+    """
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.n_corners = sum(
+            1 for i in range(model.nsensor) if model.sensor(i).name.endswith("_touch")
+        )
+        self.corners_per_foot = self.n_corners // 2
+
+        def cols(name: str) -> np.ndarray:
+            sid = model.sensor(name).id
+            adr, dim = model.sensor_adr[sid], model.sensor_dim[sid]
+            return np.arange(adr, adr + dim)
+
+        self.accel = cols(C.ACCEL_SENSOR)
+        self.gyro = cols(C.GYRO_SENSOR)
+        self.joint_pos = np.concatenate([cols(C.joint_pos_sensor(j)) for j in C.JOINT_NAMES])
+        self.joint_vel = np.concatenate([cols(C.joint_vel_sensor(j)) for j in C.JOINT_NAMES])
+        self.joint_effort = np.concatenate(
+            [cols(C.joint_effort_sensor(j)) for j in C.JOINT_NAMES]
+        )
+        self.touch = np.concatenate(
+            [
+                cols(C.touch_sensor(s, k))
+                for s in C.SIDES
+                for k in range(1, self.corners_per_foot + 1)
+            ]
+        )
+        self.trunk_pos = cols(C.TRUNK_POS_SENSOR)
+        self.trunk_quat = cols(C.TRUNK_QUAT_SENSOR)
+        self.trunk_linvel = cols(C.TRUNK_LINVEL_SENSOR)
+        self.trunk_angvel = cols(C.TRUNK_ANGVEL_SENSOR)
+        self.com_pos = cols(C.COM_POS_SENSOR)
+        self.com_vel = cols(C.COM_VEL_SENSOR)
+        self.foot_contact = np.stack([cols(C.foot_contact_sensor(s)) for s in C.SIDES])
+        self.sole_pos = np.stack([cols(C.sole_pos_sensor(s)) for s in C.SIDES])
+        self.sole_quat = np.stack([cols(C.sole_quat_sensor(s)) for s in C.SIDES])
+        self.trunk_body = model.body(C.TRUNK_BODY).id
+        self.corner_geoms = np.array(
+            [
+                model.geom(C.corner_name(s, k)).id
+                for s in C.SIDES
+                for k in range(1, self.corners_per_foot + 1)
+            ]
+        )
+        self.total_mass = float(model.body_subtreemass[self.trunk_body])
+        self.gravity = np.array(model.opt.gravity)
+
+    def raw_samples(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """The raw signals a real robot has, from recorded rows (n, nsensordata).
+
+        Returns:
+            accelerometer (n, 3) m/s^2 and gyro (n, 3) rad/s in the IMU site frame;
+            joint_pos (n, 12) rad, joint_vel (n, 12) rad/s, joint_effort (n, 12) N m
+            (the actuator torque, before any sensor model), in `JOINT_NAMES` order.
+        """
+        return {
+            "accelerometer": rows[:, self.accel],
+            "gyro": rows[:, self.gyro],
+            "joint_pos": rows[:, self.joint_pos],
+            "joint_vel": rows[:, self.joint_vel],
+            "joint_effort": rows[:, self.joint_effort],
+        }
+
+    def truth(self, rows: np.ndarray, push_force: np.ndarray) -> dict[str, np.ndarray]:
+        """Ground truth from recorded rows (n, nsensordata) and pushes (n, 3) N.
+
+        Returns a dict of arrays with a leading axis of n samples; see the module
+        docstring for definitions and `docs/env.md` for every key.
+        """
+        n = rows.shape[0]
+        corner = rows[:, self.touch]
+        fc = rows[:, self.foot_contact]  # (n, 2, 10): found, force, torque, point
+        force = -fc[:, :, 1:4]
+        moment_at_point = -fc[:, :, 4:7]
+        point = fc[:, :, 7:10]
+        sole_pos = rows[:, self.sole_pos]
+        sole_quat = rows[:, self.sole_quat]
+        moment_world = moment_at_point + _cross(point - sole_pos, force)
+        rot = quat_to_mat(sole_quat)  # (n, 2, 3, 3) foot -> world
+        moment_foot = np.einsum("...ji,...j->...i", rot, moment_world)
+        fz_foot = np.einsum("...j,...j->...", rot[..., :, 2], force)
+        loaded = (fc[:, :, 0] > 0) & (fz_foot > MIN_NORMAL_FORCE_N)
+        safe = np.where(loaded, fz_foot, 1.0)
+        cop = np.empty((n, 2, 2))
+        cop[..., 0] = np.where(loaded, -moment_foot[..., 1] / safe, 0.0)
+        cop[..., 1] = np.where(loaded, moment_foot[..., 0] / safe, 0.0)
+        com_acc = (force.sum(axis=1) + push_force) / self.total_mass + self.gravity
+        return {
+            "corner_forces": corner,
+            "foot_force_in_world": force,
+            "foot_moment_in_foot": moment_foot,
+            "cop_in_foot": cop.reshape(n, 4),
+            "contact": loaded,
+            "com_pos": rows[:, self.com_pos],
+            "com_vel": rows[:, self.com_vel],
+            "com_acc": com_acc,
+            "base_pos": rows[:, self.trunk_pos],
+            "base_quat": rows[:, self.trunk_quat],
+            "base_linvel": rows[:, self.trunk_linvel],
+            "base_angvel": rows[:, self.trunk_angvel],
+            "foot_pos": sole_pos,
+            "foot_quat": sole_quat,
+            "push_force": push_force,
+        }
+
+
+def quat_to_mat(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from unit quaternions (..., 4), w x y z order."""
+    w, x, y, z = (quat[..., i] for i in range(4))
+    out = np.empty(quat.shape[:-1] + (3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - w * z)
+    out[..., 0, 2] = 2 * (x * z + w * y)
+    out[..., 1, 0] = 2 * (x * y + w * z)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - w * x)
+    out[..., 2, 0] = 2 * (x * z - w * y)
+    out[..., 2, 1] = 2 * (y * z + w * x)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def tilt_from_quat(quat: np.ndarray) -> np.ndarray:
+    """Angle (...,) rad between a body's z axis and the world's, from quats (..., 4) wxyz."""
+    cos_tilt = 1 - 2 * (quat[..., 1] ** 2 + quat[..., 2] ** 2)
+    return np.arccos(np.clip(cos_tilt, -1.0, 1.0))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out

@@ -1,0 +1,140 @@
+"""SuralpWalk-v0: API, determinism, checkers, reward terms, bad input."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import suralp_env
+from suralp_env import OBSERVATION_TABLE
+
+
+def make(**kw):
+    return gym.make("SuralpWalk-v0", **kw)
+
+
+def test_registered_ids():
+    env = gym.make("suralp_env:SuralpWalk-v0")
+    assert env.spec.max_episode_steps * env.unwrapped.dt == pytest.approx(10.1)
+    assert env.observation_space.dtype == np.float32
+    assert env.action_space.shape == (12,)
+
+
+def test_observation_structure_covers_table():
+    env = make().unwrapped
+    struct = env.observation_structure
+    assert list(struct) == [row[0] for row in OBSERVATION_TABLE]
+    assert sum(row[1] for row in OBSERVATION_TABLE) == env.observation_space.shape[0]
+    obs, _ = env.reset(seed=0)
+    # standing: the accelerometer reads +g along the trunk's z axis
+    assert obs[struct["accelerometer"]][2] == pytest.approx(9.81, abs=0.3)
+
+
+def test_step_info_substeps_and_truth():
+    env = make()
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(12))
+    n = env.unwrapped.n_substeps
+    assert info["sensors"]["accelerometer"].shape == (n, 3)
+    assert info["sensors"]["joint_pos"].shape == (n, 12)
+    assert info["planned_contact"].shape == (n, 2)
+    assert info["truth"]["corner_forces"].shape == (n, 8)
+    assert info["truth"]["cop_in_foot"].shape == (n, 4)
+    assert info["true_corner_forces"].shape == (8,)
+    assert info["true_cop"].shape == (4,)
+    # the foot wrench's F_z is the sum of its corners
+    fz = info["truth"]["foot_force_in_world"][:, :, 2]
+    np.testing.assert_allclose(fz[:, 0], info["truth"]["corner_forces"][:, :4].sum(1), atol=1e-6)
+    # CoP equals the force-weighted centroid of the corners
+    f = info["true_corner_forces"][:4]
+    corners = suralp_env.model.TABLE_I_CORNERS_IN_FOOT
+    np.testing.assert_allclose(info["true_cop"][:2], f @ corners / f.sum(), atol=2e-4)
+
+
+def test_reward_terms_sum_to_reward():
+    env = make(push_force_range_n=(100, 200), push_interval_s=(0.05, 0.1))
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        _, r, term, _, info = env.step(rng.uniform(-0.2, 0.2, 12).astype(np.float32))
+        terms = [info[f"reward_{k}"] for k in suralp_env.env.REWARD_TERMS]
+        assert sum(terms) == pytest.approx(r)
+        assert not term
+
+
+def test_seeded_reset_is_deterministic():
+    kw = dict(sensor_noise=suralp_env.SensorNoise.realistic(), push_force_range_n=(100, 300),
+              friction_range=(0.6, 1.0), payload_mass_range_kg=(0, 10))
+
+    def run(seed):
+        env = make(**kw)
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for _ in range(30):
+            obs, *_ = env.step(np.zeros(12))
+            out.append(obs)
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(3), run(3))
+    assert not np.array_equal(run(3), run(4))
+
+
+def test_bad_actions():
+    env = make()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(12,\)"):
+        env.step(np.zeros(11))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.full(12, np.nan))
+    # out-of-range is clipped: 5 acts like 1
+    e1, e2 = make().unwrapped, make().unwrapped
+    e1.reset(seed=0)
+    e2.reset(seed=0)
+    o1, *_ = e1.step(np.full(12, 5.0))
+    o2, *_ = e2.step(np.ones(12))
+    np.testing.assert_array_equal(o1, o2)
+
+
+def test_bad_kwargs():
+    with pytest.raises(ValueError, match="action_mode"):
+        make(action_mode="torque")
+    with pytest.raises(ValueError, match="push_force_range_n"):
+        make(push_force_range_n=(300, 100))
+
+
+def test_absolute_mode_and_fall_terminates():
+    env = make(action_mode="absolute")
+    env.reset(seed=0)
+    terminated = False
+    for _ in range(300):
+        _, _, terminated, _, info = env.step(np.ones(12, dtype=np.float32))
+        if terminated:
+            break
+    assert terminated and info["fell"]
+
+
+def test_divergence_ends_episode_without_raising():
+    env = make()
+    env.reset(seed=0)
+    env.unwrapped.data.qvel[:] = 1e12  # blow the simulation up
+    _, r, terminated, _, info = env.step(np.zeros(12))
+    assert terminated and info["diverged"] and r == 0.0
+
+
+def test_gymnasium_check_env():
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(make().unwrapped, skip_render_check=True)
+
+
+def test_sb3_check_env():
+    from stable_baselines3.common.env_checker import check_env
+
+    check_env(make(), warn=True)
+
+
+def test_render_rgb_array():
+    env = make(render_mode="rgb_array", width=160, height=120)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (120, 160, 3) and frame.std() > 1.0
+    env.close()
