@@ -90,6 +90,11 @@ def sole_quat_sensor(side: str) -> str:
     return f"{side}_sole_quat"
 
 
+def sole_axis_sensor(side: str, axis: str) -> str:
+    """Sensor of the sole frame's ``axis`` ("x", "y" or "z") in world coordinates."""
+    return f"{side}_sole_{axis}axis"
+
+
 def foot_contact_sensor(side: str) -> str:
     """Contact sensor giving the net ground wrench on foot ``side``."""
     return f"{side}_foot_contact"

@@ -240,35 +240,41 @@ class SuralpWalkEnv(gym.Env):
         if self.action_mode == "residual":
             targets = self.reference.servo_target[plan_idx] + self.action_scale_rad * action
         else:
-            targets = np.broadcast_to(self._nominal_pose + self.absolute_scale_rad * action,
-                                      (n, 12))
-        diverged = False
+            targets = np.broadcast_to(
+                self._nominal_pose + self.absolute_scale_rad * action, (n, 12)
+            )
+        pushes = self.push_force_range_n is not None
+        ctrl, sensordata = d.ctrl, d.sensordata
         for i in range(n):
-            self._update_push(self.time_s)
-            d.xfrc_applied[self.physics.trunk_body, :3] = self._push_force
-            push[i] = self._push_force
-            d.ctrl[:] = targets[i]
+            if pushes:
+                self._update_push((k0 + i) * self.robot.timestep_s)
+                d.xfrc_applied[self.physics.trunk_body, :3] = self._push_force
+                push[i] = self._push_force
+            ctrl[:] = targets[i]
             mujoco.mj_step(m, d)
-            rows[i] = d.sensordata
-            self._step += 1
-            if any(d.warning[w].number for w in _BAD_STATE_WARNINGS):
-                diverged = True  # MuJoCo has reset the data: the episode is over
-                break
-        if diverged or not (np.isfinite(d.qpos).all() and np.isfinite(rows[: i + 1]).all()):
+            rows[i] = sensordata
+        self._step += n
+        # MuJoCo resets the data itself when the state blows up; it says so in warnings.
+        if any(d.warning[w].number for w in _BAD_STATE_WARNINGS) or not (
+            np.isfinite(d.qpos).all() and np.isfinite(rows).all()
+        ):
             return self._diverged_step(action)
 
         raw = self.physics.raw_samples(rows)
         self.sensor_model.apply(raw, self.np_random)
         truth = self.physics.truth(rows, push)
         obs = self._observation(raw, plan_idx[-1])
-        power = np.abs(np.einsum("ij,ij->i", rows[:, self.physics.joint_effort],
-                                 rows[:, self.physics.joint_vel])).mean()
+        power = np.abs(
+            np.einsum(
+                "ij,ij->i", rows[:, self.physics.joint_effort], rows[:, self.physics.joint_vel]
+            )
+        ).mean()
         reward, terms = self._reward(truth, action, float(power))
         terminated = self._fallen(truth)
         truncated = False
         self._prev_action = action
         sensors = dict(raw)
-        sensors["t_s"] = plan_idx * self.robot.timestep_s
+        sensors["t_s"] = np.arange(k0, k0 + n) * self.robot.timestep_s
         info = {
             "time_s": self.time_s,
             "sensors": sensors,

@@ -76,8 +76,14 @@ class GaitParams:
     def __post_init__(self) -> None:
         if self.mode not in ("paper", "continuous"):
             raise ValueError(f"mode must be 'paper' or 'continuous', got {self.mode!r}")
-        for name in ("single_support_s", "double_support_s", "com_height_m", "dt_s",
-                     "plan_dt_s", "duration_s"):
+        for name in (
+            "single_support_s",
+            "double_support_s",
+            "com_height_m",
+            "dt_s",
+            "plan_dt_s",
+            "duration_s",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.n_steps < 1:

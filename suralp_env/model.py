@@ -171,35 +171,80 @@ def _add_leg(trunk: mjcf.Element, side: str, p: RobotParams) -> None:
         )
         parent = body
         if body_name == "thigh":
-            body.add("geom", type="capsule", fromto=(0, 0, 0, 0, 0, -p.upper_leg_m),
-                     size=(0.05,), material="leg", contype=0, conaffinity=0)
+            body.add(
+                "geom",
+                type="capsule",
+                fromto=(0, 0, 0, 0, 0, -p.upper_leg_m),
+                size=(0.05,),
+                material="leg",
+                contype=0,
+                conaffinity=0,
+            )
         elif body_name == "shank":
-            body.add("geom", type="capsule", fromto=(0, 0, 0, 0, 0, -p.lower_leg_m),
-                     size=(0.04,), material="leg", contype=0, conaffinity=0)
+            body.add(
+                "geom",
+                type="capsule",
+                fromto=(0, 0, 0, 0, 0, -p.lower_leg_m),
+                size=(0.04,),
+                material="leg",
+                contype=0,
+                conaffinity=0,
+            )
         elif body_name == "hip_roll_link":
-            body.add("geom", type="sphere", size=(0.06,), material="joint",
-                     contype=0, conaffinity=0)
+            body.add(
+                "geom", type="sphere", size=(0.06,), material="joint", contype=0, conaffinity=0
+            )
     foot = parent
     z_sole = -p.sole_to_ankle_m
     pts = np.asarray(p.contact_points_in_foot)
     x_mid = 0.5 * (pts[:, 0].min() + pts[:, 0].max())
-    foot.add("geom", type="box", pos=(x_mid, 0.0, z_sole + 0.02),
-             size=(0.5 * p.foot_length_m, 0.5 * p.foot_width_m, 0.02), material="foot",
-             contype=0, conaffinity=0)
-    foot.add("geom", type="capsule", fromto=(0, 0, 0, 0, 0, z_sole + 0.04), size=(0.03,),
-             material="leg", contype=0, conaffinity=0)
-    foot.add("site", name=C.sole_site(side), pos=(0.0, 0.0, z_sole), size=(0.01,),
-             rgba=(1, 1, 0, 1))
+    foot.add(
+        "geom",
+        type="box",
+        pos=(x_mid, 0.0, z_sole + 0.02),
+        size=(0.5 * p.foot_length_m, 0.5 * p.foot_width_m, 0.02),
+        material="foot",
+        contype=0,
+        conaffinity=0,
+    )
+    foot.add(
+        "geom",
+        type="capsule",
+        fromto=(0, 0, 0, 0, 0, z_sole + 0.04),
+        size=(0.03,),
+        material="leg",
+        contype=0,
+        conaffinity=0,
+    )
+    foot.add(
+        "site", name=C.sole_site(side), pos=(0.0, 0.0, z_sole), size=(0.01,), rgba=(1, 1, 0, 1)
+    )
     r = p.contact_radius_m
     for k, (x, y) in enumerate(pts, start=1):
         name = C.corner_name(side, k)
-        foot.add("geom", name=name, type="sphere", size=(r,), pos=(x, y, z_sole + r),
-                 material="corner", friction=(p.friction, 0.005, 0.0001),
-                 solref=p.contact_solref, condim=3, contype=1, conaffinity=0)
+        foot.add(
+            "geom",
+            name=name,
+            type="sphere",
+            size=(r,),
+            pos=(x, y, z_sole + r),
+            material="corner",
+            friction=(p.friction, 0.005, 0.0001),
+            solref=p.contact_solref,
+            condim=3,
+            contype=1,
+            conaffinity=0,
+        )
         # The touch zone: a sphere around the contact sphere; contacts of this
         # sphere with the floor have their point inside it.
-        foot.add("site", name=name, type="sphere", size=(2.5 * r,),
-                 pos=(x, y, z_sole + r), rgba=(1, 0, 0, 0.3))
+        foot.add(
+            "site",
+            name=name,
+            type="sphere",
+            size=(2.5 * r,),
+            pos=(x, y, z_sole + r),
+            rgba=(1, 0, 0, 0.3),
+        )
 
 
 def build_mjcf(params: RobotParams | None = None) -> mjcf.RootElement:
@@ -219,38 +264,76 @@ def build_mjcf(params: RobotParams | None = None) -> mjcf.RootElement:
     root.option.gravity = (0.0, 0.0, -9.81)
     getattr(root.visual, "global").offwidth = 1280
     getattr(root.visual, "global").offheight = 720
-    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=512,
-                   height=512, rgb1=(0.85, 0.85, 0.85), rgb2=(0.7, 0.7, 0.7))
-    root.asset.add("material", name="grid", texture="grid", texrepeat=(8, 8),
-                   reflectance=0.05)
+    root.asset.add(
+        "texture",
+        name="grid",
+        type="2d",
+        builtin="checker",
+        width=512,
+        height=512,
+        rgb1=(0.85, 0.85, 0.85),
+        rgb2=(0.7, 0.7, 0.7),
+    )
+    root.asset.add("material", name="grid", texture="grid", texrepeat=(8, 8), reflectance=0.05)
     root.asset.add("material", name="trunk", rgba=(0.25, 0.4, 0.7, 1))
     root.asset.add("material", name="leg", rgba=(0.6, 0.6, 0.65, 1))
     root.asset.add("material", name="joint", rgba=(0.3, 0.3, 0.35, 1))
     root.asset.add("material", name="foot", rgba=(0.2, 0.2, 0.25, 1))
     root.asset.add("material", name="corner", rgba=(0.9, 0.2, 0.1, 1))
     root.worldbody.add("light", pos=(0, 0, 4), dir=(0, 0, -1), directional=True)
-    root.worldbody.add("geom", name=C.FLOOR_GEOM, type="plane", size=(0, 0, 0.05),
-                       material="grid", friction=(p.friction, 0.005, 0.0001),
-                       contype=0, conaffinity=1)
+    root.worldbody.add(
+        "geom",
+        name=C.FLOOR_GEOM,
+        type="plane",
+        size=(0, 0, 0.05),
+        material="grid",
+        friction=(p.friction, 0.005, 0.0001),
+        contype=0,
+        conaffinity=1,
+    )
 
     trunk = root.worldbody.add("body", name=C.TRUNK_BODY, pos=(0, 0, 1.0))
     trunk.add("freejoint", name=C.ROOT_JOINT)
     _inertial(trunk, p.trunk)
-    trunk.add("geom", type="box", pos=(0, 0, 0.2), size=(0.12, 0.17, 0.25),
-              material="trunk", contype=0, conaffinity=0)
-    trunk.add("geom", type="sphere", pos=(0, 0, 0.58), size=(0.1,), material="trunk",
-              contype=0, conaffinity=0)
-    trunk.add("site", name=C.IMU_SITE, pos=p.imu_pos_in_trunk, size=(0.02,),
-              rgba=(0, 1, 0, 1))
-    root.worldbody.add("camera", name=C.TRACKING_CAMERA, mode="trackcom",
-                       pos=(0.6, -2.6, 1.1), xyaxes=(0.97, 0.24, 0, -0.06, 0.25, 0.97))
+    trunk.add(
+        "geom",
+        type="box",
+        pos=(0, 0, 0.2),
+        size=(0.12, 0.17, 0.25),
+        material="trunk",
+        contype=0,
+        conaffinity=0,
+    )
+    trunk.add(
+        "geom",
+        type="sphere",
+        pos=(0, 0, 0.58),
+        size=(0.1,),
+        material="trunk",
+        contype=0,
+        conaffinity=0,
+    )
+    trunk.add("site", name=C.IMU_SITE, pos=p.imu_pos_in_trunk, size=(0.02,), rgba=(0, 1, 0, 1))
+    root.worldbody.add(
+        "camera",
+        name=C.TRACKING_CAMERA,
+        mode="trackcom",
+        pos=(1.0, -3.0, 1.35),
+        xyaxes=(0.949, 0.316, 0, -0.059, 0.177, 0.983),
+    )
     for side in C.SIDES:
         _add_leg(trunk, side, p)
 
     for joint in C.JOINT_NAMES:
-        root.actuator.add("position", name=joint, joint=joint, kp=p.kp, kv=p.kv,
-                          forcelimited=True,
-                          forcerange=(-p.torque_limit_nm, p.torque_limit_nm))
+        root.actuator.add(
+            "position",
+            name=joint,
+            joint=joint,
+            kp=p.kp,
+            kv=p.kv,
+            forcelimited=True,
+            forcerange=(-p.torque_limit_nm, p.torque_limit_nm),
+        )
 
     s = root.sensor
     s.add("accelerometer", name=C.ACCEL_SENSOR, site=C.IMU_SITE)
@@ -273,13 +356,23 @@ def build_mjcf(params: RobotParams | None = None) -> mjcf.RootElement:
     for side in C.SIDES:
         # Net ground reaction on the foot (negated, about a force-weighted point,
         # world axes): found, force (3), torque (3), point (3). See physics.py.
-        s.add("contact", name=C.foot_contact_sensor(side), body1=C.foot_body(side),
-              data="found force torque pos", reduce="netforce")
+        s.add(
+            "contact",
+            name=C.foot_contact_sensor(side),
+            body1=C.foot_body(side),
+            data="found force torque pos",
+            reduce="netforce",
+        )
     for side in C.SIDES:
-        s.add("framepos", name=C.sole_pos_sensor(side), objtype="site",
-              objname=C.sole_site(side))
-        s.add("framequat", name=C.sole_quat_sensor(side), objtype="site",
-              objname=C.sole_site(side))
+        s.add("framepos", name=C.sole_pos_sensor(side), objtype="site", objname=C.sole_site(side))
+        s.add("framequat", name=C.sole_quat_sensor(side), objtype="site", objname=C.sole_site(side))
+        for axis in "xyz":
+            s.add(
+                f"frame{axis}axis",
+                name=C.sole_axis_sensor(side, axis),
+                objtype="site",
+                objname=C.sole_site(side),
+            )
     return root
 
 

@@ -44,24 +44,26 @@ class SuralpPhysics:
         )
         self.corners_per_foot = self.n_corners // 2
 
-        def cols(name: str) -> np.ndarray:
+        def cols(name: str) -> slice:
             sid = model.sensor(name).id
             adr, dim = model.sensor_adr[sid], model.sensor_dim[sid]
-            return np.arange(adr, adr + dim)
+            return slice(adr, adr + dim)
+
+        def span(names: list[str]) -> slice:
+            """One slice over sensors that sit next to each other in sensordata."""
+            parts = [cols(nm) for nm in names]
+            for p0, p1 in zip(parts, parts[1:], strict=False):
+                if p0.stop != p1.start:
+                    raise ValueError(f"sensors {names} are not contiguous in sensordata")
+            return slice(parts[0].start, parts[-1].stop)
 
         self.accel = cols(C.ACCEL_SENSOR)
         self.gyro = cols(C.GYRO_SENSOR)
-        self.joint_pos = np.concatenate([cols(C.joint_pos_sensor(j)) for j in C.JOINT_NAMES])
-        self.joint_vel = np.concatenate([cols(C.joint_vel_sensor(j)) for j in C.JOINT_NAMES])
-        self.joint_effort = np.concatenate(
-            [cols(C.joint_effort_sensor(j)) for j in C.JOINT_NAMES]
-        )
-        self.touch = np.concatenate(
-            [
-                cols(C.touch_sensor(s, k))
-                for s in C.SIDES
-                for k in range(1, self.corners_per_foot + 1)
-            ]
+        self.joint_pos = span([C.joint_pos_sensor(j) for j in C.JOINT_NAMES])
+        self.joint_vel = span([C.joint_vel_sensor(j) for j in C.JOINT_NAMES])
+        self.joint_effort = span([C.joint_effort_sensor(j) for j in C.JOINT_NAMES])
+        self.touch = span(
+            [C.touch_sensor(s, k) for s in C.SIDES for k in range(1, self.corners_per_foot + 1)]
         )
         self.trunk_pos = cols(C.TRUNK_POS_SENSOR)
         self.trunk_quat = cols(C.TRUNK_QUAT_SENSOR)
@@ -69,9 +71,15 @@ class SuralpPhysics:
         self.trunk_angvel = cols(C.TRUNK_ANGVEL_SENSOR)
         self.com_pos = cols(C.COM_POS_SENSOR)
         self.com_vel = cols(C.COM_VEL_SENSOR)
-        self.foot_contact = np.stack([cols(C.foot_contact_sensor(s)) for s in C.SIDES])
-        self.sole_pos = np.stack([cols(C.sole_pos_sensor(s)) for s in C.SIDES])
-        self.sole_quat = np.stack([cols(C.sole_quat_sensor(s)) for s in C.SIDES])
+        self.foot_contact = span([C.foot_contact_sensor(s) for s in C.SIDES])  # 2 x 10
+        self.foot_frames = span(  # per foot: pos 3, quat 4, x/y/z axes 9
+            [
+                nm
+                for s in C.SIDES
+                for nm in (C.sole_pos_sensor(s), C.sole_quat_sensor(s))
+                + tuple(C.sole_axis_sensor(s, a) for a in "xyz")
+            ]
+        )
         self.trunk_body = model.body(C.TRUNK_BODY).id
         self.corner_geoms = np.array(
             [
@@ -106,25 +114,24 @@ class SuralpPhysics:
         docstring for definitions and `docs/env.md` for every key.
         """
         n = rows.shape[0]
-        corner = rows[:, self.touch]
-        fc = rows[:, self.foot_contact]  # (n, 2, 10): found, force, torque, point
-        force = -fc[:, :, 1:4]
-        moment_at_point = -fc[:, :, 4:7]
-        point = fc[:, :, 7:10]
-        sole_pos = rows[:, self.sole_pos]
-        sole_quat = rows[:, self.sole_quat]
-        moment_world = moment_at_point + _cross(point - sole_pos, force)
-        rot = quat_to_mat(sole_quat)  # (n, 2, 3, 3) foot -> world
-        moment_foot = np.einsum("...ji,...j->...i", rot, moment_world)
-        fz_foot = np.einsum("...j,...j->...", rot[..., :, 2], force)
-        loaded = (fc[:, :, 0] > 0) & (fz_foot > MIN_NORMAL_FORCE_N)
-        safe = np.where(loaded, fz_foot, 1.0)
+        fc = rows[:, self.foot_contact].reshape(n, 2, 10)  # found, force, torque, point
+        frames = rows[:, self.foot_frames].reshape(n, 2, 16)
+        sole_pos = frames[..., 0:3]
+        axes = frames[..., 7:16].reshape(n, 2, 3, 3)  # axes[..., i, :]: foot axis i in world
+        force = -fc[..., 1:4]
+        # moment about the sole origin: -torque + (point - origin) x force
+        r = fc[..., 7:10] - sole_pos
+        moment_world = _cross(r, force) - fc[..., 4:7]
+        moment_foot = (axes * moment_world[..., None, :]).sum(axis=-1)
+        fz_foot = (axes[..., 2, :] * force).sum(axis=-1)
+        loaded = (fc[..., 0] > 0) & (fz_foot > MIN_NORMAL_FORCE_N)
+        inv = np.where(loaded, 1.0 / np.where(loaded, fz_foot, 1.0), 0.0)
         cop = np.empty((n, 2, 2))
-        cop[..., 0] = np.where(loaded, -moment_foot[..., 1] / safe, 0.0)
-        cop[..., 1] = np.where(loaded, moment_foot[..., 0] / safe, 0.0)
-        com_acc = (force.sum(axis=1) + push_force) / self.total_mass + self.gravity
+        cop[..., 0] = -moment_foot[..., 1] * inv
+        cop[..., 1] = moment_foot[..., 0] * inv
+        com_acc = (force[:, 0] + force[:, 1] + push_force) / self.total_mass + self.gravity
         return {
-            "corner_forces": corner,
+            "corner_forces": rows[:, self.touch],
             "foot_force_in_world": force,
             "foot_moment_in_foot": moment_foot,
             "cop_in_foot": cop.reshape(n, 4),
@@ -137,7 +144,7 @@ class SuralpPhysics:
             "base_linvel": rows[:, self.trunk_linvel],
             "base_angvel": rows[:, self.trunk_angvel],
             "foot_pos": sole_pos,
-            "foot_quat": sole_quat,
+            "foot_quat": frames[..., 3:7],
             "push_force": push_force,
         }
 

@@ -56,7 +56,10 @@ class Reference:
 
 def _hip_offsets(rp: RobotParams) -> np.ndarray:
     return np.array(
-        [[0.0, -rp.hip_offset_y_m, -rp.hip_offset_z_m], [0.0, rp.hip_offset_y_m, -rp.hip_offset_z_m]]
+        [
+            [0.0, -rp.hip_offset_y_m, -rp.hip_offset_z_m],
+            [0.0, rp.hip_offset_y_m, -rp.hip_offset_z_m],
+        ]
     )
 
 

@@ -62,8 +62,12 @@ def test_reward_terms_sum_to_reward():
 
 
 def test_seeded_reset_is_deterministic():
-    kw = dict(sensor_noise=suralp_env.SensorNoise.realistic(), push_force_range_n=(100, 300),
-              friction_range=(0.6, 1.0), payload_mass_range_kg=(0, 10))
+    kw = dict(
+        sensor_noise=suralp_env.SensorNoise.realistic(),
+        push_force_range_n=(100, 300),
+        friction_range=(0.6, 1.0),
+        payload_mass_range_kg=(0, 10),
+    )
 
     def run(seed):
         env = make(**kw)

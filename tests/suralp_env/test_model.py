@@ -54,9 +54,7 @@ def test_contact_points_where_table_i_says(standing):
 def test_only_contact_points_collide():
     model = build_model()
     colliding = [model.geom(i).name for i in range(model.ngeom) if model.geom_contype[i]]
-    assert sorted(colliding) == sorted(
-        C.corner_name(s, k) for s in C.SIDES for k in range(1, 5)
-    )
+    assert sorted(colliding) == sorted(C.corner_name(s, k) for s in C.SIDES for k in range(1, 5))
 
 
 def test_contact_point_count_is_a_parameter():

@@ -72,8 +72,9 @@ def test_standing_still_carries_mg():
     d.qpos[2] = 0.10 + 0.28 + 0.27 + 0.124
     for _ in range(1500):
         mujoco.mj_step(model, d)
-    touch = [d.sensor(f"{s}_corner{k}_touch").data[0] for s in ("right", "left")
-             for k in range(1, 5)]
+    touch = [
+        d.sensor(f"{s}_corner{k}_touch").data[0] for s in ("right", "left") for k in range(1, 5)
+    ]
     assert sum(touch) == pytest.approx(MG, rel=1e-3)
 
 

@@ -1,0 +1,171 @@
+"""Run the scripted walk and write its pictures and figures.
+
+    python -m suralp_env.walk --out out/walk [--no-video] [--seed 0]
+
+Writes, in ``--out``:
+- ``feet_trajectories.png``: feet x and z with DS/LS/RS bands (the paper's Fig. 3);
+- ``true_corner_forces.png``: true corner normal forces of each foot (Figs. 4-5 layout);
+- ``walk.gif``: the walk seen by the tracking camera (headless, MUJOCO_GL=egl);
+- ``walk_summary.json``: the walk's measured figures (distance, slip, contact agreement).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from suralp_env.gait import Phase
+from suralp_env.rollout import WalkRecord, contact_agreement, record_walk, stance_slip
+
+PHASE_COLOURS = {Phase.DS: "#dddddd", Phase.LS: "#cfe3ff", Phase.RS: "#ffd9cc"}
+
+
+def phase_bands(ax, t: np.ndarray, phase: np.ndarray, label: bool = True) -> None:
+    """Shade DS/LS/RS intervals of ``phase`` (n,) over times ``t`` (n,) on ``ax``."""
+    edges = np.flatnonzero(np.diff(phase.astype(int)) != 0) + 1
+    starts = np.r_[0, edges]
+    ends = np.r_[edges, len(phase) - 1]
+    for a, b in zip(starts, ends, strict=True):
+        ph = Phase(int(phase[a]))
+        ax.axvspan(t[a], t[b], color=PHASE_COLOURS[ph], lw=0, zorder=0)
+        if label and t[b] - t[a] > 0.15:
+            ax.text(
+                0.5 * (t[a] + t[b]),
+                1.0,
+                ph.name,
+                transform=ax.get_xaxis_transform(),
+                ha="center",
+                va="bottom",
+                fontsize=7,
+            )
+
+
+def summarise(rec: WalkRecord) -> dict[str, float]:
+    """Measured figures of a scripted walk (see the issue's walk targets)."""
+    plan = rec.env.plan
+    c = rec.truth["com_pos"]
+    slip = stance_slip(rec)
+    tds = rec.touchdowns(rec.true_contact)
+    planned_tds = rec.touchdowns(rec.planned_contact)
+    lead = []
+    for idx, foot in planned_tds:
+        real = [i for i, f in tds if f == foot and abs(i - idx) < 100]
+        if real:
+            lead.append((idx - real[0]) * 1e3 * plan.params.dt_s)
+    return {
+        "fell": rec.fell,
+        "distance_m": float(c[-1, 0] - c[0, 0]),
+        "planned_distance_m": plan.params.planned_distance_m,
+        "max_stance_slip_mm": float(1e3 * slip.max()),
+        "contact_agreement_outside_30ms": contact_agreement(rec, 0.03),
+        "contact_agreement_all": float(
+            np.mean(np.all(rec.true_contact == rec.planned_contact, axis=1))
+        ),
+        "touchdown_before_plan_ms_median": float(np.median(lead)) if lead else float("nan"),
+        "peak_corner_force_n": float(rec.truth["corner_forces"].max()),
+    }
+
+
+def plot_feet(rec: WalkRecord, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    t = rec.t_s
+    feet = rec.truth["foot_pos"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 4.5), sharex=True)
+    for ax, axis, name in ((axes[0], 0, "x [m]"), (axes[1], 2, "z [m]")):
+        phase_bands(ax, t, rec.planned_phase, label=ax is axes[0])
+        ax.plot(t, feet[:, 0, axis], color="tab:red", label="right foot")
+        ax.plot(t, feet[:, 1, axis], color="tab:blue", label="left foot")
+        ax.set_ylabel(name)
+    axes[0].legend(loc="lower right", fontsize=8)
+    axes[1].set_xlabel("time [s]")
+    fig.suptitle("Feet trajectories (planned phases shaded; cf. the paper's Fig. 3)", y=0.99)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_corner_forces(rec: WalkRecord, path: Path, estimated: np.ndarray | None = None) -> None:
+    """True corner normal forces per foot; with ``estimated`` (n, 8), both."""
+    import matplotlib.pyplot as plt
+
+    t = rec.t_s
+    f = rec.truth["corner_forces"]
+    k = f.shape[1] // 2
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    for foot, (ax, name) in enumerate(zip(axes, ("Right", "Left"), strict=True)):
+        phase_bands(ax, t, rec.planned_phase, label=foot == 0)
+        for c in range(k):
+            (line,) = ax.plot(t, f[:, foot * k + c], lw=0.8, label=f"corner {c + 1}")
+            if estimated is not None:
+                ax.plot(t, estimated[:, foot * k + c], lw=0.8, ls="--", color=line.get_color())
+        ax.set_ylabel(f"{name} foot [N]")
+    axes[0].legend(loc="upper right", fontsize=7, ncol=4)
+    axes[1].set_xlabel("time [s]")
+    fig.suptitle("True corner normal forces (cf. the layout of the paper's Figs. 4-5)", y=0.99)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_gif(path: Path, seed: int = 0, fps: int = 10, size=(320, 240)) -> None:
+    """Replay the scripted walk with the tracking camera and write an animated GIF."""
+    import gymnasium as gym
+    import imageio.v2 as imageio
+
+    import suralp_env  # noqa: F401
+
+    env = gym.make("SuralpWalk-v0", render_mode="rgb_array", width=size[0], height=size[1])
+    env.reset(seed=seed)
+    every = max(1, int(round(1.0 / (fps * env.unwrapped.dt))))
+    frames = [env.render()]
+    still_at = int(round(2.6 / env.unwrapped.dt))  # mid single support, for the README
+    k = 0
+    while True:
+        _, _, term, trunc, _ = env.step(np.zeros(12, dtype=np.float32))
+        k += 1
+        if k % every == 0:
+            frames.append(env.render())
+        if k == still_at:
+            imageio.imwrite(path.with_suffix(".png"), frames[-1])
+        if term or trunc:
+            break
+    env.close()
+    imageio.mimsave(path, frames, duration=1.0 / fps, loop=0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--out", default="out/walk", help="output folder")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-video", action="store_true", help="skip the GIF")
+    args = ap.parse_args(argv)
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    rec = record_walk(seed=args.seed)
+    sim_s = time.perf_counter() - t0
+    summary = summarise(rec)
+    summary["wall_time_s"] = sim_s
+    plot_feet(rec, out / "feet_trajectories.png")
+    plot_corner_forces(rec, out / "true_corner_forces.png")
+    if not args.no_video:
+        write_gif(out / "walk.gif", seed=args.seed)
+    (out / "walk_summary.json").write_text(json.dumps(summary, indent=2))
+    for key, value in summary.items():
+        print(f"{key:34s} {value:.4g}" if isinstance(value, float) else f"{key:34s} {value}")
+    print(f"wrote {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
