@@ -271,7 +271,8 @@ class SuralpWalkEnv(gym.Env):
         ).mean()
         reward, terms = self._reward(truth, action, float(power))
         terminated = self._fallen(truth)
-        truncated = False
+        # a continuous walk ends where its plan does (a "paper" walk rests in place)
+        truncated = self.gait.mode == "continuous" and self._step >= len(self.plan) - 1
         self._prev_action = action
         sensors = dict(raw)
         sensors["t_s"] = np.arange(k0, k0 + n) * self.robot.timestep_s

@@ -96,3 +96,52 @@ def test_touch_sensors_equal_mj_contact_force():
         normal[name] = normal.get(name, 0.0) + f6[0]
     for name, f in normal.items():
         assert d.sensor(f"{name}_touch").data[0] == pytest.approx(f, abs=1e-6)
+
+
+@pytest.mark.slow
+def test_continuous_walk_does_not_stop_or_fall():
+    import gymnasium as gym
+
+    env = gym.make(
+        "SuralpWalk-v0", gait=GaitParams(mode="continuous", duration_s=15.0), max_episode_steps=5000
+    )
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        _, _, term, trunc, info = env.step(np.zeros(12, dtype=np.float32))
+        steps += 1
+        if term or trunc:
+            break
+    assert not term and trunc and steps == 1500  # truncated where the 15 s plan ends
+    assert info["truth"]["com_pos"][-1, 0] > 2.0  # still walking at ~0.17 m/s
+
+
+def test_pushes_enter_newtons_law():
+    """A push shows in truth and the recorded CoM path obeys F = m a with it included."""
+    from suralp_env.rollout import record_walk
+
+    rec = record_walk(
+        seed=2, push_force_range_n=(200, 200), push_interval_s=(0.3, 0.3), max_episode_steps=80
+    )
+    push = rec.truth["push_force"]
+    assert np.linalg.norm(push, axis=1).max() == pytest.approx(200.0)
+    c = rec.truth["com_pos"]
+    acc = (c[2:] - 2 * c[1:-1] + c[:-2]) / 1e-6
+    m = 114.0
+    f = rec.truth["foot_force_in_world"].sum(axis=1)[1:-1]
+    expected = (f + push[1:-1]) / m + np.array([0, 0, -9.81])
+    pushed = np.linalg.norm(push[1:-1], axis=1) > 0
+    err = acc[pushed, :2] - expected[pushed, :2]
+    assert np.sqrt(np.mean(err**2)) < 0.01 * 9.81
+    # and without the push term, the horizontal balance would be off by F/m
+    assert np.abs(acc[pushed, :2] - (f[pushed, :2] / m)).max() > 1.5
+
+
+def test_control_rate_is_configurable():
+    import gymnasium as gym
+
+    env = gym.make("SuralpWalk-v0", control_substeps=5)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(12, dtype=np.float32))
+    assert env.unwrapped.dt == pytest.approx(0.005)
+    assert info["sensors"]["gyro"].shape == (5, 3)
