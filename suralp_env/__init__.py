@@ -14,7 +14,7 @@ from gymnasium.envs.registration import register
 from suralp_env.env import OBSERVATION_TABLE, SuralpWalkEnv
 from suralp_env.gait import GaitParams, Phase, WalkPlan, make_plan
 from suralp_env.model import RobotParams, build_mjcf, build_model, export_xml
-from suralp_env.sensors import SensorNoise
+from suralp_env.sensors import EffortModel, SensorNoise
 
 PAPER_WALK_STEPS = 1010
 """Env steps of the paper's 10.1 s walk at the default 100 Hz control rate."""
@@ -30,6 +30,7 @@ __all__ = [
     "GaitParams",
     "Phase",
     "RobotParams",
+    "EffortModel",
     "SensorNoise",
     "SuralpWalkEnv",
     "WalkPlan",

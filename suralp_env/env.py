@@ -14,7 +14,7 @@ from suralp_env import constants as C
 from suralp_env.gait import GaitParams
 from suralp_env.model import RobotParams, build_model
 from suralp_env.physics import SuralpPhysics, tilt_from_quat
-from suralp_env.sensors import SensorModel, SensorNoise
+from suralp_env.sensors import EffortModel, EffortSensor, SensorModel, SensorNoise
 from suralp_env.walker import make_reference
 
 OBSERVATION_TABLE: tuple[tuple[str, int, str, str], ...] = (
@@ -26,7 +26,10 @@ OBSERVATION_TABLE: tuple[tuple[str, int, str, str], ...] = (
     ("planned_contact", 2, "-", "planned contact [right, left] as 0/1"),
     ("prev_action", 12, "-", "previous action in [-1, 1]"),
 )
-"""(name, size, unit, frame/meaning) of each observation slice, in order."""
+"""(name, size, unit, frame/meaning) of each default observation slice, in order."""
+
+EFFORT_OBSERVATION = ("joint_effort", 12, "N m", "motor-current effort reading (EffortModel)")
+"""Inserted after ``joint_vel`` when ``observe_joint_effort=True``."""
 
 REWARD_TERMS = ("forward_velocity", "alive", "upright", "action_rate", "energy")
 
@@ -87,6 +90,11 @@ class SuralpWalkEnv(gym.Env):
         min_trunk_height_m (float): terminate below this trunk height [0.45 m].
         max_tilt_rad (float): terminate beyond this trunk tilt [0.7 rad].
         sensor_noise (SensorNoise): IMU and encoder noise; ideal by default.
+        effort_model (EffortModel): error model of the joint-effort (motor-current)
+            reading in ``info["sensors"]["joint_effort"]``; default
+            `EffortModel.realistic()` (a current reading is never ideal); pass
+            ``EffortModel()`` for the true actuator torque.
+        observe_joint_effort (bool): also put the effort reading in the observation.
         friction_range (tuple | None): foot friction drawn per episode from U(lo, hi).
         payload_mass_range_kg (tuple | None): extra trunk mass per episode, U(lo, hi).
         push_force_range_n (tuple | None): magnitude of random horizontal trunk
@@ -117,6 +125,8 @@ class SuralpWalkEnv(gym.Env):
         min_trunk_height_m: float = 0.45,
         max_tilt_rad: float = 0.7,
         sensor_noise: SensorNoise | None = None,
+        effort_model: EffortModel | None = None,
+        observe_joint_effort: bool = False,
         friction_range: tuple[float, float] | None = None,
         payload_mass_range_kg: tuple[float, float] | None = None,
         push_force_range_n: tuple[float, float] | None = None,
@@ -164,6 +174,10 @@ class SuralpWalkEnv(gym.Env):
         self.min_trunk_height_m = min_trunk_height_m
         self.max_tilt_rad = max_tilt_rad
         self.sensor_model = SensorModel(sensor_noise or SensorNoise())
+        self.effort_sensor = EffortSensor(
+            EffortModel.realistic() if effort_model is None else effort_model
+        )
+        self.observe_joint_effort = observe_joint_effort
         self.friction_range = friction_range
         self.payload_mass_range_kg = payload_mass_range_kg
         self.push_force_range_n = push_force_range_n
@@ -175,9 +189,12 @@ class SuralpWalkEnv(gym.Env):
         com_vel = np.gradient(self.plan.com[:, 0], self.robot.timestep_s)
         self._planned_speed = com_vel
 
+        self.observation_table = list(OBSERVATION_TABLE)
+        if observe_joint_effort:
+            self.observation_table.insert(4, EFFORT_OBSERVATION)
         self.observation_structure: dict[str, slice] = {}
         start = 0
-        for name, size, _unit, _frame in OBSERVATION_TABLE:
+        for name, size, _unit, _frame in self.observation_table:
             self.observation_structure[name] = slice(start, start + size)
             start += size
         self.observation_space = spaces.Box(-np.inf, np.inf, (start,), dtype=np.float32)
@@ -215,6 +232,7 @@ class SuralpWalkEnv(gym.Env):
         mujoco.mj_forward(m, d)
         self.physics.total_mass = float(m.body_subtreemass[self.physics.trunk_body])
         self.sensor_model.reset()
+        self.effort_sensor.reset(rng)
         self._step = 0
         self._prev_action = np.zeros(12)
         self._push_force = np.zeros(3)
@@ -223,8 +241,7 @@ class SuralpWalkEnv(gym.Env):
             rng.uniform(*self.push_interval_s) if self.push_force_range_n is not None else np.inf
         )
         rows = d.sensordata[None, :].copy()
-        raw = self.physics.raw_samples(rows)
-        self.sensor_model.apply(raw, rng)
+        raw = self._read_sensors(rows)
         obs = self._observation(raw, 0)
         info = {"time_s": 0.0, "diverged": False}
         return obs, info
@@ -260,9 +277,9 @@ class SuralpWalkEnv(gym.Env):
         ):
             return self._diverged_step(action)
 
-        raw = self.physics.raw_samples(rows)
-        self.sensor_model.apply(raw, self.np_random)
+        raw = self._read_sensors(rows)
         truth = self.physics.truth(rows, push)
+        truth["joint_effort"] = rows[:, self.physics.joint_effort]
         obs = self._observation(raw, plan_idx[-1])
         power = np.abs(
             np.einsum(
@@ -301,6 +318,13 @@ class SuralpWalkEnv(gym.Env):
             raise ValueError(f"action must be finite, got {a}")
         return np.clip(a, -1.0, 1.0)
 
+    def _read_sensors(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """Raw samples through the effort model (true joint speed) then the IMU/encoders."""
+        raw = self.physics.raw_samples(rows)
+        self.effort_sensor.apply(raw, self.np_random)
+        self.sensor_model.apply(raw, self.np_random)
+        return raw
+
     def _update_push(self, t: float) -> None:
         if self.push_force_range_n is None:
             return
@@ -316,12 +340,14 @@ class SuralpWalkEnv(gym.Env):
 
     def _observation(self, raw: dict[str, np.ndarray], plan_idx: int) -> np.ndarray:
         phase = 2 * np.pi * self.plan.gait_phase[plan_idx]
+        effort = [raw["joint_effort"][-1]] if self.observe_joint_effort else []
         obs = np.concatenate(
             [
                 raw["accelerometer"][-1],
                 raw["gyro"][-1],
                 raw["joint_pos"][-1],
                 raw["joint_vel"][-1],
+                *effort,
                 [np.sin(phase), np.cos(phase)],
                 self.plan.contact[plan_idx].astype(float),
                 self._prev_action,

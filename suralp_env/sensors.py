@@ -1,4 +1,4 @@
-"""Sensor models for the raw IMU and encoder signals (all randomness from the env's rng).
+"""Sensor models for the raw IMU, encoder and joint-effort signals (randomness: the env's rng).
 
 Off by default: the env then returns MuJoCo's ideal readings. `SensorNoise.realistic`
 gives values typical of a MEMS IMU (e.g. ADIS16470-class: gyro noise density
@@ -90,3 +90,87 @@ class SensorModel:
             raw["joint_vel"] = raw["joint_vel"] + rng.normal(
                 0.0, nz.joint_vel_noise_std, raw["joint_vel"].shape
             )
+
+
+@dataclass(frozen=True)
+class EffortModel:
+    """A joint-effort reading from motor currents: what it gets wrong (SI units).
+
+    reading = (1 + gain_error) * (tau + coulomb * tanh(qdot / v_eps) + viscous * qdot)
+              + white noise, quantised.
+    The motor must overcome its gear's friction, so the current-implied torque is the
+    joint torque plus friction; the estimator does not know the friction.
+
+    Attributes:
+        gain_error_std: std of the per-joint torque-constant error, drawn per episode
+            (0.03: a 3% error, typical of an uncalibrated current-to-torque map).
+        coulomb_nm: gear Coulomb friction, N m (2 N m: a harmonic drive at this size).
+        viscous_nms: gear viscous friction, N m s/rad.
+        noise_std_nm: white noise of the current reading, N m.
+        quantum_nm: quantisation step of the reading, N m (0: none).
+        velocity_epsilon: velocity scale smoothing the Coulomb sign, rad/s.
+    """
+
+    gain_error_std: float = 0.0
+    coulomb_nm: float = 0.0
+    viscous_nms: float = 0.0
+    noise_std_nm: float = 0.0
+    quantum_nm: float = 0.0
+    velocity_epsilon: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"EffortModel.{name} must be finite and >= 0, got {value}")
+        if self.velocity_epsilon <= 0:
+            raise ValueError("EffortModel.velocity_epsilon must be > 0")
+
+    @classmethod
+    def realistic(cls) -> EffortModel:
+        """3% gain error, 2 N m Coulomb and 0.5 N m s/rad viscous friction, 1 N m noise,
+        0.05 N m quantum (the error budget measured in ``shared/paper-notes.md``)."""
+        return cls(
+            gain_error_std=0.03,
+            coulomb_nm=2.0,
+            viscous_nms=0.5,
+            noise_std_nm=1.0,
+            quantum_nm=0.05,
+        )
+
+    @property
+    def is_ideal(self) -> bool:
+        return not (
+            self.gain_error_std
+            or self.coulomb_nm
+            or self.viscous_nms
+            or self.noise_std_nm
+            or self.quantum_nm
+        )
+
+
+class EffortSensor:
+    """Applies an `EffortModel`; holds the per-episode gain errors."""
+
+    def __init__(self, model: EffortModel, n_joints: int = 12) -> None:
+        self.model = model
+        self.gain = np.ones(n_joints)
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Draw this episode's per-joint gain errors."""
+        std = self.model.gain_error_std
+        self.gain = 1.0 + (rng.normal(0.0, std, self.gain.shape) if std > 0 else 0.0)
+
+    def apply(self, raw: dict[str, np.ndarray], rng: np.random.Generator) -> None:
+        """Turn ``raw["joint_effort"]`` (true torque, (n, 12)) into a reading, in place."""
+        em = self.model
+        if em.is_ideal:
+            return
+        tau = raw["joint_effort"]
+        qd = raw["joint_vel"]  # apply before the encoder model: friction sees true speed
+        reading = tau + em.coulomb_nm * np.tanh(qd / em.velocity_epsilon) + em.viscous_nms * qd
+        reading = self.gain * reading
+        if em.noise_std_nm > 0:
+            reading = reading + rng.normal(0.0, em.noise_std_nm, reading.shape)
+        if em.quantum_nm > 0:
+            reading = np.round(reading / em.quantum_nm) * em.quantum_nm
+        raw["joint_effort"] = reading

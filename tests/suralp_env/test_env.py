@@ -142,3 +142,30 @@ def test_render_rgb_array():
     frame = env.render()
     assert frame.shape == (120, 160, 3) and frame.std() > 1.0
     env.close()
+
+
+def test_effort_reading_models_motor_current():
+    from suralp_env import EffortModel
+
+    ideal = make(effort_model=EffortModel())
+    ideal.reset(seed=0)
+    _, _, _, _, info = ideal.step(np.zeros(12, dtype=np.float32))
+    np.testing.assert_array_equal(info["sensors"]["joint_effort"], info["truth"]["joint_effort"])
+
+    env = make(observe_joint_effort=True)  # default: EffortModel.realistic()
+    env.reset(seed=0)
+    errs = []
+    for _ in range(50):
+        obs, _, _, _, info = env.step(np.zeros(12, dtype=np.float32))
+        tau, qd = info["truth"]["joint_effort"], info["sensors"]["joint_vel"]
+        reading = info["sensors"]["joint_effort"]
+        gain = env.unwrapped.effort_sensor.gain
+        model = gain * (tau + 2.0 * np.tanh(qd / 0.01) + 0.5 * qd)
+        errs.append(reading - model)
+    resid = np.concatenate(errs)
+    # what is left is the 1 N m white noise and the 0.05 N m quantum
+    assert resid.std() == pytest.approx(1.0, rel=0.1)
+    assert abs(resid.mean()) < 0.05
+    sl = env.unwrapped.observation_structure["joint_effort"]
+    np.testing.assert_allclose(obs[sl], reading[-1], rtol=1e-6, atol=1e-3)
+    assert env.observation_space.shape == (58,)
