@@ -40,6 +40,34 @@ class WalkRecord:
         """(n, 2) bool: each foot carries more than `physics.MIN_NORMAL_FORCE_N`."""
         return self.truth["contact"]
 
+    def save_log(self, path: str) -> None:
+        """Write the raw samples as a sample log (.npz) the estimator CLI reads.
+
+        Keys follow ``docs/estimator.md`` (format version 1): ``accelerometer``
+        (T, 3), ``gyro`` (T, 3), ``joint_pos`` (T, 12), ``joint_vel`` (T, 12),
+        ``joint_effort`` (T, 12), ``contact`` (T, 2) (the planned schedule), ``dt_s``
+        (T,), ``joint_names`` (12,); plus ``time_s`` (T,) and the ground truth
+        as ``truth_<key>`` (e.g. ``truth_corner_forces`` (T, 8) N).
+        """
+        from suralp_env import constants as C
+
+        s = self.sensors
+        dt = float(self.env.robot.timestep_s)
+        np.savez_compressed(
+            path,
+            accelerometer=s["accelerometer"],
+            gyro=s["gyro"],
+            joint_pos=s["joint_pos"],
+            joint_vel=s["joint_vel"],
+            joint_effort=s["joint_effort"],
+            contact=self.planned_contact,
+            dt_s=np.full(len(self.t_s), dt),
+            joint_names=np.array(C.JOINT_NAMES, dtype=str),
+            format_version=np.array(1),
+            time_s=self.t_s,
+            **{f"truth_{k}": v for k, v in self.truth.items()},
+        )
+
     def touchdowns(self, contact: np.ndarray) -> list[tuple[int, int]]:
         """(sample index, foot) of every off -> on switch of ``contact`` (n, 2)."""
         on = np.diff(contact.astype(np.int8), axis=0) == 1

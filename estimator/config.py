@@ -1,0 +1,114 @@
+"""Estimator configuration and its named presets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+from .errors import ConfigError
+
+_CHOICES = {
+    "dynamics": ("com", "inverse-dynamics"),
+    "orientation_source": ("filter", "known", "auto"),
+    "qp1_constraints": ("pyramid-cop", "cwc"),
+    "qp2_mode": ("weighted", "scaled", "exact"),
+    "method": ("qp", "pinv"),
+}
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Every tunable of :class:`~estimator.pipeline.ContactForceEstimator`.
+
+    Attributes:
+        dynamics: ``"com"`` (paper: ``m (c_ddot - g)`` = mass times the accelerometer in
+            world axes, ``H_dot = 0``) or ``"inverse-dynamics"`` (floating-base inverse
+            dynamics, MuJoCo kinematics only).
+        orientation_source: ``"filter"`` (Mahony filter on gyro + accelerometer),
+            ``"known"`` (``Sample.orientation``, required), ``"auto"`` (known if given).
+        mahony_kp: [1/s], mahony_ki: [1/s^2] filter gains; mahony_accel_gate: relative
+            deviation of |a| from |g| above which the accelerometer is ignored.
+        qp1_weight: W = qp1_weight * I in QP 1.
+        qp1_constraints: ``"pyramid-cop"`` (paper (9)+(10), CoP in the contact hull) or
+            ``"cwc"`` (full contact wrench cone of a rectangular foot, yaw bounds too).
+        symmetric_cop_box: paper's literal (9), a +-delta/2 box about the foot origin
+            (correction 3 undone); cop_box_size_m: (delta_x, delta_y) [m] for it
+            (None: the contact points' extent).
+        literal_cost: paper's (13) without the factor 2 (correction 1 undone).
+        paper_cop_sign: paper's (14) CoP = (M_y/F_z, -M_x/F_z) (correction 2 undone).
+        swing_as_equalities: keep the swing foot's variables zeroed by equalities
+            (correction 6 undone).
+        qp2_mode: ``"weighted"`` (paper), ``"scaled"`` or ``"exact"`` (correction 7).
+        qp2_weight: w of QP 2.
+        project_cop_into_hull: move a CoP outside the contact hull onto it before QP 2.
+        qp2_fast_path: try QP 2's equality-constrained minimiser first (one precomputed
+            linear map); if no corner force is negative it is the QP's exact solution,
+            else the solver runs.
+        method: ``"qp"`` or ``"pinv"`` (the pseudo-inverse baseline of ref. [18]: both
+            stages unconstrained; violations reported in the estimate).
+        solver: ``"daqp"``, ``"osqp"`` (persistent) or ``"qpsolvers:<backend>"``.
+        kalman_q: [N^2], kalman_r: [N^2], kalman_p0: [N^2] of the corner smoother.
+        joint_acc_cutoff_hz, angular_acc_cutoff_hz: [Hz] low-pass cut-offs of the
+            differentiated encoder velocities and gyro (inverse dynamics only).
+        min_force_n: [N] below this a foot counts as unloaded (CoP and corners 0).
+        violation_tol: tolerance for reporting violated constraints [N, N*m].
+    """
+
+    dynamics: str = "com"
+    orientation_source: str = "filter"
+    mahony_kp: float = 0.5
+    mahony_ki: float = 0.01
+    mahony_accel_gate: float = 0.3
+    qp1_weight: float = 0.01
+    qp1_constraints: str = "pyramid-cop"
+    symmetric_cop_box: bool = False
+    cop_box_size_m: tuple[float, float] | None = None
+    literal_cost: bool = False
+    paper_cop_sign: bool = False
+    swing_as_equalities: bool = False
+    qp2_mode: str = "weighted"
+    qp2_weight: float = 0.01
+    project_cop_into_hull: bool = True
+    qp2_fast_path: bool = True
+    method: str = "qp"
+    solver: str = "daqp"
+    kalman_q: float = 1.0
+    kalman_r: float = 100.0
+    kalman_p0: float = 0.0
+    joint_acc_cutoff_hz: float = 40.0
+    angular_acc_cutoff_hz: float = 40.0
+    min_force_n: float = 1e-6
+    violation_tol: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name, allowed in _CHOICES.items():
+            if getattr(self, name) not in allowed:
+                raise ConfigError(f"{name}={getattr(self, name)!r}: expected one of {allowed}")
+        for name in ("qp1_weight", "qp2_weight", "kalman_r"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> EstimatorConfig:
+        """A named preset, with fields overridden by keyword.
+
+        Presets:
+            ``"paper"``: the paper's pipeline with the corrected maths: accelerometer as
+                ``c_ddot - g``, ``H_dot = 0``, pyramid + CoP in the contact hull,
+                W = 0.01 I in both QPs, the paper's weighted QP 2, Kalman smoothing.
+            ``"full-dynamics"``: floating-base inverse dynamics for the ground wrench,
+                W = 1e-4 I in QP 1, exact (unbiased) QP 2.
+        """
+        if name not in PRESETS:
+            raise ConfigError(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}")
+        unknown = set(overrides) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ConfigError(f"unknown config fields {sorted(unknown)}")
+        return replace(PRESETS[name], **overrides)
+
+
+PRESETS: dict[str, EstimatorConfig] = {
+    "paper": EstimatorConfig(),
+    "full-dynamics": EstimatorConfig(
+        dynamics="inverse-dynamics", qp1_weight=1e-4, qp2_mode="exact", qp2_weight=0.01
+    ),
+}

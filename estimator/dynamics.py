@@ -1,0 +1,172 @@
+"""The wrench the ground must supply, by floating-base inverse dynamics.
+
+Removes the paper's massless-leg and ``H_dot = 0`` assumptions (its Note 1): with the
+base orientation, the IMU's gyro and accelerometer, and the joint angles, velocities
+and (filtered, differentiated) accelerations, ``mujoco.mj_inverse`` on a contact-free
+copy of the model gives ``qfrc_inverse``; its six free-joint rows are the generalised
+force the contacts must supply. MuJoCo's free joint has translational DoFs along the
+world axes (force rows in world axes) and rotational DoFs in the body frame about the
+body origin (moment rows in body axes, about the free-joint body's origin).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import mujoco
+import numpy as np
+
+from .robot import MujocoKinematics
+
+
+class LowPass:
+    """First-order low-pass ``y += a (x - y)``, ``a = 1 - exp(-2 pi f_c dt)``."""
+
+    def __init__(self, n: int, cutoff_hz: float) -> None:
+        self.cutoff_hz = float(cutoff_hz)
+        self.y = np.zeros(n)
+
+    def update(self, x: np.ndarray, dt_s: float) -> np.ndarray:
+        if self.cutoff_hz <= 0:
+            self.y[:] = x
+        else:
+            a = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * dt_s)
+            self.y += a * (x - self.y)
+        return self.y
+
+
+class InverseDynamicsWrench:
+    """Ground wrench from inverse dynamics on a contact-free copy of the robot model.
+
+    Args:
+        kinematics: the robot's :class:`MujocoKinematics` (its model is copied, with
+            every constraint, contacts included, disabled; its own ``MjData``).
+        joint_acc_cutoff_hz: low-pass on the finite-differenced joint velocities [Hz].
+        angular_acc_cutoff_hz: low-pass on the finite-differenced gyro [Hz].
+    """
+
+    def __init__(
+        self,
+        kinematics: MujocoKinematics,
+        joint_acc_cutoff_hz: float = 40.0,
+        angular_acc_cutoff_hz: float = 40.0,
+    ) -> None:
+        self.kin = kinematics
+        self.model = copy.deepcopy(kinematics.model)
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        self.data = mujoco.MjData(self.model)
+        n = kinematics.n_joints
+        self._qdd = LowPass(n, joint_acc_cutoff_hz)
+        self._alpha = LowPass(3, angular_acc_cutoff_hz)
+        self._r_root_imu = np.empty(9)
+        mujoco.mju_quat2Mat(self._r_root_imu, kinematics.imu_quat_in_root)
+        self._r_root_imu = self._r_root_imu.reshape(3, 3)
+        self._prev_q = np.zeros(n)
+        self._prev_qd = np.zeros(n)
+        self._prev_w = np.zeros(3)
+        self._target = np.zeros(6)
+        self._fresh = True
+        d, kin = self.data, kinematics
+        d.qpos[:] = self.model.qpos0
+        a = kin.root_qposadr
+        d.qpos[a : a + 3] = 0.0  # the base sits at the world origin
+        self._root_quat = d.qpos[a + 3 : a + 7]  # views, written in place
+        if isinstance(kin._joint_index, slice):
+            lo = int(kin.joint_qposadr[0])
+            self._qpos_joints = d.qpos[lo : lo + n]
+        else:
+            self._qpos_joints = d.qpos
+        self._qvel, self._qacc = d.qvel, d.qacc  # zero except the entries set per call
+        self._qfrc = d.qfrc_inverse
+        self._com = d.subtree_com[kin.root_body]
+
+    def reset(self) -> None:
+        """Forget the differentiation history."""
+        self._qdd.y[:] = 0.0
+        self._alpha.y[:] = 0.0
+        self._fresh = True
+
+    def target(
+        self,
+        imu_quat: np.ndarray,
+        imu_rot: np.ndarray,
+        gyro: np.ndarray,
+        accel: np.ndarray,
+        joint_pos: np.ndarray,
+        joint_vel: np.ndarray | None,
+        dt_s: float,
+        gravity: np.ndarray,
+    ) -> np.ndarray:
+        """The wrench d (6,) = [force (N, world), moment about the CoM (N*m, world)].
+
+        Args:
+            imu_quat: (4,) wxyz world <- IMU. imu_rot: (3,3) the same as a matrix.
+            gyro: (3,) rad/s IMU frame. accel: (3,) m/s^2 specific force, IMU frame.
+            joint_pos: (n,) rad. joint_vel: (n,) rad/s or None (then differentiated).
+            dt_s: s. gravity: (3,) m/s^2 world.
+        """
+        kin, d = self.kin, self.data
+        w_body = self._r_root_imu @ gyro
+        qd = (joint_pos - self._prev_q) / dt_s if joint_vel is None else joint_vel
+        if self._fresh:
+            if joint_vel is None:
+                qd = np.zeros_like(joint_pos)
+            qdd, alpha = self._qdd.y, self._alpha.y
+            self._fresh = False
+        else:
+            qdd = self._qdd.update((qd - self._prev_qd) / dt_s, dt_s)
+            alpha = self._alpha.update((w_body - self._prev_w) / dt_s, dt_s)
+        self._prev_q[:] = joint_pos
+        self._prev_qd[:] = qd
+        self._prev_w[:] = w_body
+
+        v = kin.root_dofadr
+        mujoco.mju_mulQuat(self._root_quat, imu_quat, kin._root_from_imu_conj)
+        self._qpos_joints[kin._joint_index] = joint_pos
+        qvel, qacc = self._qvel, self._qacc
+        qvel[v + 3 : v + 6] = w_body
+        qvel[kin.joint_dofadr] = qd
+        r_root = imu_rot @ self._r_root_imu.T
+        # base-origin acceleration from the IMU's: a_o = a_imu - alpha x r - w x (w x r)
+        wx, wy, wz = (r_root @ w_body).tolist()
+        ax, ay, az = (r_root @ alpha).tolist()
+        rx, ry, rz = (r_root @ kin.imu_pos_in_root).tolist()  # IMU minus root origin
+        ux, uy, uz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx  # w x r
+        gx, gy, gz = (imu_rot @ accel + gravity).tolist()  # a_imu, world
+        qacc[v] = gx - (ay * rz - az * ry) - (wy * uz - wz * uy)
+        qacc[v + 1] = gy - (az * rx - ax * rz) - (wz * ux - wx * uz)
+        qacc[v + 2] = gz - (ax * ry - ay * rx) - (wx * uy - wy * ux)
+        qacc[v + 3 : v + 6] = alpha
+        qacc[kin.joint_dofadr] = qdd
+        mujoco.mj_inverse(self.model, d)
+        # root origin at 0: subtree_com is the CoM minus the root origin
+        return free_joint_wrench(self._qfrc[v : v + 6], r_root, self._com, out=self._target)
+
+
+def free_joint_wrench(
+    qfrc_free: np.ndarray, root_rot: np.ndarray, com_rel_root: np.ndarray,
+    out: np.ndarray | None = None,
+) -> np.ndarray:  # fmt: skip
+    """Wrench (6,) [force N world, moment N*m about the CoM, world axes] equivalent to the
+    six free-joint entries of a generalised force.
+
+    MuJoCo's free joint: DoFs 0-2 translate the body origin along the world axes (their
+    generalised force is the force in world axes), DoFs 3-5 rotate about the body origin
+    in the body frame (their generalised force is the moment about the body origin in
+    body axes).
+
+    Args:
+        qfrc_free: (6,) free-joint rows of e.g. ``qfrc_inverse``.
+        root_rot: (3,3) world <- free-joint body. com_rel_root: (3,) [m] CoM minus the
+            body origin, world axes.
+    """
+    t = np.zeros(6) if out is None else out
+    fx, fy, fz = qfrc_free[:3].tolist()
+    mx, my, mz = (root_rot @ qfrc_free[3:6]).tolist()  # about the body origin, world
+    cx, cy, cz = com_rel_root.tolist()
+    t[0], t[1], t[2] = fx, fy, fz
+    t[3] = mx - (cy * fz - cz * fy)
+    t[4] = my - (cz * fx - cx * fz)
+    t[5] = mz - (cx * fy - cy * fx)
+    return t

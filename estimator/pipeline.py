@@ -1,0 +1,297 @@
+"""The contact-force estimator: IMU + encoders -> foot wrenches, CoP, corner forces.
+
+Per sample: orientation (filter or known) -> ground wrench d (``m (c_ddot - g)`` from
+the accelerometer with ``H_dot = 0``, or inverse dynamics) -> foot poses relative to the
+CoM (forward kinematics) -> QP 1 (foot wrenches) -> CoP ``(-M_y/F_z, M_x/F_z)`` in the
+foot frame -> QP 2 per foot (corner normal forces) -> per-corner Kalman smoothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import warnings
+
+import mujoco
+import numpy as np
+
+from .config import EstimatorConfig
+from .constraints import foot_constraints
+from .dynamics import InverseDynamicsWrench
+from .errors import ConfigError, EstimatorWarning, ShapeError
+from .geometry import hull_halfplanes, project_into_hull
+from .kalman import CornerKalman
+from .orientation import MahonyFilter
+from .qp import SIDE, CornerForceQP, FootWrenchQP
+from .robot import MujocoKinematics, RobotDescription
+from .sample import Estimate, Sample
+from .solvers import make_solver
+
+
+class ContactForceEstimator:
+    """Estimates contact wrenches and corner normal forces from IMU + encoder samples.
+
+    Args:
+        robot: the :class:`RobotDescription` (mass, contact points, friction, gravity,
+            kinematics).
+        config: an :class:`EstimatorConfig`, e.g. ``EstimatorConfig.preset("paper")``
+            (the default).
+
+    Use :meth:`update` once per sample (in time order) and :meth:`reset` between runs.
+    Bad shapes raise :class:`~estimator.errors.ShapeError`. A sample holding NaN or inf
+    returns the previous estimate with ``found=False`` and leaves every filter state as
+    if the sample had never come. A failed QP (warned, never raised) also returns the
+    previous estimate with ``found=False``; the Kalman smoother is not advanced, the
+    orientation and differentiation filters (which the valid sample fed) are.
+    A flight phase (no foot flagged) gives zero wrenches, ``found=True`` and
+    ``reason="no foot in contact"``; a flagged foot the QP leaves unloaded gives zeros
+    for that foot and says so in ``reason``.
+    """
+
+    def __init__(self, robot: RobotDescription, config: EstimatorConfig | None = None) -> None:
+        self.robot = robot
+        self.config = cfg = config if config is not None else EstimatorConfig.preset("paper")
+        pts = robot.contact_points
+        self.n_corners = n = robot.n_corners
+        box = None
+        if cfg.symmetric_cop_box:
+            ext = pts.max(axis=(0, 1)) - pts.min(axis=(0, 1))
+            box = tuple(cfg.cop_box_size_m) if cfg.cop_box_size_m else (ext[0], ext[1])
+        if not np.allclose(pts[0], pts[1]):
+            raise ConfigError("QP 1 uses one constraint set: both feet need the same points")
+        rows = foot_constraints(pts[0], robot.friction, cfg.qp1_constraints, box)
+        self.qp1 = FootWrenchQP(
+            rows, cfg.qp1_weight, literal_cost=cfg.literal_cost,
+            swing_as_equalities=cfg.swing_as_equalities,
+        )  # fmt: skip
+        self.qp2 = CornerForceQP(pts, cfg.qp2_mode, cfg.qp2_weight)
+        self._hulls = []
+        for i in (0, 1):
+            normals, offsets = hull_halfplanes(pts[i])
+            self._hulls.append((normals, offsets, _hull_vertices(normals, offsets)))
+        self._hull_rows = [
+            [(float(a), float(b), float(o)) for (a, b), o in zip(h[0], h[1], strict=True)]
+            for h in self._hulls
+        ]
+        self.solver = make_solver(cfg.solver)
+        self.orientation = MahonyFilter(
+            cfg.mahony_kp, cfg.mahony_ki, float(np.linalg.norm(robot.gravity)),
+            cfg.mahony_accel_gate,
+        )  # fmt: skip
+        self.kalman = CornerKalman(2 * n, cfg.kalman_q, cfg.kalman_r, cfg.kalman_p0)
+        self.dynamics: InverseDynamicsWrench | None = None
+        if cfg.dynamics == "inverse-dynamics":
+            if not isinstance(robot.kinematics, MujocoKinematics):
+                raise ConfigError("dynamics='inverse-dynamics' needs MujocoKinematics")
+            self.dynamics = InverseDynamicsWrench(
+                robot.kinematics, cfg.joint_acc_cutoff_hz, cfg.angular_acc_cutoff_hz
+            )
+        self.n_joints = int(robot.kinematics.n_joints)
+        self._rot9 = np.empty(9)
+        self._quat = np.empty(4)
+        self._target = np.zeros(6)
+        self._force3 = self._target[:3]  # a view, written in place
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all filter state (orientation, differentiation, Kalman, last estimate)."""
+        self.orientation.reset()
+        self.kalman.reset()
+        if self.dynamics is not None:
+            self.dynamics.reset()
+        self.last = Estimate.zeros(self.n_corners)
+
+    # ------------------------------------------------------------------ update
+    def update(self, sample: Sample) -> Estimate:
+        """Estimate for one sample.
+
+        Args:
+            sample: a :class:`Sample` with ``joint_pos`` of shape (n_joints,).
+
+        Returns:
+            an :class:`Estimate` (shapes, frames, units documented there).
+
+        Raises:
+            ShapeError: the sample's joint arrays do not match the robot's joint count.
+        """
+        t0 = time.perf_counter()
+        nj = self.n_joints
+        if sample.joint_pos.shape != (nj,):
+            raise ShapeError("joint_pos", (nj,), sample.joint_pos.shape)
+        if not _finite(sample):
+            bad = sample.first_non_finite() or "values (sum overflows)"
+            return self._hold(f"non-finite {bad} in sample", t0)
+        cfg = self.config
+        quat = self._orientation(sample)
+        if quat is None:
+            return self._hold("no orientation in sample (orientation_source='known')", t0)
+        kin = self.robot.kinematics.forward(quat, sample.joint_pos)
+        target = self._target
+        if self.dynamics is None:  # m (c_ddot - g) = m R a_imu, H_dot = 0
+            mujoco.mju_rotVecQuat(self._force3, sample.accelerometer, quat)
+            self._force3 *= self.robot.mass
+        else:
+            mujoco.mju_quat2Mat(self._rot9, quat)
+            target[:] = self.dynamics.target(
+                quat, self._rot9.reshape(3, 3), sample.gyro, sample.accelerometer,
+                sample.joint_pos, sample.joint_vel, sample.dt_s, self.robot.gravity,
+            )  # fmt: skip
+        c = sample.contact
+        contact = (bool(c[0]), bool(c[1]))
+        n = self.n_corners
+        wrench_f = np.zeros((2, 6))  # foot-frame [F, M] per foot
+        cop = np.zeros(4)
+        corners = np.zeros(2 * n)
+        active: list[str] = []
+        violated: list[str] = []
+        solve_us = 0.0
+        reason = "ok"
+        if not (contact[0] or contact[1]):
+            reason = "no foot in contact"
+        else:
+            prob, feet = self.qp1.build(contact, kin.feet_pos_rel_com, kin.feet_rot, target)
+            if cfg.method == "pinv":
+                x = self.qp1.unconstrained(prob)
+            else:
+                res = self.solver.solve(prob)
+                solve_us += res.solve_time_us
+                if not res.found:
+                    return self._fail(f"QP 1 failed: {res.status}", t0)
+                x = res.x
+                idx = res.active.nonzero()[0]
+                if idx.size:
+                    active += [prob.names[j] for j in idx.tolist()]
+            loaded: list[int] = []
+            xs = x.tolist()
+            for k, i in enumerate(feet):
+                if not contact[i]:
+                    continue
+                w = xs[6 * k : 6 * k + 6]
+                wrench_f[i] = w
+                fz = w[2]
+                if cfg.method == "pinv":
+                    violated += self._violations(i, wrench_f[i])
+                if abs(fz) <= cfg.min_force_n:
+                    reason = f"{('right', 'left')[i]} foot flagged in contact but unloaded"
+                    continue
+                if cfg.paper_cop_sign:
+                    cop[2 * i], cop[2 * i + 1] = w[4] / fz, -w[3] / fz
+                else:
+                    cop[2 * i], cop[2 * i + 1] = -w[4] / fz, w[3] / fz
+                loaded.append(i)
+            if loaded and cfg.method == "pinv":
+                for i in loaded:
+                    f = self.qp2.pseudo_inverse(i, float(wrench_f[i, 2]), cop[2 * i : 2 * i + 2])
+                    corners[n * i : n * i + n] = f
+                    violated += [
+                        f"{SIDE[i]}.corner{j + 1}>=0"
+                        for j in np.flatnonzero(f < -cfg.violation_tol)
+                    ]
+            elif loaded:
+                feet2 = tuple(loaded)
+                cop2 = self._project(cop, loaded) if cfg.project_cop_into_hull else cop
+                prob2 = self.qp2.build(feet2, wrench_f[:, 2], cop2)
+                f = self.qp2.equality_solution(feet2) if cfg.qp2_fast_path else None
+                if f is None or min(f.tolist()) < 0.0:  # bounds matter: solve the QP
+                    res2 = self.solver.solve(prob2)
+                    solve_us += res2.solve_time_us
+                    if not res2.found:
+                        return self._fail(f"QP 2 failed: {res2.status}", t0)
+                    f = res2.x
+                    idx = res2.active.nonzero()[0]
+                    if idx.size:
+                        active += [prob2.names[j] for j in idx.tolist()]
+                if len(loaded) == 2:
+                    corners[:] = f
+                else:
+                    i = loaded[0]
+                    corners[n * i : n * i + n] = f
+        smoothed = self.kalman.update(corners)
+        # rows (R_i F_i)^T and (R_i M_i)^T in one call
+        world = np.matmul(wrench_f.reshape(2, 2, 3), kin.feet_rot.transpose(0, 2, 1))
+        est = Estimate(
+            force_in_world=world[:, 0], moment_in_world=world[:, 1],
+            force_in_foot=wrench_f[:, :3], moment_in_foot=wrench_f[:, 3:], cop_in_foot=cop,
+            corner_forces=corners, corner_forces_smoothed=smoothed.copy(),
+            contact=np.array(contact), target_wrench=target.copy(),
+            active_constraints=tuple(active), violated_constraints=tuple(violated),
+            found=True, reason=reason, solve_time_us=solve_us,
+            update_time_us=(time.perf_counter() - t0) * 1e6,
+        )  # fmt: skip
+        self.last = est
+        return est
+
+    # ----------------------------------------------------------------- helpers
+    def _orientation(self, sample: Sample) -> np.ndarray | None:
+        src = self.config.orientation_source
+        if src == "known" or (src == "auto" and sample.orientation is not None):
+            if sample.orientation is None:
+                return None
+            q = self._quat
+            q[:] = sample.orientation
+            norm = math.sqrt(float(q @ q))
+            if norm < 1e-9:
+                return None
+            q /= norm
+            return q
+        return self.orientation.update(sample.gyro, sample.accelerometer, sample.dt_s)
+
+    def _violations(self, i: int, w: np.ndarray) -> list[str]:
+        """QP 1 rows the foot-frame wrench ``w`` (6,) violates (pinv baseline only)."""
+        tol = self.config.violation_tol
+        rows = self.qp1.rows
+        g = rows.matrix @ w
+        out = [f"{SIDE[i]}.{rows.names[j]}" for j in np.flatnonzero(g > tol)]
+        normals, offsets, _ = self._hulls[i]
+        fz = float(w[2])
+        if fz > tol:
+            p = np.array([-w[4] / fz, w[3] / fz])
+            if np.any(normals @ p > offsets + tol):
+                out.append(f"{SIDE[i]}.cop_in_hull")
+        return out
+
+    def _project(self, cop: np.ndarray, feet: list[int]) -> np.ndarray:
+        """``cop`` (4,) with each listed foot's CoP moved into its contact hull."""
+        out = cop
+        for i in feet:
+            x, y = float(cop[2 * i]), float(cop[2 * i + 1])
+            if all(a * x + b * y <= o for a, b, o in self._hull_rows[i]):
+                continue
+            if out is cop:
+                out = cop.copy()
+            out[2 * i : 2 * i + 2] = project_into_hull(cop[2 * i : 2 * i + 2], *self._hulls[i])
+        return out
+
+    def _hold(self, reason: str, t0: float) -> Estimate:
+        """The previous estimate with ``found=False``; no state was touched."""
+        return dataclasses.replace(
+            self.last, found=False, reason=reason, solve_time_us=0.0,
+            update_time_us=(time.perf_counter() - t0) * 1e6,
+        )  # fmt: skip
+
+    def _fail(self, reason: str, t0: float) -> Estimate:
+        warnings.warn(f"estimator: {reason}; holding the previous estimate", EstimatorWarning,
+                      stacklevel=3)  # fmt: skip
+        return self._hold(reason, t0)
+
+
+def _finite(sample: Sample) -> bool:
+    """True if no used field holds NaN or inf (a sum of finite floats stays finite)."""
+    total = sum(sample.accelerometer.tolist()) + sum(sample.gyro.tolist())
+    total += sum(sample.joint_pos.tolist()) + sample.dt_s
+    if sample.joint_vel is not None:
+        total += sum(sample.joint_vel.tolist())
+    if sample.orientation is not None:
+        total += sum(sample.orientation.tolist())
+    return math.isfinite(total)
+
+
+def _hull_vertices(normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Vertices (k,2) of the polygon ``normals @ p <= offsets`` (edges in order)."""
+    k = len(offsets)
+    v = np.empty((k, 2))
+    for j in range(k):
+        a = np.array([normals[j - 1], normals[j]])
+        v[j] = np.linalg.solve(a, [offsets[j - 1], offsets[j]])
+    return v

@@ -1,0 +1,78 @@
+"""Observation wrappers: estimated or sensed foot forces appended to SuralpWalk-v0.
+
+Importing this package registers the three feedback conditions:
+
+| id | observation |
+|---|---|
+| ``SuralpWalk-v0`` | raw IMU + encoders (registered by ``suralp_env``) |
+| ``SuralpWalkEstimatedForces-v0`` | + corner forces and CoP from the estimator |
+| ``SuralpWalkSensedForces-v0`` | + the same from simulated corner force sensors |
+
+The two force conditions have identical layouts and bounds. Keyword arguments
+of `gymnasium.make` go to the env, except ``estimator_config`` (estimated) and
+``sensor_model`` (sensed), and ``include_contact`` (both).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+from gymnasium.envs.registration import register
+
+import suralp_env
+from wrappers.accuracy import ACCURACY_KEYS, EstimationAccuracy
+from wrappers.estimated import EstimatedForceObservation, suralp_robot_description
+from wrappers.features import cop_from_corner_forces
+from wrappers.sensed import ForceSensorModel, SensorFault, SensorForceObservation
+
+FEEDBACK_IDS = {
+    "none": "SuralpWalk-v0",
+    "estimated": "SuralpWalkEstimatedForces-v0",
+    "sensed": "SuralpWalkSensedForces-v0",
+}
+"""Env id of each feedback condition."""
+
+
+def make_estimated(
+    estimator_config="paper",
+    include_contact: bool = False,
+    smoothed=True,
+    track_accuracy: bool = True,
+    **env_kwargs,
+) -> gym.Env:
+    """SuralpWalk-v0 with `EstimatedForceObservation` (entry point of its id), and
+    `EstimationAccuracy` on top unless ``track_accuracy=False``."""
+    env = suralp_env.SuralpWalkEnv(**env_kwargs)
+    env = EstimatedForceObservation(
+        env, estimator_config, include_contact=include_contact, smoothed=smoothed
+    )
+    return EstimationAccuracy(env) if track_accuracy else env
+
+
+def make_sensed(
+    sensor_model: ForceSensorModel | None = None, include_contact: bool = False, **env_kwargs
+) -> gym.Env:
+    """SuralpWalk-v0 with `SensorForceObservation` (entry point of its id)."""
+    env = suralp_env.SuralpWalkEnv(**env_kwargs)
+    return SensorForceObservation(env, sensor_model, include_contact=include_contact)
+
+
+for _id, _entry in (
+    (FEEDBACK_IDS["estimated"], "wrappers:make_estimated"),
+    (FEEDBACK_IDS["sensed"], "wrappers:make_sensed"),
+):
+    if _id not in gym.registry:
+        register(id=_id, entry_point=_entry, max_episode_steps=suralp_env.PAPER_WALK_STEPS)
+
+__all__ = [
+    "ACCURACY_KEYS",
+    "FEEDBACK_IDS",
+    "EstimationAccuracy",
+    "EstimatedForceObservation",
+    "ForceSensorModel",
+    "SensorFault",
+    "SensorForceObservation",
+    "cop_from_corner_forces",
+    "make_estimated",
+    "make_sensed",
+    "suralp_robot_description",
+]

@@ -1,0 +1,98 @@
+"""`EstimationAccuracy`: the estimator's error against the truth, accumulated per episode."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from wrappers.features import cop_from_corner_forces
+
+ACCURACY_KEYS = (
+    "est_corner_rmse_n",
+    "est_corner_rmse_pct_mg",
+    "est_fz_rmse_right_n",
+    "est_fz_rmse_left_n",
+    "est_cop_rmse_ss_mm",
+    "est_failure_share",
+    "est_samples",
+)
+"""Scalar info keys (running values for the episode so far, at every step); pass them
+to ``stable_baselines3.common.monitor.Monitor(info_keywords=ACCURACY_KEYS)``."""
+
+
+class EstimationAccuracy(gym.Wrapper):
+    """Accumulates, over each episode, the error of an `EstimatedForceObservation`.
+
+    Every 1 kHz substep counts. Reported in every step's ``info`` as the episode's
+    running values (so the final step, however the episode ends, holds the
+    episode's figures), under `ACCURACY_KEYS`:
+
+    - ``est_corner_rmse_n``: RMSE over all corners and samples, N (and in % of m g);
+    - ``est_fz_rmse_right_n`` / ``_left_n``: RMSE of each foot's total normal force, N;
+    - ``est_cop_rmse_ss_mm``: CoP RMSE of the stance foot in planned single support
+      (where that foot carries load), mm;
+    - ``est_failure_share``: share of samples with ``found=False``;
+    - ``est_samples``: samples counted.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        inner = env.unwrapped
+        self.points = np.asarray(inner.robot.contact_points_in_foot, dtype=float)
+        self._zero()
+
+    def _zero(self) -> None:
+        self._sq_corner = 0.0
+        self._sq_fz = np.zeros(2)
+        self._sq_cop = 0.0
+        self._n = 0
+        self._n_cop = 0
+        self._failures = 0
+
+    def reset(self, **kwargs):
+        self._zero()
+        out = self.env.reset(**kwargs)
+        physics = self.env.unwrapped.physics  # mass is known after reset (payload)
+        self.mg = physics.total_mass * float(np.linalg.norm(physics.gravity))
+        return out
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if "estimated_corner_forces_substeps" in info:
+            est = info["estimated_corner_forces_substeps"]
+            true = info["truth"]["corner_forces"]
+            k = est.shape[0]
+            self._sq_corner += float(np.sum((est - true) ** 2))
+            n = self.points.shape[0]
+            fz_e = est.reshape(k, 2, n).sum(axis=2)
+            fz_t = true.reshape(k, 2, n).sum(axis=2)
+            self._sq_fz += np.sum((fz_e - fz_t) ** 2, axis=0)
+            phase = info["planned_phase"]
+            stance = np.where(phase == 1, 1, 0)  # LS: left foot (1) stands; RS: right (0)
+            ss = (phase != 0) & (fz_t[np.arange(k), stance] > 20.0)
+            if ss.any():
+                cop_e = cop_from_corner_forces(est[ss], self.points).reshape(-1, 2, 2)
+                cop_t = info["truth"]["cop_in_foot"][ss].reshape(-1, 2, 2)
+                idx = np.arange(ss.sum())
+                d = cop_e[idx, stance[ss]] - cop_t[idx, stance[ss]]
+                self._sq_cop += float(np.sum(d**2))
+                self._n_cop += int(ss.sum())
+            self._n += k
+            self._failures += int(info.get("estimator_failures", 0))
+        info.update(self.metrics())
+        return obs, reward, terminated, truncated, info
+
+    def metrics(self) -> dict[str, float]:
+        """The episode's figures so far (see the class docstring)."""
+        n = max(self._n, 1)
+        corner = float(np.sqrt(self._sq_corner / (n * 2 * self.points.shape[0])))
+        fz = np.sqrt(self._sq_fz / n)
+        return {
+            "est_corner_rmse_n": corner,
+            "est_corner_rmse_pct_mg": 100.0 * corner / self.mg,
+            "est_fz_rmse_right_n": float(fz[0]),
+            "est_fz_rmse_left_n": float(fz[1]),
+            "est_cop_rmse_ss_mm": 1e3 * float(np.sqrt(self._sq_cop / max(self._n_cop, 1))),
+            "est_failure_share": self._failures / n,
+            "est_samples": float(self._n),
+        }

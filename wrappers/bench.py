@@ -1,0 +1,70 @@
+"""Env steps/s with each force observation, as ratios to the bare env, in one run.
+
+    python -m wrappers.bench [--steps 500] [--preset paper]
+
+Times ``step()`` only (zero action), best of ``--repeats`` interleaved runs:
+the bare ``SuralpWalk-v0``, `SensorForceObservation` (realistic sensors) and
+`EstimatedForceObservation` with the estimator at 1 kHz on the default backend
+and on the persistent OSQP path. Target: the estimated-force env at >= 0.5x the
+bare env.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+
+import suralp_env
+from estimator import EstimatorConfig
+from wrappers import EstimatedForceObservation, SensorForceObservation
+
+
+def _sps(make, steps: int) -> float:
+    env = make()
+    env.reset(seed=0)
+    a = np.zeros(12, dtype=np.float32)
+    for _ in range(10):
+        env.step(a)
+    spent = 0.0
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        _, _, term, trunc, _ = env.step(a)
+        spent += time.perf_counter() - t0
+        if term or trunc:
+            env.reset()
+    return steps / spent
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--steps", type=int, default=500)
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--preset", default="paper")
+    args = ap.parse_args(argv)
+    cfg = EstimatorConfig.preset(args.preset)
+    variants = {
+        "bare SuralpWalk-v0": lambda: suralp_env.SuralpWalkEnv(),
+        "SensorForceObservation": lambda: SensorForceObservation(suralp_env.SuralpWalkEnv()),
+        f"EstimatedForceObservation ({args.preset}, {cfg.solver})": lambda: (
+            EstimatedForceObservation(suralp_env.SuralpWalkEnv(), cfg)
+        ),
+        f"EstimatedForceObservation ({args.preset}, osqp)": lambda: EstimatedForceObservation(
+            suralp_env.SuralpWalkEnv(), dataclasses.replace(cfg, solver="osqp")
+        ),
+    }
+    best = dict.fromkeys(variants, 0.0)
+    for _ in range(args.repeats):
+        for name, make in variants.items():
+            best[name] = max(best[name], _sps(make, args.steps))
+    bare = best["bare SuralpWalk-v0"]
+    print(f"{'env':48s} {'steps/s':>8s} {'ratio':>6s}")
+    for name, sps in best.items():
+        print(f"{name:48s} {sps:8.0f} {sps / bare:6.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

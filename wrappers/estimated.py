@@ -1,0 +1,104 @@
+"""`EstimatedForceObservation`: the paper's estimator run inside the rollout at 1 kHz."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+
+from estimator import ContactForceEstimator, EstimatorConfig, RobotDescription, Sample
+from suralp_env import constants as C
+from wrappers.base import ForceFeatureWrapper
+from wrappers.features import cop_from_corner_forces
+
+
+def suralp_robot_description(env: gym.Env) -> RobotDescription:
+    """The estimator's description of a SuralpWalk env's robot (from its MuJoCo model)."""
+    inner = env.unwrapped
+    return RobotDescription.from_mujoco(
+        inner.model,
+        root_joint=C.ROOT_JOINT,
+        joint_names=C.JOINT_NAMES,
+        imu_site=C.IMU_SITE,
+        foot_sites=tuple(C.sole_site(s) for s in C.SIDES),
+        contact_points_in_foot=np.asarray(inner.robot.contact_points_in_foot),
+        friction=inner.robot.friction,
+    )
+
+
+class EstimatedForceObservation(ForceFeatureWrapper):
+    """Appends corner forces and CoP estimated from the IMU and encoders alone.
+
+    The estimator runs on every 1 kHz substep sample of ``info["sensors"]`` with
+    the env's planned contact flags; the last substep's estimate is appended.
+
+    Args:
+        env: a ``SuralpWalk-v0`` env (possibly wrapped).
+        config: an `EstimatorConfig`, or a preset name ("paper", "full-dynamics", ...).
+        smoothed: append the Kalman-smoothed corner forces (the paper's output)
+            rather than QP 2's raw ones.
+        include_contact: also append the contact flags the estimator used.
+
+    Info keys added (last substep unless said): ``estimated_corner_forces`` (8,) N,
+    ``estimated_cop`` (4,) m, ``estimation_error_corner_forces`` (8,) N (estimate
+    minus truth), ``estimator_failures`` (int, substeps of this step with
+    ``found=False``: a NaN sample or a failed solve; the previous estimate was held),
+    ``estimator_reason`` (str, the last failure's reason, "ok" if none),
+    ``estimated_corner_forces_substeps`` (k, 8) N every substep.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        config: EstimatorConfig | str = "paper",
+        *,
+        smoothed: bool = True,
+        include_contact: bool = False,
+    ) -> None:
+        super().__init__(env, include_contact=include_contact)
+        cfg = EstimatorConfig.preset(config) if isinstance(config, str) else config
+        self.config = cfg
+        self.smoothed = smoothed
+        self.estimator = ContactForceEstimator(suralp_robot_description(env), cfg)
+        self.dt_s = env.unwrapped.robot.timestep_s
+        self.total_failures = 0
+
+    def _reset_source(self) -> None:
+        self.estimator.reset()
+        self.total_failures = 0
+
+    def _features(self, info):
+        s = info["sensors"]
+        planned = info["planned_contact"]
+        k = len(s["t_s"])
+        out = np.empty((k, 2 * self.n_corners))
+        failures, reason = 0, "ok"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # failures are counted in info instead
+            for i in range(k):
+                est = self.estimator.update(
+                    Sample(
+                        accelerometer=s["accelerometer"][i],
+                        gyro=s["gyro"][i],
+                        joint_pos=s["joint_pos"][i],
+                        joint_vel=s["joint_vel"][i],
+                        joint_effort=s["joint_effort"][i],
+                        contact=planned[i],
+                        dt_s=self.dt_s,
+                    )
+                )
+                out[i] = est.corner_forces_smoothed if self.smoothed else est.corner_forces
+                if not est.found:
+                    failures += 1
+                    reason = est.reason
+        self.total_failures += failures
+        forces = out[-1]
+        cop = cop_from_corner_forces(forces, self.points)
+        info["estimated_corner_forces"] = forces
+        info["estimated_cop"] = cop
+        info["estimated_corner_forces_substeps"] = out
+        info["estimation_error_corner_forces"] = forces - info["truth"]["corner_forces"][-1]
+        info["estimator_failures"] = failures
+        info["estimator_reason"] = reason
+        return forces, cop, est.contact

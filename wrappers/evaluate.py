@@ -1,0 +1,144 @@
+"""The estimator's accuracy inside rollouts, over seeded episodes.
+
+    python -m wrappers.evaluate --episodes 10 --preset paper --pushes 250 500 \
+        --payload 0 10 --friction 0.7 1.0 [--policy runs/x/model.zip]
+
+Runs the estimated-force env (`SuralpWalkEstimatedForces-v0` with
+`EstimationAccuracy`) for episodes seeded 0..N-1 with the given randomisation,
+driven by the scripted walker (zero action) or a stable-baselines3 policy, and
+prints one row per episode and the mean +- std of every `ACCURACY_KEYS` figure.
+``--json`` writes the rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import gymnasium as gym
+import numpy as np
+
+import wrappers
+from wrappers.accuracy import ACCURACY_KEYS
+
+
+def evaluate(
+    episodes: int,
+    preset: str = "paper",
+    policy=None,
+    seed0: int = 0,
+    **env_kwargs,
+) -> list[dict[str, float]]:
+    """Run ``episodes`` seeded episodes; return each episode's final accuracy figures.
+
+    Args:
+        policy: callable obs -> action, or None for zero action.
+        **env_kwargs: SuralpWalk-v0 keyword arguments (pushes, payload, friction...).
+    """
+    rows = []
+    for ep in range(episodes):
+        env = gym.make(wrappers.FEEDBACK_IDS["estimated"], estimator_config=preset, **env_kwargs)
+        obs, _ = env.reset(seed=seed0 + ep)
+        steps = 0
+        while True:
+            action = np.zeros(12, dtype=np.float32) if policy is None else policy(obs)
+            obs, _, term, trunc, info = env.step(action)
+            steps += 1
+            if term or trunc:
+                break
+        row = {k: float(info[k]) for k in ACCURACY_KEYS if k in info}
+        row.update(seed=seed0 + ep, steps=steps, fell=bool(info.get("fell", False)))
+        rows.append(row)
+        env.close()
+    return rows
+
+
+def sb3_policy(path: str, vecnormalize: str | None = None):
+    """A deterministic obs -> action callable from a saved stable-baselines3 model."""
+    from stable_baselines3 import PPO, SAC
+
+    model = None
+    for cls in (PPO, SAC):
+        try:
+            model = cls.load(path, device="cpu")
+            break
+        except Exception:  # noqa: BLE001 - try the next algorithm
+            continue
+    if model is None:
+        raise ValueError(f"{path} is not a PPO or SAC model")
+    norm = None
+    if vecnormalize:
+        import pickle
+
+        with open(vecnormalize, "rb") as f:
+            norm = pickle.load(f)
+
+    def act(obs):
+        o = norm.normalize_obs(obs) if norm is not None else obs
+        return model.predict(o, deterministic=True)[0]
+
+    return act
+
+
+def format_table(rows: list[dict]) -> str:
+    keys = ["seed", "steps", "fell", *[k for k in ACCURACY_KEYS if k in rows[0]]]
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for r in rows:
+        lines.append(
+            "| "
+            + " | ".join(f"{r[k]:.4g}" if isinstance(r[k], float) else str(r[k]) for k in keys)
+            + " |"
+        )
+    stats = []
+    for k in keys:
+        vals = np.array([float(r[k]) for r in rows])
+        stats.append(f"{vals.mean():.4g} +- {vals.std():.2g}" if k not in ("seed",) else "mean")
+    lines.append("| " + " | ".join(stats) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--preset", default="paper")
+    ap.add_argument("--seed", type=int, default=0, help="first episode seed")
+    ap.add_argument(
+        "--pushes",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="push magnitude range, N (one push every 2-4 s)",
+    )
+    ap.add_argument("--payload", type=float, nargs=2, metavar=("LO", "HI"), default=None)
+    ap.add_argument("--friction", type=float, nargs=2, metavar=("LO", "HI"), default=None)
+    ap.add_argument("--noisy-sensors", action="store_true", help="SensorNoise.realistic()")
+    ap.add_argument("--policy", default=None, help="stable-baselines3 model .zip")
+    ap.add_argument("--vecnormalize", default=None, help="VecNormalize statistics .pkl")
+    ap.add_argument("--max-steps", type=int, default=None, help="episode length cap")
+    ap.add_argument("--json", default=None, help="write the rows to this file")
+    args = ap.parse_args(argv)
+    import suralp_env
+
+    kw = {}
+    if args.pushes:
+        kw["push_force_range_n"] = tuple(args.pushes)
+    if args.payload:
+        kw["payload_mass_range_kg"] = tuple(args.payload)
+    if args.friction:
+        kw["friction_range"] = tuple(args.friction)
+    if args.noisy_sensors:
+        kw["sensor_noise"] = suralp_env.SensorNoise.realistic()
+    if args.max_steps:
+        kw["max_episode_steps"] = args.max_steps
+    policy = sb3_policy(args.policy, args.vecnormalize) if args.policy else None
+    rows = evaluate(args.episodes, args.preset, policy, args.seed, **kw)
+    print(format_table(rows))
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(rows, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
