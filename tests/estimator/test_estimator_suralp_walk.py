@@ -1,0 +1,58 @@
+"""The estimator on the scripted SURALP walk, against the simulator's truth.
+
+Bounds are set from the figures measured by ``python -m estimator.evaluate``
+(docs/results/estimator_accuracy.md) with some margin: paper corner RMSE 5.05%
+of mg, total F_z RMSE 16.3 N (paper) vs 5.1 N (full-dynamics), single-support
+CoP RMSE away from touchdowns 5.3 mm (paper) vs 2.5 mm (full-dynamics).
+"""
+
+import numpy as np
+import pytest
+
+from estimator import EstimatorConfig
+from estimator.evaluate import accuracy, after_touchdown_mask, run_variant, suralp_robot
+
+pytestmark = pytest.mark.slow
+MG = 114.0 * 9.81
+
+
+@pytest.fixture(scope="module")
+def outputs(paper_walk):
+    robot = suralp_robot(paper_walk.env)
+    return {
+        p: run_variant(robot, EstimatorConfig.preset(p), paper_walk)
+        for p in ("paper", "full-dynamics")
+    }
+
+
+def total_fz_rmse(out, rec):
+    err = out["corner_raw"].sum(axis=1) - rec.truth["corner_forces"].sum(axis=1)
+    return float(np.sqrt(np.mean(err**2)))
+
+
+def test_paper_preset_accuracy(outputs, paper_walk):
+    acc = accuracy(outputs["paper"], paper_walk, MG)
+    assert acc["corner_rmse_pct_mg_all"] < 6.0
+    assert acc["share_not_found"] == 0.0
+    assert acc["share_negative_force"] == 0.0 and acc["share_cop_outside_hull"] == 0.0
+    assert total_fz_rmse(outputs["paper"], paper_walk) < 0.02 * MG
+    # the paper's Figs. 6-7: the Kalman output starts from zero
+    assert np.all(outputs["paper"]["corner"][0] < 0.2 * outputs["paper"]["corner_raw"][0] + 1)
+
+
+def test_full_dynamics_beats_paper_on_what_it_models(outputs, paper_walk):
+    """Leg inertia and H_dot: the total ground force and the single-support CoP."""
+    paper, full = outputs["paper"], outputs["full-dynamics"]
+    assert total_fz_rmse(full, paper_walk) < 0.5 * total_fz_rmse(paper, paper_walk)
+    assert total_fz_rmse(full, paper_walk) < 0.006 * MG
+    a_paper = accuracy(paper, paper_walk, MG)
+    a_full = accuracy(full, paper_walk, MG)
+    assert a_full["cop_rmse_ss_mm_excl_td"] < 4.0
+    assert a_full["cop_rmse_ss_mm_excl_td"] < 0.7 * a_paper["cop_rmse_ss_mm_excl_td"]
+
+
+def test_touchdown_mask_covers_50_ms(paper_walk):
+    mask = after_touchdown_mask(paper_walk.true_contact, 0.001)
+    n_td = len(paper_walk.touchdowns(paper_walk.true_contact))
+    assert n_td >= 10
+    assert mask.sum() <= 50 * n_td
