@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 
+from .contact import ContactThresholds
 from .errors import ConfigError
 
 _CHOICES = {
-    "dynamics": ("com", "inverse-dynamics"),
+    "dynamics": ("com", "inverse-dynamics", "effort-aware"),
+    "contact_source": ("plan", "estimated"),
     "orientation_source": ("filter", "known", "auto"),
     "qp1_constraints": ("pyramid-cop", "cwc"),
     "qp2_mode": ("weighted", "scaled", "exact"),
@@ -21,8 +23,18 @@ class EstimatorConfig:
 
     Attributes:
         dynamics: ``"com"`` (paper: ``m (c_ddot - g)`` = mass times the accelerometer in
-            world axes, ``H_dot = 0``) or ``"inverse-dynamics"`` (floating-base inverse
-            dynamics, MuJoCo kinematics only).
+            world axes, ``H_dot = 0``), ``"inverse-dynamics"`` (floating-base inverse
+            dynamics, MuJoCo kinematics only) or ``"effort-aware"`` (inverse dynamics plus
+            the stance legs' joint-effort rows in one weighted least squares, ``effort.py``;
+            needs ``Sample.joint_effort``).
+        effort_sigma_nm, base_force_sigma_n, base_moment_sigma_nm: noise of the
+            effort rows [N*m] and of the free-joint force [N] / moment [N*m] rows, the
+            inverse row weights of the effort-aware least squares.
+        contact_source: ``"plan"`` (``Sample.contact``, the gait schedule) or
+            ``"estimated"`` (``contact.py``: effort-implied loads if the sample has
+            efforts, foot heights, the schedule as a prior).
+        contact_thresholds: a :class:`~estimator.contact.ContactThresholds` or None
+            (its defaults).
         orientation_source: ``"filter"`` (Mahony filter on gyro + accelerometer),
             ``"known"`` (``Sample.orientation``, required), ``"auto"`` (known if given).
         mahony_kp: [1/s], mahony_ki: [1/s^2] filter gains; mahony_accel_gate: relative
@@ -54,6 +66,11 @@ class EstimatorConfig:
     """
 
     dynamics: str = "com"
+    effort_sigma_nm: float = 2.0
+    base_force_sigma_n: float = 5.0
+    base_moment_sigma_nm: float = 2.0
+    contact_source: str = "plan"
+    contact_thresholds: ContactThresholds | None = None
     orientation_source: str = "filter"
     mahony_kp: float = 0.5
     mahony_ki: float = 0.01
@@ -97,6 +114,9 @@ class EstimatorConfig:
                 W = 0.01 I in both QPs, the paper's weighted QP 2, Kalman smoothing.
             ``"full-dynamics"``: floating-base inverse dynamics for the ground wrench,
                 W = 1e-4 I in QP 1, exact (unbiased) QP 2.
+            ``"effort-aware"``: full dynamics plus the joint-effort rows (beyond the
+                paper: resolves double support), estimated contacts, a lighter
+                Kalman smoothing (Q = 100 N^2).
         """
         if name not in PRESETS:
             raise ConfigError(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}")
@@ -111,4 +131,12 @@ PRESETS: dict[str, EstimatorConfig] = {
     "full-dynamics": EstimatorConfig(
         dynamics="inverse-dynamics", qp1_weight=1e-4, qp2_mode="exact", qp2_weight=0.01
     ),
+    "effort-aware": EstimatorConfig(
+        dynamics="effort-aware",
+        qp1_weight=1e-6,
+        qp2_mode="exact",
+        qp2_weight=0.01,
+        contact_source="estimated",
+        kalman_q=100.0,
+    ),  # fmt: skip
 }

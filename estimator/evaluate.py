@@ -46,8 +46,13 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "pinv-baseline": ("paper", dict(method="pinv")),
     "full-dynamics": ("full-dynamics", {}),
     "full-dynamics+cwc": ("full-dynamics", dict(qp1_constraints="cwc")),
+    "full-dynamics+est-contacts": ("full-dynamics", dict(contact_source="estimated")),
+    "effort-aware": ("effort-aware", {}),
+    "effort-aware/noiseless-efforts": ("effort-aware", dict(_efforts="true")),
+    "effort-aware/planned-contacts": ("effort-aware", dict(contact_source="plan")),
 }
-"""Evaluated variants: name -> (preset, config overrides)."""
+"""Evaluated variants: name -> (preset, config overrides). ``_efforts="true"`` feeds the
+true actuator torques instead of the env's motor-current reading."""
 
 DESCRIPTIONS = {
     "paper": "the paper's pipeline, corrected maths (factor 2, CoP sign, hull, swing dropped)",
@@ -58,6 +63,11 @@ DESCRIPTIONS = {
     "pinv-baseline": "pseudo-inverse of ref. [18]: both stages unconstrained",
     "full-dynamics": "floating-base inverse dynamics (leg inertia, H_dot), W = 1e-4 I, exact QP 2",
     "full-dynamics+cwc": "full-dynamics with the contact wrench cone",
+    "full-dynamics+est-contacts": "full-dynamics with estimated contacts (contact.py)",
+    "effort-aware": "full dynamics + the stance legs' joint-effort rows, estimated contacts, "
+    "realistic effort reading (3% gain, 2 N m Coulomb, 1 N m noise)",
+    "effort-aware/noiseless-efforts": "the same fed the true actuator torques",
+    "effort-aware/planned-contacts": "effort-aware with the planned schedule",
 }
 
 
@@ -76,11 +86,15 @@ def suralp_robot(env) -> RobotDescription:
     )
 
 
-def run_variant(robot: RobotDescription, cfg: EstimatorConfig, rec, contact=None) -> dict:
+def run_variant(
+    robot: RobotDescription, cfg: EstimatorConfig, rec, contact=None, efforts=None
+) -> dict:
     """Run ``cfg`` over every sample of a `WalkRecord`; stacked outputs.
 
     Args:
         contact: (n, 2) bool contact flags to use; default the planned schedule.
+        efforts: (n, 12) joint efforts to feed [N*m]; default the env's reading
+            (``sensors["joint_effort"]``, through its `EffortModel`).
 
     Returns:
         dict of corner (n, 2k) smoothed, corner_raw (n, 2k), cop (n, 4), found (n,),
@@ -89,6 +103,7 @@ def run_variant(robot: RobotDescription, cfg: EstimatorConfig, rec, contact=None
     s = rec.sensors
     n = len(s["t_s"])
     contact = rec.planned_contact if contact is None else contact
+    efforts = s["joint_effort"] if efforts is None else efforts
     dt = float(rec.t_s[1] - rec.t_s[0])
     est = ContactForceEstimator(robot, cfg)
     k2 = 2 * robot.n_corners
@@ -100,6 +115,7 @@ def run_variant(robot: RobotDescription, cfg: EstimatorConfig, rec, contact=None
         "neg_force": np.zeros(n, dtype=bool),
         "cop_outside": np.zeros(n, dtype=bool),
         "update_us": np.zeros(n),
+        "contact_used": np.zeros((n, 2), dtype=bool),
     }
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -110,7 +126,7 @@ def run_variant(robot: RobotDescription, cfg: EstimatorConfig, rec, contact=None
                     gyro=s["gyro"][i],
                     joint_pos=s["joint_pos"][i],
                     joint_vel=s["joint_vel"][i],
-                    joint_effort=s["joint_effort"][i],
+                    joint_effort=efforts[i],
                     contact=contact[i],
                     dt_s=dt,
                 )
@@ -123,6 +139,7 @@ def run_variant(robot: RobotDescription, cfg: EstimatorConfig, rec, contact=None
             out["neg_force"][i] = any(">=0" in c for c in v)
             out["cop_outside"][i] = any("hull" in c or "cop" in c for c in v)
             out["update_us"][i] = e.update_time_us
+            out["contact_used"][i] = e.contact
     return out
 
 
@@ -257,7 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated names")
     ap.add_argument("--noise", action="store_true", help="realistic IMU and encoder noise")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--plots", default="paper,full-dynamics", help="variants to plot")
+    ap.add_argument("--plots", default="paper,full-dynamics,effort-aware",
+                    help="variants to plot")  # fmt: skip
     ap.add_argument("--max-steps", type=int, default=None, help="shorter walk (env steps)")
     args = ap.parse_args(argv)
     import suralp_env
@@ -280,9 +298,11 @@ def main(argv: list[str] | None = None) -> int:
     results = {}
     for name in names:
         preset, overrides = VARIANTS[name]
+        overrides = dict(overrides)
+        efforts = rec.truth["joint_effort"] if overrides.pop("_efforts", "") == "true" else None
         cfg = dataclasses.replace(EstimatorConfig.preset(preset), **overrides)
         t0 = time.perf_counter()
-        out = run_variant(robot, cfg, rec)
+        out = run_variant(robot, cfg, rec, efforts=efforts)
         results[name] = accuracy(out, rec, mg)
         print(f"{name:22s} corner RMSE {results[name]['corner_rmse_pct_mg_all']:5.2f}% mg, "
               f"CoP SS {results[name]['cop_rmse_ss_mm_all']:5.1f} mm "
@@ -293,8 +313,8 @@ def main(argv: list[str] | None = None) -> int:
     header = (f"# Estimator accuracy on the scripted SURALP walk"
               f"{' (realistic IMU/encoder noise)' if args.noise else ' (noiseless sensors)'}\n\n"
               f"Seed {args.seed}, {len(rec.t_s)} samples at 1 kHz, m g = {mg:.0f} N. "
-              "Contact flags: the planned schedule. 'excl. TD': without the 50 ms after "
-              "each true touchdown.")  # fmt: skip
+              "Contact flags: the planned schedule unless the variant says otherwise. "
+              "'excl. TD': without the 50 ms after each true touchdown.")  # fmt: skip
     (folder / f"estimator_accuracy{tag}.md").write_text(markdown_table(results, cmd, header))
     (folder / f"estimator_accuracy{tag}.json").write_text(json.dumps(results, indent=2))
     print(f"wrote {folder}/estimator_accuracy{tag}.md")

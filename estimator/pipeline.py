@@ -18,7 +18,9 @@ import numpy as np
 
 from .config import EstimatorConfig
 from .constraints import foot_constraints
+from .contact import ContactEstimator
 from .dynamics import InverseDynamicsWrench
+from .effort import EffortRows
 from .errors import ConfigError, EstimatorWarning, ShapeError
 from .geometry import hull_halfplanes, project_into_hull
 from .kalman import CornerKalman
@@ -81,12 +83,19 @@ class ContactForceEstimator:
         )  # fmt: skip
         self.kalman = CornerKalman(2 * n, cfg.kalman_q, cfg.kalman_r, cfg.kalman_p0)
         self.dynamics: InverseDynamicsWrench | None = None
-        if cfg.dynamics == "inverse-dynamics":
-            if not isinstance(robot.kinematics, MujocoKinematics):
-                raise ConfigError("dynamics='inverse-dynamics' needs MujocoKinematics")
+        self.effort_rows: EffortRows | None = None
+        needs_id = cfg.dynamics != "com" or cfg.contact_source == "estimated"
+        if needs_id and isinstance(robot.kinematics, MujocoKinematics):
             self.dynamics = InverseDynamicsWrench(
                 robot.kinematics, cfg.joint_acc_cutoff_hz, cfg.angular_acc_cutoff_hz
             )
+            self.effort_rows = EffortRows(
+                self.dynamics, cfg.base_force_sigma_n, cfg.base_moment_sigma_nm,
+                cfg.effort_sigma_nm,
+            )  # fmt: skip
+        elif cfg.dynamics != "com":
+            raise ConfigError(f"dynamics={cfg.dynamics!r} needs MujocoKinematics")
+        self.contact_estimator = ContactEstimator(pts, cfg.contact_thresholds)
         self.n_joints = int(robot.kinematics.n_joints)
         self._rot9 = np.empty(9)
         self._quat = np.empty(4)
@@ -98,6 +107,7 @@ class ContactForceEstimator:
         """Forget all filter state (orientation, differentiation, Kalman, last estimate)."""
         self.orientation.reset()
         self.kalman.reset()
+        self.contact_estimator.reset()
         if self.dynamics is not None:
             self.dynamics.reset()
         self.last = Estimate.zeros(self.n_corners)
@@ -126,18 +136,33 @@ class ContactForceEstimator:
         quat = self._orientation(sample)
         if quat is None:
             return self._hold("no orientation in sample (orientation_source='known')", t0)
+        efforts = sample.joint_effort
+        if cfg.dynamics == "effort-aware" and efforts is None:
+            return self._hold("dynamics='effort-aware' needs joint_effort in the sample", t0)
         kin = self.robot.kinematics.forward(quat, sample.joint_pos)
         target = self._target
-        if self.dynamics is None:  # m (c_ddot - g) = m R a_imu, H_dot = 0
-            mujoco.mju_rotVecQuat(self._force3, sample.accelerometer, quat)
-            self._force3 *= self.robot.mass
-        else:
+        if self.dynamics is not None:
             mujoco.mju_quat2Mat(self._rot9, quat)
-            target[:] = self.dynamics.target(
+            id_target = self.dynamics.target(
                 quat, self._rot9.reshape(3, 3), sample.gyro, sample.accelerometer,
                 sample.joint_pos, sample.joint_vel, sample.dt_s, self.robot.gravity,
             )  # fmt: skip
+        if cfg.dynamics == "com":  # m (c_ddot - g) = m R a_imu, H_dot = 0
+            mujoco.mju_rotVecQuat(self._force3, sample.accelerometer, quat)
+            self._force3 *= self.robot.mass
+            target[3:] = 0.0
+        else:
+            target[:] = id_target
+        rows = None
+        if self.effort_rows is not None and efforts is not None:
+            rows = self.effort_rows.build(efforts)
         c = sample.contact
+        if cfg.contact_source == "estimated":
+            leg_fz = self.effort_rows.leg_wrenches()[:, 2] if rows is not None else None
+            heights = self.contact_estimator.lowest_point_heights(
+                kin.feet_pos_rel_com, kin.feet_rot
+            )
+            c = self.contact_estimator.update(leg_fz, heights, c)
         contact = (bool(c[0]), bool(c[1]))
         n = self.n_corners
         wrench_f = np.zeros((2, 6))  # foot-frame [F, M] per foot
@@ -150,7 +175,10 @@ class ContactForceEstimator:
         if not (contact[0] or contact[1]):
             reason = "no foot in contact"
         else:
-            prob, feet = self.qp1.build(contact, kin.feet_pos_rel_com, kin.feet_rot, target)
+            if cfg.dynamics == "effort-aware":
+                prob, feet = self.qp1.build_from_rows(contact, *rows)
+            else:
+                prob, feet = self.qp1.build(contact, kin.feet_pos_rel_com, kin.feet_rot, target)
             if cfg.method == "pinv":
                 x = self.qp1.unconstrained(prob)
             else:

@@ -171,6 +171,30 @@ class FootWrenchQP:
         prob.q *= -self.linear_factor
         return prob, feet
 
+    def build_from_rows(
+        self, contact: tuple[bool, bool], g: np.ndarray, b: np.ndarray
+    ) -> tuple[QuadraticProblem, tuple[int, ...]]:
+        """Fill QP 1 from generic weighted rows instead of the centroidal ones.
+
+        Minimises ``||sum_i g_i w_i - b||^2 + w ||N||^2`` over the foot-frame wrenches
+        ``w_i`` of the feet in contact, with the same constraint rows as `build`
+        (the effort-aware variant, ``effort.py``).
+
+        Args:
+            contact: (right, left) flags, at least one True.
+            g: (2, m, 6) per foot the (already weighted) columns of its wrench.
+            b: (m,) the (already weighted) right-hand side.
+        """
+        entry = self._cache.get(contact)
+        prob, feet, _, diag = entry if entry is not None else self._make(contact)
+        c = np.concatenate([g[i] for i in feet], axis=1)
+        np.matmul(c.T, c, out=prob.P)
+        diag += self.weight
+        prob.P *= 2.0
+        np.matmul(b, c, out=prob.q)
+        prob.q *= -self.linear_factor
+        return prob, feet
+
     @staticmethod
     def unconstrained(prob: QuadraticProblem) -> np.ndarray:
         """Minimiser (n,) of the cost alone (the pseudo-inverse baseline)."""

@@ -1,0 +1,119 @@
+"""Contact-state estimation from what a robot without force sensors has.
+
+Per foot, three kinds of evidence:
+
+- the effort-implied normal force (``effort.EffortRows.leg_wrenches``): the load
+  each leg's joint efforts say its foot carries, with no contact assumption;
+- kinematics: the height of the foot's lowest contact point above the other
+  foot's (world axes, from the orientation filter and the encoders);
+- the planned schedule, as a prior that moves the force thresholds.
+
+A foot switches on when its implied force rises above ``on`` and its lowest point
+is within ``max_height_m`` of the other foot's; it switches off when the force
+falls below ``off`` or the foot rises above ``max_height_m``; ``on``/``off`` are
+the ``*_planned`` thresholds while the plan says the foot is down and the
+``*_unplanned`` ones while it says the foot swings (hysteresis with a prior).
+Without efforts, kinematics alone decides: on below ``touch_height_m``, off above
+``max_height_m``, the plan breaking ties while both feet are low.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class ContactThresholds:
+    """Thresholds of `ContactEstimator` (N and m).
+
+    Defaults: above the effort-implied force noise of a swinging foot with the
+    realistic effort model (1st-99th percentile -55..+57 N on the scripted walk).
+
+    Attributes:
+        on_planned_n, off_planned_n: force hysteresis while the plan says "down".
+        on_unplanned_n, off_unplanned_n: the same while the plan says "swing".
+        max_height_m: a foot whose lowest point is this far above the other foot's
+            is in the air, whatever the forces say.
+        touch_height_m: kinematics-only mode: a foot this low touches.
+    """
+
+    on_planned_n: float = 60.0
+    off_planned_n: float = 30.0
+    on_unplanned_n: float = 80.0
+    off_unplanned_n: float = 40.0
+    max_height_m: float = 0.02
+    touch_height_m: float = 0.003
+
+    def __post_init__(self) -> None:
+        if not (self.off_planned_n < self.on_planned_n and
+                self.off_unplanned_n < self.on_unplanned_n):  # fmt: skip
+            raise ConfigError("contact thresholds: each 'off' must be below its 'on'")
+        if not 0 < self.touch_height_m < self.max_height_m:
+            raise ConfigError("contact thresholds: need 0 < touch_height_m < max_height_m")
+
+
+class ContactEstimator:
+    """Per-foot contact flags [right, left] from implied forces, kinematics and the plan."""
+
+    def __init__(self, points: np.ndarray, thresholds: ContactThresholds | None = None) -> None:
+        self.points = np.asarray(points, dtype=float)  # (2, n, 2) foot-frame points
+        self.th = thresholds or ContactThresholds()
+        self.state = np.zeros(2, dtype=bool)
+        self._fresh = True
+
+    def reset(self) -> None:
+        self._fresh = True
+        self.state[:] = False
+
+    def lowest_point_heights(self, feet_pos: np.ndarray, feet_rot: np.ndarray) -> np.ndarray:
+        """(2,) height of each foot's lowest contact point above the other foot's [m].
+
+        Args:
+            feet_pos: (2, 3) foot origins (any common origin), world axes [m].
+            feet_rot: (2, 3, 3) world <- foot rotations.
+        """
+        z = np.empty(2)
+        for i in range(2):
+            r = feet_rot[i]
+            zs = feet_pos[i, 2] + self.points[i] @ r[2, :2]  # world z of each point
+            z[i] = zs.min()
+        return z - z[::-1]
+
+    def update(
+        self, leg_fz: np.ndarray | None, heights: np.ndarray, planned: np.ndarray
+    ) -> np.ndarray:
+        """Contact flags (2,) bool for one sample.
+
+        Args:
+            leg_fz: (2,) effort-implied normal force per foot [N], or None.
+            heights: (2,) from `lowest_point_heights` [m].
+            planned: (2,) bool planned contact.
+        """
+        th, s = self.th, self.state
+        if self._fresh:
+            s[:] = planned
+            self._fresh = False
+        for i in range(2):
+            high = heights[i] > th.max_height_m
+            if leg_fz is None:
+                if high:
+                    s[i] = False
+                elif heights[i] < th.touch_height_m:
+                    s[i] = True
+                else:
+                    s[i] = s[i] if heights[1 - i] > th.touch_height_m else bool(planned[i])
+                continue
+            on, off = ((th.on_planned_n, th.off_planned_n) if planned[i]
+                       else (th.on_unplanned_n, th.off_unplanned_n))  # fmt: skip
+            if high or leg_fz[i] < off:
+                s[i] = False
+            elif leg_fz[i] > on:
+                s[i] = True
+        if not s.any():  # walking: some foot is down; keep the more loaded / lower one
+            i = int(np.argmax(leg_fz)) if leg_fz is not None else int(np.argmin(heights))
+            s[i] = True
+        return s.copy()
