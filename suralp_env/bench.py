@@ -17,9 +17,13 @@ import gymnasium as gym
 import numpy as np
 
 
-def steps_per_second(env_id: str, steps: int, seed: int = 0, **kwargs) -> float:
-    """Env steps per second of ``env_id`` under zero action, time inside step() only."""
-    env = gym.make(env_id, **kwargs)
+def steps_per_second(env: str | gym.Env, steps: int, seed: int = 0, **kwargs) -> float:
+    """Env steps per second under zero action, time inside step() only.
+
+    Args:
+        env: an env id (made with ``kwargs``) or an env instance (closed afterwards).
+    """
+    env = gym.make(env, **kwargs) if isinstance(env, str) else env
     env.reset(seed=seed)
     action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
     for _ in range(20):  # warm up caches

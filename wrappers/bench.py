@@ -13,29 +13,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
-
-import numpy as np
 
 import suralp_env
 from estimator import EstimatorConfig
+from suralp_env.bench import steps_per_second
 from wrappers import EstimatedForceObservation, SensorForceObservation
-
-
-def _sps(make, steps: int) -> float:
-    env = make()
-    env.reset(seed=0)
-    a = np.zeros(12, dtype=np.float32)
-    for _ in range(10):
-        env.step(a)
-    spent = 0.0
-    for _ in range(steps):
-        t0 = time.perf_counter()
-        _, _, term, trunc, _ = env.step(a)
-        spent += time.perf_counter() - t0
-        if term or trunc:
-            env.reset()
-    return steps / spent
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     best = dict.fromkeys(variants, 0.0)
     for _ in range(args.repeats):
         for name, make in variants.items():
-            best[name] = max(best[name], _sps(make, args.steps))
+            best[name] = max(best[name], steps_per_second(make(), args.steps))
     bare = best["bare SuralpWalk-v0"]
     print(f"{'env':48s} {'steps/s':>8s} {'ratio':>6s}")
     for name, sps in best.items():

@@ -8,23 +8,14 @@ import gymnasium as gym
 import numpy as np
 
 from estimator import ContactForceEstimator, EstimatorConfig, RobotDescription, Sample
-from suralp_env import constants as C
+from estimator.evaluate import suralp_robot
 from wrappers.base import ForceFeatureWrapper
 from wrappers.features import cop_from_corner_forces
 
 
 def suralp_robot_description(env: gym.Env) -> RobotDescription:
     """The estimator's description of a SuralpWalk env's robot (from its MuJoCo model)."""
-    inner = env.unwrapped
-    return RobotDescription.from_mujoco(
-        inner.model,
-        root_joint=C.ROOT_JOINT,
-        joint_names=C.JOINT_NAMES,
-        imu_site=C.IMU_SITE,
-        foot_sites=tuple(C.sole_site(s) for s in C.SIDES),
-        contact_points_in_foot=np.asarray(inner.robot.contact_points_in_foot),
-        friction=inner.robot.friction,
-    )
+    return suralp_robot(env.unwrapped)
 
 
 class EstimatedForceObservation(ForceFeatureWrapper):
