@@ -52,6 +52,9 @@ class EstimatorConfig:
         qp2_mode: ``"weighted"`` (paper), ``"scaled"`` or ``"exact"`` (correction 7).
         qp2_weight: w of QP 2.
         project_cop_into_hull: move a CoP outside the contact hull onto it before QP 2.
+        ds_com_share_weight: the paper's suggestion for the DS/SS transitions: in double
+            support, a prior that the vertical load splits as the CoM's ground
+            projection lies between the feet (0: off). Centroidal QP 1 only.
         qp2_fast_path: try QP 2's equality-constrained minimiser first (one precomputed
             linear map); if no corner force is negative it is the QP's exact solution,
             else the solver runs.
@@ -85,6 +88,7 @@ class EstimatorConfig:
     qp2_mode: str = "weighted"
     qp2_weight: float = 0.01
     project_cop_into_hull: bool = True
+    ds_com_share_weight: float = 0.0
     qp2_fast_path: bool = True
     method: str = "qp"
     solver: str = "daqp"

@@ -43,6 +43,7 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     ),  # fmt: skip
     "paper+unbiased-qp2": ("paper", dict(qp2_mode="exact")),
     "paper+cwc": ("paper", dict(qp1_constraints="cwc")),
+    "paper+com-share": ("paper", dict(ds_com_share_weight=0.1)),
     "pinv-baseline": ("paper", dict(method="pinv")),
     "full-dynamics": ("full-dynamics", {}),
     "full-dynamics+cwc": ("full-dynamics", dict(qp1_constraints="cwc")),
@@ -60,6 +61,8 @@ DESCRIPTIONS = {
     "swing zeroed by equalities",
     "paper+unbiased-qp2": "paper, QP 2 reproducing F_z and the CoP exactly (item 7)",
     "paper+cwc": "paper, full contact wrench cone instead of pyramid + CoP box",
+    "paper+com-share": "paper, DS load split drawn toward the CoM's position between the "
+    "feet (the paper's suggestion; weight 0.1)",
     "pinv-baseline": "pseudo-inverse of ref. [18]: both stages unconstrained",
     "full-dynamics": "floating-base inverse dynamics (leg inertia, H_dot), W = 1e-4 I, exact QP 2",
     "full-dynamics+cwc": "full-dynamics with the contact wrench cone",

@@ -178,7 +178,15 @@ class ContactForceEstimator:
             if cfg.dynamics == "effort-aware":
                 prob, feet = self.qp1.build_from_rows(contact, *rows)
             else:
-                prob, feet = self.qp1.build(contact, kin.feet_pos_rel_com, kin.feet_rot, target)
+                share = (
+                    _com_share_left(kin.feet_pos_rel_com)
+                    if cfg.ds_com_share_weight > 0 and contact == (True, True)
+                    else None
+                )
+                prob, feet = self.qp1.build(
+                    contact, kin.feet_pos_rel_com, kin.feet_rot, target, share,
+                    cfg.ds_com_share_weight,
+                )  # fmt: skip
             if cfg.method == "pinv":
                 x = self.qp1.unconstrained(prob)
             else:
@@ -302,6 +310,15 @@ class ContactForceEstimator:
         warnings.warn(f"estimator: {reason}; holding the previous estimate", EstimatorWarning,
                       stacklevel=3)  # fmt: skip
         return self._hold(reason, t0)
+
+
+def _com_share_left(feet_pos_rel_com: np.ndarray) -> float:
+    """Share of the load on the left foot implied by where the CoM's ground projection
+    lies on the segment from the right foot origin (0) to the left one (1)."""
+    r = feet_pos_rel_com[0, :2]
+    d = feet_pos_rel_com[1, :2] - r
+    den = float(d @ d)
+    return 0.5 if den < 1e-12 else min(max(float(-r @ d) / den, 0.0), 1.0)
 
 
 def _finite(sample: Sample) -> bool:

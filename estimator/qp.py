@@ -135,6 +135,8 @@ class FootWrenchQP:
         feet_pos_rel_com: np.ndarray,
         feet_rot: np.ndarray,
         target: np.ndarray,
+        share_left: float | None = None,
+        share_weight: float = 0.0,
     ) -> tuple[QuadraticProblem, tuple[int, ...]]:
         """Fill QP 1 for one sample.
 
@@ -143,6 +145,10 @@ class FootWrenchQP:
             feet_pos_rel_com: (2,3) [m] foot origins minus CoM, world axes.
             feet_rot: (2,3,3) world <- foot rotations.
             target: (6,) d = [m (c_ddot - g) (N), H_dot about the CoM (N*m)], world.
+            share_left: in double support, a prior share of the vertical load on the
+                left foot (the paper's suggestion: from the CoM position between the
+                feet); adds ``share_weight * (s F_zR - (1 - s) F_zL)^2`` to the cost.
+            share_weight: weight of that prior [1/N^2 relative to the wrench rows].
 
         Returns:
             the problem (variables: foot-frame ``[F, M]`` per foot) and its feet.
@@ -165,6 +171,12 @@ class FootWrenchQP:
             rows[5] += [x * r1[0] - y * r0[0], x * r1[1] - y * r0[1], x * r1[2] - y * r0[2]] + r2
         c = np.array(rows)
         np.matmul(c.T, c, out=prob.P)
+        if share_left is not None and share_weight > 0 and feet == (0, 1):
+            # world F_z of foot i is row 2 of R_i times its foot-frame force
+            a = np.zeros(12)
+            a[0:3] = share_left * feet_rot[0][2]
+            a[6:9] = -(1.0 - share_left) * feet_rot[1][2]
+            prob.P += share_weight * np.outer(a, a)
         diag += self.weight
         prob.P *= 2.0
         np.matmul(target, c, out=prob.q)

@@ -56,3 +56,21 @@ def test_touchdown_mask_covers_50_ms(paper_walk):
     n_td = len(paper_walk.touchdowns(paper_walk.true_contact))
     assert n_td >= 10
     assert mask.sum() <= 50 * n_td
+
+
+def test_com_share_prior(paper_walk):
+    """The paper's suggestion: the CoM between the feet sets the DS split prior."""
+    from estimator.pipeline import _com_share_left
+
+    feet = np.array([[0.0, -0.09, -0.7], [0.0, 0.09, -0.7]])  # CoM midway
+    assert _com_share_left(feet) == pytest.approx(0.5)
+    assert _com_share_left(feet - [0, -0.09, 0]) == pytest.approx(0.0)  # above the right
+    assert _com_share_left(feet - [0, 0.2, 0]) == 1.0  # beyond the left foot: clipped
+    robot = suralp_robot(paper_walk.env)
+    base = run_variant(robot, EstimatorConfig.preset("paper"), paper_walk)
+    prior = run_variant(robot, EstimatorConfig.preset("paper", ds_com_share_weight=0.1),
+                        paper_walk)  # fmt: skip
+    a0, a1 = accuracy(base, paper_walk, MG), accuracy(prior, paper_walk, MG)
+    # measured: double-support corner RMSE 68.8 -> 64.6 N; single support unchanged
+    assert a1["corner_rmse_n_ds"] < a0["corner_rmse_n_ds"] - 2.0
+    assert a1["corner_rmse_n_ss"] == pytest.approx(a0["corner_rmse_n_ss"], rel=0.01)
