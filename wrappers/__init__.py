@@ -21,6 +21,8 @@ from gymnasium.envs.registration import register
 import suralp_env
 from wrappers.accuracy import ACCURACY_KEYS, EstimationAccuracy
 from wrappers.estimated import EstimatedForceObservation, suralp_robot_description
+from wrappers.fault_tolerant import FaultTolerantForceObservation
+from wrappers.faults import FaultMonitor, FaultMonitorConfig
 from wrappers.features import cop_from_corner_forces
 from wrappers.sensed import ForceSensorModel, SensorFault, SensorForceObservation
 
@@ -67,6 +69,9 @@ __all__ = [
     "ACCURACY_KEYS",
     "FEEDBACK_IDS",
     "EstimationAccuracy",
+    "FaultMonitor",
+    "FaultMonitorConfig",
+    "FaultTolerantForceObservation",
     "EstimatedForceObservation",
     "ForceSensorModel",
     "SensorFault",

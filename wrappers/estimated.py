@@ -60,6 +60,15 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         self.total_failures = 0
 
     def _features(self, info):
+        return self.estimate_substeps(info)
+
+    def estimate_substeps(self, info: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Run the estimator on every substep sample of a step's ``info``.
+
+        Adds the info keys listed in the class docstring and returns the last
+        substep's (corner forces (8,) N, CoP (4,) m, contact flags used (2,) bool).
+        Other wrappers that need the estimate (fault monitoring) call this.
+        """
         s = info["sensors"]
         planned = info["planned_contact"]
         k = len(s["t_s"])
