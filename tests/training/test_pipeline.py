@@ -1,0 +1,127 @@
+"""End to end: `training.compare` with a tiny budget, all three conditions, no Ray."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from training import compare
+from training.config import load_saved_config
+from training.envs import make_env
+from training.evaluate import load_run
+from training.train import RUN_FILES
+
+TINY = [
+    "--steps",
+    "256",
+    "--test-episodes",
+    "1",
+    "--video-steps",
+    "20",
+    "--no-ray",
+    "hyperparams.n_steps=64",
+    "hyperparams.batch_size=64",
+    "eval.freq=128",
+    "eval.episodes=1",
+    "task.max_episode_steps=60",
+    "vec_env=dummy",
+]
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare")
+    assert compare.main(["--preset", "quick", "--out", str(out), *TINY]) == 0
+    return out
+
+
+def test_run_folders_hold_everything(report):
+    for fb in ("none", "estimated", "sensed"):
+        run = report / "runs" / f"ppo-{fb}-s0"
+        for name in RUN_FILES:
+            assert (run / name).is_file(), f"{run} lacks {name}"
+        assert any((run / "tb").rglob("events.out.tfevents.*"))
+        cfg, meta = load_saved_config(run / "config.yml")
+        assert meta == {"feedback": fb, "seed": 0}
+        assert cfg.n_timesteps == 256 and cfg.hyperparams.n_steps == 64
+        assert "--feedback " + fb in (run / "command.txt").read_text()
+        evals = np.load(run / "evaluations.npz")
+        assert len(evals["timesteps"]) >= 1 and evals["falls"].shape == evals["results"].shape
+
+
+def test_table_and_report(report):
+    table = (report / "results.md").read_text()
+    for row in ("| none | 1 |", "| estimated | 1 |", "| sensed | 1 |", "| zero action"):
+        assert row in table
+    doc = json.loads((report / "results.json").read_text())
+    assert len(doc["runs"]) == 3
+    for r in doc["runs"]:
+        s = r["summary"]
+        assert np.isfinite(s["return"]) and 0.0 <= s["fell"] <= 1.0
+        assert s["est_corner_rmse_n"] > 0  # the estimator ran in every condition's rollouts
+    assert (report / "curves.png").stat().st_size > 0
+    for fb in ("none", "estimated", "sensed"):
+        assert (report / "videos" / f"{fb}.gif").stat().st_size > 0
+    assert "training.compare" in (report / "command.txt").read_text()
+
+
+@pytest.mark.parametrize("which", ["best", "final"])
+def test_saved_policy_loads_and_acts(report, which):
+    run = load_run(report / "runs" / "ppo-sensed-s0", which)
+    policy = run.policy()
+    env = make_env(run.feedback, run.config.task, render_mode="rgb_array", width=64, height=48)
+    try:
+        obs, _ = env.reset(seed=0)
+        for _ in range(3):
+            action = policy(obs)
+            assert action.shape == (4,) and np.all(np.abs(action) <= 1.0)
+            obs, *_ = env.step(action)
+        assert env.render().shape == (48, 64, 3)
+    finally:
+        env.close()
+
+
+def test_address_without_ray_is_a_clear_error(tmp_path):
+    if compare._import_ray() is not None:
+        pytest.skip("Ray is installed")
+    with pytest.raises(RuntimeError, match="Ray"):
+        compare.run_grid(compare.PRESETS["quick"], tmp_path, address="ray://x:10001")
+
+
+def test_bad_override_fails_before_training(tmp_path):
+    from training.config import ConfigError
+
+    with pytest.raises(ConfigError, match="hyperparams.lr"):
+        compare.main(["--out", str(tmp_path), "--no-ray", "hyperparams.lr=1"])
+    assert not (tmp_path / "runs").exists()
+
+
+def test_play_and_evaluate_clis(report, tmp_path, capsys):
+    from training import evaluate, play
+
+    run = report / "runs" / "ppo-none-s0"
+    gif = tmp_path / "p.gif"
+    assert play.main([str(run), "--video", str(gif), "--steps", "12", "--width", "64"]) == 0
+    assert gif.stat().st_size > 0
+    assert evaluate.main([str(run), "--episodes", "1", "--pushes", "0", "--no-estimator"]) == 0
+    assert "fell" in capsys.readouterr().out
+
+
+def test_train_cli_sac(tmp_path):
+    from training import train
+
+    run = tmp_path / "sac"
+    args = ["--algo", "sac", "--feedback", "none", "--seed", "1", "--steps", "120"]
+    args += ["--run-dir", str(run), "--no-progress", "hyperparams.learning_starts=60"]
+    args += ["hyperparams.batch_size=32", "eval.freq=120", "eval.episodes=1"]
+    args += ["task.max_episode_steps=40", "vec_env=dummy", "n_envs=1"]
+    assert train.main(args) == 0
+    for name in RUN_FILES:
+        assert (run / name).is_file()
+    assert "--algo sac" in (run / "command.txt").read_text()
+    loaded = load_run(run, "final")
+    assert loaded.config.algo == "sac" and loaded.seed == 1
+    obs = np.zeros(loaded.model.observation_space.shape, dtype=np.float32)
+    assert loaded.policy()(obs).shape == (4,)

@@ -1,0 +1,396 @@
+"""The comparison: no forces vs estimated forces vs sensed forces, over training seeds.
+
+    python -m training.compare --preset {quick,full} [--out DIR] [--seeds 0 1 2]
+        [--steps N] [--test-episodes N] [--video-steps N] [--address ADDR] [--no-ray]
+        [key=value ...]
+
+Trains every (condition, seed) of the preset with `training.train` (same config,
+budget and seeds for all three conditions), evaluates each run's selected
+checkpoint (``best_model.zip``) deterministically on the same seeded test
+episodes, and the scripted walker (zero action) on them too, then writes into
+``--out``:
+
+| file | content |
+|---|---|
+| ``results.md`` | per condition, mean +- std over seeds of the test figures (below) |
+| ``results.json`` | every run's summary and the per-episode rows |
+| ``curves.png`` | selection-evaluation return and fall rate against training steps |
+| ``videos/<condition>.gif`` | the best seed's policy of each condition |
+| ``runs/<algo>-<condition>-s<seed>/`` | the run folders (`training.train`) |
+| ``command.txt`` | the command that made it |
+
+With Ray installed the grid runs as Ray tasks (``ray.init(address=...)``: local
+by default, a cluster with ``--address``); without it, or with ``--no-ray``, the
+runs go one after another in this process.
+
+Test figures: return, fall rate, CoM distance, forward-velocity RMSE, and the
+estimator's corner-force and CoP RMSE in the policy's own rollouts; then one row
+per run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from training.config import FEEDBACKS, load_config
+from training.envs import TEST_SEED
+from training.evaluate import (
+    EPISODE_KEYS,
+    evaluate_policy_episodes,
+    load_run,
+    summarize,
+    zero_policy,
+)
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A comparison's size.
+
+    Attributes:
+        seeds: training seeds (each condition uses all of them).
+        steps: training budget per run, env steps.
+        overrides: config overrides applied to every run.
+        test_episodes: seeded test episodes per policy (fall rate, distance, RMSE).
+        video_steps: cap on the video episode's length (None: the whole episode).
+    """
+
+    seeds: tuple[int, ...]
+    steps: int
+    overrides: tuple[str, ...]
+    test_episodes: int
+    video_steps: int | None
+
+
+PRESETS: dict[str, Preset] = {
+    # a few minutes on 2 cores: proves the pipeline, learns nothing meaningful
+    "quick": Preset(
+        seeds=(0,),
+        steps=6144,
+        overrides=(
+            "hyperparams.n_steps=512",
+            "hyperparams.batch_size=256",
+            "eval.freq=3072",
+            "eval.episodes=2",
+        ),
+        test_episodes=3,
+        video_steps=200,
+    ),
+    # the experiment, sized for ~2 h on this 2-core machine from the throughput
+    # measured in docs/training.md (DummyVecEnv was the faster there; far below
+    # the ~1.5M steps the prototype suggests: raise --steps where compute allows)
+    "full": Preset(
+        seeds=(0, 1, 2),
+        steps=130_000,
+        overrides=("eval.freq=32500", "eval.episodes=10", "vec_env=dummy"),
+        test_episodes=20,
+        video_steps=None,
+    ),
+}
+
+
+def _job(
+    algo: str,
+    overrides: list[str],
+    feedback: str,
+    seed: int,
+    run_dir: str,
+    test_episodes: int,
+    command: str,
+) -> dict[str, Any]:
+    """Train one (condition, seed) and evaluate its selected checkpoint on the test seeds."""
+    from training.train import train
+
+    cfg = load_config(algo, overrides)
+    train(cfg, feedback, seed, run_dir, command=command, progress_bar=False)
+    run = load_run(run_dir, "best")
+    t0 = time.perf_counter()
+    rows = evaluate_policy_episodes(
+        run.policy(),
+        feedback,
+        cfg.task,
+        test_episodes,
+        TEST_SEED,
+        pushes_per_episode=cfg.eval.pushes_per_episode,
+    )
+    out = {
+        "feedback": feedback,
+        "seed": seed,
+        "run_dir": run_dir,
+        "summary": summarize(rows),
+        "episodes": rows,
+        "test_eval_wall_s": time.perf_counter() - t0,
+        "train_time": (Path(run_dir) / "train_time.txt").read_text(encoding="utf-8"),
+    }
+    with open(Path(run_dir) / "test_eval.json", "w", encoding="utf-8") as f:
+        json.dump(out, f, indent=2)
+    return out
+
+
+def run_grid(
+    preset: Preset,
+    out: Path,
+    algo: str = "ppo",
+    extra_overrides: list[str] | None = None,
+    *,
+    address: str | None = None,
+    use_ray: bool = True,
+) -> list[dict[str, Any]]:
+    """Train and test every (condition, seed); Ray tasks if available, else sequentially."""
+    overrides = [*preset.overrides, f"n_timesteps={preset.steps}", *(extra_overrides or [])]
+    cfg = load_config(algo, overrides)  # fail fast on a bad key, before any training
+    jobs = []
+    for seed in preset.seeds:
+        for fb in FEEDBACKS:
+            run_dir = str(out / "runs" / f"{algo}-{fb}-s{seed}")
+            cmd = " ".join(
+                ["python -m training.train", f"--algo {algo}", f"--feedback {fb}"]
+                + [f"--seed {seed}", f"--run-dir {shlex.quote(run_dir)}"]
+                + [shlex.quote(o) for o in overrides]
+            )
+            jobs.append((algo, overrides, fb, seed, run_dir, preset.test_episodes, cmd))
+    ray = _import_ray() if use_ray else None
+    if address is not None and ray is None:
+        raise RuntimeError("--address needs Ray: pip install 'ray[default]' (or drop --address)")
+    if ray is None:
+        results = []
+        for i, job in enumerate(jobs):
+            print(f"[{i + 1}/{len(jobs)}] {job[2]} seed {job[3]}", flush=True)
+            results.append(_job(*job))
+        return results
+    ray.init(address=address, ignore_reinit_error=True)
+    remote = ray.remote(num_cpus=cfg.n_envs)(_job)
+    return ray.get([remote.remote(*job) for job in jobs])
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        return None
+    return ray
+
+
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    v = np.array(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return float("nan"), float("nan")
+    return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else float("nan")
+
+
+def _fmt(mean: float, std: float, digits: int = 2, scale: float = 1.0) -> str:
+    if not np.isfinite(mean):
+        return "n/a"
+    s = f"{mean * scale:.{digits}f}"
+    return s + (f" +- {std * scale:.{digits}f}" if np.isfinite(std) else "")
+
+
+TABLE_COLUMNS = (
+    ("return", "test return", 1, 1.0),
+    ("fell", "fall rate %", 1, 100.0),
+    ("distance_m", "distance m", 3, 1.0),
+    ("velocity_rmse_mps", "velocity RMSE m/s", 3, 1.0),
+    ("est_corner_rmse_n", "estimator corner RMSE N", 1, 1.0),
+    ("est_cop_rmse_ss_mm", "estimator CoP RMSE mm", 1, 1.0),
+)
+
+
+def results_table(
+    results: list[dict[str, Any]], baseline: dict[str, float], test_episodes: int, pushes: int
+) -> str:
+    """Markdown: per-condition mean +- std over seeds, the zero-action row, per-run rows."""
+    head = (
+        "| condition | seeds | "
+        + " | ".join(c[1] for c in TABLE_COLUMNS)
+        + " | seeds below zero-action fall rate |"
+    )
+    sep = "|---|---|" + "---|" * len(TABLE_COLUMNS) + "---|"
+    lines = [
+        f"Deterministic policies, {test_episodes} seeded test episodes each (seeds "
+        f"{TEST_SEED}..{TEST_SEED + test_episodes - 1}, the same for every policy; "
+        f"{pushes} push(es) each); "
+        "mean +- sample std over training seeds.",
+        "",
+        head,
+        sep,
+    ]
+    for fb in FEEDBACKS:
+        runs = [r for r in results if r["feedback"] == fb]
+        if not runs:
+            continue
+        cells = []
+        for key, _name, digits, scale in TABLE_COLUMNS:
+            cells.append(_fmt(*_mean_std([r["summary"][key] for r in runs]), digits, scale))
+        better = sum(r["summary"]["fell"] < baseline["fell"] for r in runs)
+        lines.append(f"| {fb} | {len(runs)} | " + " | ".join(cells) + f" | {better}/{len(runs)} |")
+    cells = [_fmt(baseline[k], float("nan"), d, s) for k, _n, d, s in TABLE_COLUMNS]
+    lines.append("| zero action (scripted walker) | - | " + " | ".join(cells) + " | - |")
+    lines += ["", "| run | " + " | ".join(c[1] for c in TABLE_COLUMNS) + " |"]
+    lines.append("|---|" + "---|" * len(TABLE_COLUMNS))
+    for r in results:
+        cells = [_fmt(r["summary"][k], float("nan"), d, s) for k, _n, d, s in TABLE_COLUMNS]
+        lines.append(f"| {r['feedback']} s{r['seed']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_curves(results: list[dict[str, Any]], path: Path) -> None:
+    """Selection-evaluation return and fall rate vs training steps, one colour per condition."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for colour, fb in zip(("C0", "C1", "C2"), FEEDBACKS, strict=True):
+        for r in (r for r in results if r["feedback"] == fb):
+            data = np.load(Path(r["run_dir"]) / "evaluations.npz")
+            t = data["timesteps"]
+            label = f"{fb} s{r['seed']}"
+            axes[0].plot(t, data["results"].mean(axis=1), "o-", color=colour, label=label)
+            if "falls" in data:
+                axes[1].plot(t, 100 * data["falls"].mean(axis=1), "o-", color=colour, label=label)
+    axes[0].set(xlabel="training steps", ylabel="selection return", title="deterministic return")
+    axes[1].set(xlabel="training steps", ylabel="fall rate %", title="selection fall rate")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def save_videos(
+    results: list[dict[str, Any]], out: Path, video_steps: int | None
+) -> dict[str, str]:
+    """GIF of each condition's best seed (highest mean test return) on the first test seed."""
+    from training.play import record_video
+
+    videos = {}
+    for fb in FEEDBACKS:
+        runs = [r for r in results if r["feedback"] == fb]
+        if not runs:
+            continue
+        best = max(runs, key=lambda r: r["summary"]["return"])
+        run = load_run(best["run_dir"], "best")
+        path = out / "videos" / f"{fb}.gif"
+        record_video(
+            run.policy(),
+            fb,
+            run.config.task,
+            path,
+            max_steps=video_steps,
+            pushes_per_episode=run.config.eval.pushes_per_episode,
+        )
+        videos[fb] = str(path)
+    return videos
+
+
+def compare(
+    preset: Preset,
+    out: str | Path,
+    algo: str = "ppo",
+    extra_overrides: list[str] | None = None,
+    *,
+    address: str | None = None,
+    use_ray: bool = True,
+    command: str | None = None,
+) -> Path:
+    """Run the grid and write the report (module docstring); return the output folder."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "command.txt").write_text((command or _command_line()) + "\n", encoding="utf-8")
+    t0 = time.perf_counter()
+    results = run_grid(preset, out, algo, extra_overrides, address=address, use_ray=use_ray)
+    cfg = load_config(algo, [*preset.overrides, *(extra_overrides or [])])
+    base_rows = evaluate_policy_episodes(
+        zero_policy,
+        "none",
+        cfg.task,
+        preset.test_episodes,
+        TEST_SEED,
+        pushes_per_episode=cfg.eval.pushes_per_episode,
+    )
+    baseline = summarize(base_rows)
+    table = results_table(results, baseline, preset.test_episodes, cfg.eval.pushes_per_episode)
+    (out / "results.md").write_text(table, encoding="utf-8")
+    plot_curves(results, out / "curves.png")
+    videos = save_videos(results, out, preset.video_steps)
+    doc = {
+        "preset": dataclasses.asdict(preset),
+        "algo": algo,
+        "extra_overrides": extra_overrides or [],
+        "episode_keys": list(EPISODE_KEYS),
+        "zero_action": {"summary": baseline, "episodes": base_rows},
+        "runs": results,
+        "videos": videos,
+        "wall_s": time.perf_counter() - t0,
+    }
+    with open(out / "results.json", "w", encoding="utf-8") as f:
+        json.dump(doc, f, indent=2)
+    print(table)
+    print(f"report in {out} ({doc['wall_s']:.0f} s)")
+    return out
+
+
+def _command_line() -> str:
+    return "python -m training.compare " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m training.compare",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("--preset", choices=sorted(PRESETS), default="quick")
+    ap.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
+    ap.add_argument("--out", default=None, help="output folder (default out/compare-<preset>)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=None, help="override the seeds")
+    ap.add_argument("--steps", type=int, default=None, help="override the budget per run")
+    ap.add_argument("--test-episodes", type=int, default=None)
+    ap.add_argument("--video-steps", type=int, default=None)
+    ap.add_argument("--address", default=None, help="Ray cluster address (default: local)")
+    ap.add_argument("--no-ray", action="store_true", help="run sequentially even with Ray")
+    ap.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config keys")
+    args = ap.parse_args(argv)
+    preset = PRESETS[args.preset]
+    changes: dict[str, Any] = {}
+    if args.seeds is not None:
+        changes["seeds"] = tuple(args.seeds)
+    if args.steps is not None:
+        changes["steps"] = args.steps
+    if args.test_episodes is not None:
+        changes["test_episodes"] = args.test_episodes
+    if args.video_steps is not None:
+        changes["video_steps"] = args.video_steps
+    preset = dataclasses.replace(preset, **changes)
+    if preset.steps < 1 or preset.test_episodes < 1 or not preset.seeds:
+        raise SystemExit("--steps and --test-episodes must be >= 1 and --seeds non-empty")
+    command = None
+    if argv is not None:
+        command = "python -m training.compare " + " ".join(shlex.quote(a) for a in argv)
+    compare(
+        preset,
+        args.out or f"out/compare-{args.preset}",
+        args.algo,
+        list(args.overrides),
+        address=args.address,
+        use_ray=not args.no_ray,
+        command=command,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

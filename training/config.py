@@ -1,0 +1,359 @@
+"""Typed training configuration, loaded from ``training/configs/<algo>.yml``.
+
+The YAML files follow rl-baselines3-zoo's hyperparameter files: one top-level
+entry per env id, holding everything a run needs. The one entry,
+``SuralpWalk-v0``, serves all three feedback conditions (``none``, ``estimated``,
+``sensed``): the conditions differ only in the observation, never in the task,
+network, budget or normalisation. Command-line overrides are dotted keys
+(``hyperparams.learning_rate=1e-4``, ``task.push_force_range_n=[200,400]``,
+``n_envs=1``) whose values are parsed as YAML and checked against the field types.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+ALGOS = ("ppo", "sac")
+FEEDBACKS = ("none", "estimated", "sensed")
+CONFIG_ENV_ID = "SuralpWalk-v0"
+"""Top-level key of the YAML files (the base env; all feedback conditions use it)."""
+
+
+class ConfigError(ValueError):
+    """A configuration file or override is wrong; the message names the key."""
+
+
+@dataclass
+class TaskConfig:
+    """The push-recovery walking task (identical for every feedback condition).
+
+    Attributes:
+        pushes_per_episode: trunk pushes per training episode, one in each equal part
+            of ``push_window_s`` (`training.pushes.WindowedPushes`).
+        push_window_s: span the pushes fall in [s].
+        push_force_range_n: trunk push magnitude U(lo, hi) [N], random horizontal direction.
+        push_duration_s: length of each push [s].
+        payload_mass_range_kg: extra trunk mass per episode U(lo, hi) [kg]; None: none.
+        friction_range: foot friction per episode U(lo, hi); None: nominal 1.0.
+        sensor_noise: "realistic" (`SensorNoise.realistic()`) or "ideal" IMU/encoders.
+        estimator_config: estimator preset of the ``estimated`` condition.
+        max_episode_steps: episode cap in control steps (1010 = the paper's 10.1 s walk).
+        footstep_scale_m, ankle_scale_rad, action_filter_alpha, com_tolerance_m,
+            fall_penalty: `training.actions.FootstepAnkleTask` parameters.
+    """
+
+    pushes_per_episode: int = 3
+    push_window_s: tuple[float, float] = (1.0, 8.5)
+    push_force_range_n: tuple[float, float] = (250.0, 500.0)
+    push_duration_s: float = 0.1
+    payload_mass_range_kg: tuple[float, float] | None = (0.0, 10.0)
+    friction_range: tuple[float, float] | None = (0.7, 1.0)
+    sensor_noise: Literal["realistic", "ideal"] = "realistic"
+    estimator_config: str = "paper"
+    max_episode_steps: int = 1010
+    footstep_scale_m: float = 0.10
+    ankle_scale_rad: float = 0.05
+    action_filter_alpha: float = 0.25
+    com_tolerance_m: float = 0.1
+    fall_penalty: float = 20.0
+
+
+@dataclass
+class PPOParams:
+    """stable-baselines3 PPO arguments (see its documentation); ``net_arch`` for pi and vf."""
+
+    learning_rate: float = 3e-4
+    n_steps: int = 1024
+    batch_size: int = 512
+    n_epochs: int = 5
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    net_arch: list[int] = field(default_factory=lambda: [128, 128])
+    log_std_init: float = -1.6
+
+
+@dataclass
+class SACParams:
+    """stable-baselines3 SAC arguments (see its documentation)."""
+
+    learning_rate: float = 3e-4
+    buffer_size: int = 300_000
+    batch_size: int = 256
+    learning_starts: int = 10_000
+    tau: float = 0.005
+    gamma: float = 0.99
+    train_freq: int = 1
+    gradient_steps: int = 1
+    ent_coef: str = "auto"
+    net_arch: list[int] = field(default_factory=lambda: [256, 256])
+    log_std_init: float = -3.0
+
+
+@dataclass
+class NormalizeConfig:
+    """`VecNormalize` settings (observation and reward normalisation)."""
+
+    obs: bool = True
+    reward: bool = True
+    clip_obs: float = 10.0
+
+
+@dataclass
+class EvalConfig:
+    """`EvalCallback` settings: deterministic episodes on separate selection seeds.
+
+    Attributes:
+        freq: evaluate every this many env steps (summed over the training envs).
+        episodes: episodes per evaluation (the same seeded episodes every time).
+        seed: first selection seed (training uses ``1000 * seed + i``; keep apart).
+        pushes_per_episode: pushes in each selection and test episode (the
+            prototype tested on single-push episodes); the rest of the task is the
+            training task.
+    """
+
+    freq: int = 100_000
+    episodes: int = 20
+    seed: int = 1_000_000
+    pushes_per_episode: int = 1
+
+
+@dataclass
+class TrainConfig:
+    """Everything one training run needs (the resolved config is saved in the run folder).
+
+    Attributes:
+        algo: "ppo" or "sac".
+        n_timesteps: training budget in env steps.
+        n_envs: parallel training envs.
+        vec_env: "subproc" (`SubprocVecEnv`) or "dummy" (`DummyVecEnv`).
+        torch_threads: torch intra-op threads (1 avoids oversubscribing 2 cores).
+        normalize, eval, task: see their classes.
+        hyperparams: the algorithm's arguments (`PPOParams` or `SACParams`).
+    """
+
+    algo: Literal["ppo", "sac"] = "ppo"
+    n_timesteps: int = 1_500_000
+    n_envs: int = 2
+    vec_env: Literal["subproc", "dummy"] = "subproc"
+    torch_threads: int = 1
+    normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    hyperparams: PPOParams | SACParams = field(default_factory=PPOParams)
+
+    def validate(self) -> None:
+        """Raise `ConfigError` naming the first out-of-range value."""
+        checks = [
+            ("n_timesteps", self.n_timesteps >= 1),
+            ("n_envs", self.n_envs >= 1),
+            ("torch_threads", self.torch_threads >= 1),
+            ("eval.freq", self.eval.freq >= 1),
+            ("eval.episodes", self.eval.episodes >= 1),
+            ("task.max_episode_steps", self.task.max_episode_steps >= 1),
+            ("task.pushes_per_episode", self.task.pushes_per_episode >= 0),
+            ("eval.pushes_per_episode", self.eval.pushes_per_episode >= 0),
+            ("task.action_filter_alpha", 0.0 < self.task.action_filter_alpha <= 1.0),
+            ("hyperparams.learning_rate", self.hyperparams.learning_rate > 0),
+        ]
+        if isinstance(self.hyperparams, PPOParams):
+            checks.append(("hyperparams.batch_size", self.hyperparams.batch_size >= 2))
+        for key, ok in checks:
+            if not ok:
+                raise ConfigError(f"config key '{key}' is out of range")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python dict (tuples as lists), ready for YAML."""
+        return _plain(dataclasses.asdict(self))
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    return x
+
+
+HYPERPARAM_TYPES = {"ppo": PPOParams, "sac": SACParams}
+
+
+def _coerce(value: Any, hint: Any, key: str) -> Any:
+    """``value`` converted to the type ``hint``, or `ConfigError` naming ``key``."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(value, arg, key)
+            except ConfigError:
+                continue
+        raise ConfigError(f"config key '{key}': {value!r} fits none of {hint}")
+    if origin is Literal:
+        if value not in args:
+            raise ConfigError(f"config key '{key}' must be one of {list(args)}, got {value!r}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, list | tuple) or len(value) != len(args):
+            raise ConfigError(f"config key '{key}' must be a list of {len(args)}, got {value!r}")
+        return tuple(
+            _coerce(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True))
+        )
+    if origin is list:
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"config key '{key}' must be a list, got {value!r}")
+        return [_coerce(v, args[0], f"{key}[{i}]") for i, v in enumerate(value)]
+    if hint is float:
+        if isinstance(value, str):  # YAML 1.1 reads "1e-4" (no dot) as a string
+            with contextlib.suppress(ValueError):
+                value = float(value)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"config key '{key}' must be a number, got {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not (
+            isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+        ):
+            raise ConfigError(f"config key '{key}' must be an integer, got {value!r}")
+        return int(value)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"config key '{key}' must be true or false, got {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"config key '{key}' must be a string, got {value!r}")
+        return value
+    raise ConfigError(f"config key '{key}' has an unsupported type {hint}")
+
+
+def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
+    """Dataclass ``cls`` from a (partial) dict, every key and value checked."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"config key '{prefix.rstrip('.') or '<root>'}' must be a mapping")
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    kwargs = {}
+    for key, value in data.items():
+        full = f"{prefix}{key}"
+        if key not in names:
+            raise ConfigError(f"unknown config key '{full}' (valid keys here: {', '.join(names)})")
+        hint = hints[key]
+        if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+            kwargs[key] = _build(hint, value, f"{full}.")
+        else:
+            kwargs[key] = _coerce(value, hint, full)
+    return cls(**kwargs)
+
+
+def config_path(algo: str) -> Path:
+    """Path of the packaged YAML file of ``algo``."""
+    if algo not in ALGOS:
+        raise ConfigError(f"algo must be one of {ALGOS}, got {algo!r}")
+    return Path(str(resources.files("training") / "configs" / f"{algo}.yml"))
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, Any]:
+    """``["a.b=1", "c=[2, 3]"]`` -> ``{"a.b": 1, "c": [2, 3]}`` (values parsed as YAML)."""
+    out = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"override {pair!r} must be key=value")
+        try:
+            out[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"config key '{key}': value {text!r} is not valid YAML") from exc
+    return out
+
+
+def _nest(flat: dict[str, Any]) -> dict[str, Any]:
+    nested: dict[str, Any] = {}
+    for key, value in flat.items():
+        parts = key.split(".")
+        node = nested
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"config key '{key}' overrides a value that is not a mapping")
+        node[parts[-1]] = value
+    return nested
+
+
+def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def config_from_dict(data: dict[str, Any], algo: str) -> TrainConfig:
+    """A validated `TrainConfig` from a (partial) dict of one YAML entry."""
+    if algo not in ALGOS:
+        raise ConfigError(f"algo must be one of {ALGOS}, got {algo!r}")
+    data = dict(data)
+    if data.setdefault("algo", algo) != algo:
+        raise ConfigError(f"config key 'algo' is {data['algo']!r} in the {algo} config")
+    hyper = data.pop("hyperparams", {})
+    cfg = _build(TrainConfig, data, "")
+    cfg.hyperparams = _build(HYPERPARAM_TYPES[algo], hyper, "hyperparams.")
+    cfg.validate()
+    return cfg
+
+
+def load_config(
+    algo: str,
+    overrides: dict[str, Any] | list[str] | None = None,
+    path: str | Path | None = None,
+) -> TrainConfig:
+    """The YAML entry of ``algo`` (packaged file unless ``path``) with dotted overrides.
+
+    Raises:
+        ConfigError: unknown algo or key, wrong type or range; the message names the key.
+    """
+    file = Path(path) if path is not None else config_path(algo)
+    with open(file, encoding="utf-8") as f:
+        doc = yaml.safe_load(f) or {}
+    if CONFIG_ENV_ID not in doc:
+        raise ConfigError(f"{file} has no '{CONFIG_ENV_ID}' entry")
+    entry = doc[CONFIG_ENV_ID]
+    if isinstance(overrides, list):
+        overrides = parse_overrides(overrides)
+    merged = _merge(entry, _nest(overrides or {}))
+    return config_from_dict(merged, algo)
+
+
+def save_config(cfg: TrainConfig, path: str | Path, **extra: Any) -> None:
+    """Write the resolved config (and ``extra`` top-level keys) as YAML."""
+    doc = {**extra, CONFIG_ENV_ID: cfg.to_dict()}
+    with open(path, "w", encoding="utf-8") as f:
+        yaml.safe_dump(doc, f, sort_keys=False)
+
+
+def load_saved_config(path: str | Path) -> tuple[TrainConfig, dict[str, Any]]:
+    """Read a run folder's ``config.yml``: the config and its extra keys."""
+    with open(path, encoding="utf-8") as f:
+        doc = yaml.safe_load(f)
+    if not isinstance(doc, dict) or CONFIG_ENV_ID not in doc:
+        raise ConfigError(f"{path} is not a saved training config")
+    entry = doc.pop(CONFIG_ENV_ID)
+    return config_from_dict(entry, entry.get("algo", "ppo")), doc

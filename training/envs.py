@@ -1,0 +1,144 @@
+"""Env factories: the same task for every feedback condition, only the observation differs.
+
+``make_env(feedback, task)`` builds ``wrappers:<FEEDBACK_IDS[feedback]>`` with the
+task's pushes, payload, friction and sensor noise, then `FootstepAnkleTask` on
+top. With ``shadow_estimator=True`` (evaluation only) the conditions that do not
+observe the estimate still run the estimator beside the rollout, so its accuracy
+under every learned policy is measured; their observation is unchanged.
+
+Seeds: training env ``i`` of training seed ``s`` starts from ``1000 * s + i``;
+selection (EvalCallback) and test episodes use their own, far-apart seeds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+import suralp_env
+import wrappers
+from training.actions import RESIDUAL_SCALE_RAD, FootstepAnkleTask
+from training.config import FEEDBACKS, TaskConfig
+from training.pushes import WindowedPushes
+
+TEST_SEED = 2_000_000
+"""First seed of the final (test) evaluation episodes, apart from training and selection."""
+
+
+def env_id(feedback: str) -> str:
+    """The ``"wrappers:<id>"`` env id of a feedback condition (works in subprocesses)."""
+    if feedback not in FEEDBACKS:
+        raise ValueError(f"feedback must be one of {FEEDBACKS}, got {feedback!r}")
+    return f"wrappers:{wrappers.FEEDBACK_IDS[feedback]}"
+
+
+def env_kwargs(feedback: str, task: TaskConfig) -> dict:
+    """`gymnasium.make` keyword arguments of the task (identical across conditions)."""
+    kw = {
+        "action_mode": "residual",
+        "action_scale_rad": RESIDUAL_SCALE_RAD,
+        "push_force_range_n": None,  # pushes come from `WindowedPushes`
+        "payload_mass_range_kg": task.payload_mass_range_kg,
+        "friction_range": task.friction_range,
+        "sensor_noise": (
+            suralp_env.SensorNoise.realistic()
+            if task.sensor_noise == "realistic"
+            else suralp_env.SensorNoise()
+        ),
+        "max_episode_steps": task.max_episode_steps,
+    }
+    if feedback == "estimated":
+        kw["estimator_config"] = task.estimator_config
+    return kw
+
+
+class _DropTail(gym.ObservationWrapper):
+    """Removes the last ``n`` observation values (the shadow estimator's features)."""
+
+    def __init__(self, env: gym.Env, n: int) -> None:
+        super().__init__(env)
+        box = env.observation_space
+        self.n = n
+        self.observation_space = spaces.Box(box.low[:-n], box.high[:-n], dtype=box.dtype)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        return observation[: -self.n]
+
+
+def make_env(
+    feedback: str,
+    task: TaskConfig,
+    *,
+    render_mode: str | None = None,
+    shadow_estimator: bool = False,
+    pushes_per_episode: int | None = None,
+    width: int = 640,
+    height: int = 480,
+) -> gym.Env:
+    """One env of the task under feedback condition ``feedback`` (see the module doc).
+
+    ``pushes_per_episode`` overrides the task's (evaluation uses single-push episodes).
+    """
+    kw = env_kwargs(feedback, task)
+    if render_mode is not None:
+        kw.update(render_mode=render_mode, width=width, height=height)
+    env = gym.make(env_id(feedback), **kw)
+    n_pushes = task.pushes_per_episode if pushes_per_episode is None else pushes_per_episode
+    env = WindowedPushes(
+        env, n_pushes, task.push_window_s, task.push_force_range_n, task.push_duration_s
+    )
+    if shadow_estimator and feedback != "estimated":
+        est = wrappers.EstimatedForceObservation(env, task.estimator_config)
+        env = _DropTail(wrappers.EstimationAccuracy(est), 2 * est.n_corners + 4)
+    return FootstepAnkleTask(
+        env,
+        footstep_scale_m=task.footstep_scale_m,
+        ankle_scale_rad=task.ankle_scale_rad,
+        action_filter_alpha=task.action_filter_alpha,
+        com_tolerance_m=task.com_tolerance_m,
+        fall_penalty=task.fall_penalty,
+    )
+
+
+def env_factory(
+    feedback: str,
+    task: TaskConfig,
+    monitor_dir: str | None = None,
+    rank: int = 0,
+    pushes_per_episode: int | None = None,
+) -> Callable[[], gym.Env]:
+    """A picklable thunk for `SubprocVecEnv` / `DummyVecEnv`: `make_env` + `Monitor`."""
+
+    def _thunk() -> gym.Env:
+        from stable_baselines3.common.monitor import Monitor
+
+        env = make_env(feedback, task, pushes_per_episode=pushes_per_episode)
+        path = None if monitor_dir is None else f"{monitor_dir}/{rank}"
+        keys = wrappers.ACCURACY_KEYS if feedback == "estimated" else ()
+        return Monitor(env, path, info_keywords=("fell", *keys))
+
+    return _thunk
+
+
+def make_vec_env(
+    feedback: str,
+    task: TaskConfig,
+    n_envs: int,
+    seed: int,
+    vec_env: str = "subproc",
+    monitor_dir: str | None = None,
+):
+    """``n_envs`` copies in a `SubprocVecEnv` or `DummyVecEnv`, env ``i`` seeded ``seed + i``."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if vec_env not in ("subproc", "dummy"):
+        raise ValueError(f"vec_env must be 'subproc' or 'dummy', got {vec_env!r}")
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+    fns = [env_factory(feedback, task, monitor_dir, i) for i in range(n_envs)]
+    venv = SubprocVecEnv(fns) if vec_env == "subproc" else DummyVecEnv(fns)
+    venv.seed(seed)
+    return venv

@@ -1,0 +1,66 @@
+"""PPO training throughput (env frames/s) per feedback condition, in one run.
+
+    python -m training.throughput [--steps 4096] [--vec-env subproc dummy] [key=value ...]
+
+For each condition and vec-env kind, builds the training setup of
+``training/configs/ppo.yml`` (same envs, `VecNormalize`, network; no evaluation
+callback) and times ``model.learn(steps)``: env stepping, policy inference and the
+PPO updates, after construction. Prints a Markdown table of frames/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from training.config import FEEDBACKS, TrainConfig, load_config
+from training.train import build_model, make_normalized_venv
+
+
+def measure(cfg: TrainConfig, feedback: str, steps: int) -> float:
+    """Frames/s of ``model.learn(steps)`` for one condition (construction excluded)."""
+    import torch
+
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    torch.set_num_threads(cfg.torch_threads)
+    venv = make_normalized_venv(cfg, feedback, seed=0, monitor_dir=None)
+    try:
+        model = build_model(cfg, venv, seed=0, tensorboard_log=None)
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=steps, progress_bar=False)
+        return model.num_timesteps / (time.perf_counter() - t0)
+    finally:
+        venv.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m training.throughput",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("--steps", type=int, default=4096, help="env steps timed per condition")
+    ap.add_argument(
+        "--vec-env", nargs="+", choices=("subproc", "dummy"), default=["subproc", "dummy"]
+    )
+    ap.add_argument("--feedback", nargs="+", choices=FEEDBACKS, default=list(FEEDBACKS))
+    ap.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config keys")
+    args = ap.parse_args(argv)
+    results: dict[tuple[str, str], float] = {}
+    for kind in args.vec_env:
+        cfg = load_config("ppo", [*args.overrides, f"vec_env={kind}"])
+        for fb in args.feedback:
+            results[(kind, fb)] = measure(cfg, fb, args.steps)
+            print(f"{kind:8s} {fb:10s} {results[(kind, fb)]:8.0f} frames/s", flush=True)
+    print(f"\nPPO, {cfg.n_envs} envs, {args.steps} steps per cell (frames/s)\n")
+    print("| vec env | " + " | ".join(args.feedback) + " |")
+    print("|---|" + "---|" * len(args.feedback))
+    for kind in args.vec_env:
+        cells = " | ".join(f"{results[(kind, fb)]:.0f}" for fb in args.feedback)
+        print(f"| {kind} | {cells} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

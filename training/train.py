@@ -1,0 +1,288 @@
+"""Train one policy: ``python -m training.train --algo ppo --feedback none --seed 0``.
+
+    python -m training.train --algo {ppo,sac} --feedback {none,estimated,sensed} \
+        --seed N [--steps N] [--out runs] [--run-dir DIR] [--no-progress] [key=value ...]
+
+The configuration is ``training/configs/<algo>.yml``; the command line only
+overrides it (``--steps`` is ``n_timesteps``; ``key=value`` pairs are dotted
+config keys, e.g. ``hyperparams.learning_rate=1e-4 vec_env=dummy``). A run
+folder (``<out>/<algo>-<feedback>-s<seed>`` unless ``--run-dir``) receives:
+
+| file | content |
+|---|---|
+| ``model.zip``, ``vecnormalize.pkl`` | the final policy and its `VecNormalize` statistics |
+| ``best_model.zip``, ``best_vecnormalize.pkl`` | the checkpoint of the best selection evaluation |
+| ``evaluations.npz`` | every selection evaluation: timesteps, returns, lengths, falls |
+| ``config.yml`` | the resolved config (with ``feedback`` and ``seed``) |
+| ``command.txt`` | the command line that made the run |
+| ``tb/`` | TensorBoard logs; ``monitor/`` the training episodes (Monitor CSV) |
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from training.config import ALGOS, FEEDBACKS, TrainConfig, load_config, save_config
+from training.envs import env_factory, make_vec_env
+
+RUN_FILES = (
+    "model.zip",
+    "vecnormalize.pkl",
+    "best_model.zip",
+    "best_vecnormalize.pkl",
+    "evaluations.npz",
+    "config.yml",
+    "command.txt",
+)
+"""Files every finished run folder holds (besides the ``tb/`` and ``monitor/`` folders)."""
+
+
+def _callbacks(eval_env, cfg: TrainConfig, run_dir: Path):
+    """The selection `EvalCallback` (re-seeded before every evaluation, logs falls)."""
+    from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+
+    class SaveVecNormalize(BaseCallback):
+        """Saves the training `VecNormalize` statistics beside a new best model."""
+
+        def __init__(self, path: Path) -> None:
+            super().__init__()
+            self.path = path
+
+        def _on_step(self) -> bool:
+            norm = self.model.get_vec_normalize_env()
+            if norm is not None:
+                norm.save(str(self.path))
+            return True
+
+    class SeededEvalCallback(EvalCallback):
+        """`EvalCallback` on the same seeded episodes every time, plus a final evaluation."""
+
+        def __init__(self, *args, selection_seed: int, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            self.selection_seed = selection_seed
+            self.evaluations_falls: list[list[bool]] = []
+            self._falls: list[bool] = []
+            self._last_eval_call = -1
+
+        def _log_success_callback(self, locals_, globals_) -> None:
+            super()._log_success_callback(locals_, globals_)
+            if locals_["done"]:
+                info = locals_["info"]
+                self._falls.append(bool(info.get("fell")) or bool(info.get("diverged")))
+
+        def _on_step(self) -> bool:
+            due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+            if due:
+                self.eval_env.seed(self.selection_seed)
+                self._falls = []
+            out = super()._on_step()
+            if due:
+                self._last_eval_call = self.n_calls
+                self.evaluations_falls.append(self._falls[: self.n_eval_episodes])
+                self.logger.record("eval/fall_rate", float(np.mean(self._falls)))
+                if self.log_path is not None:
+                    np.savez(
+                        self.log_path,
+                        timesteps=self.evaluations_timesteps,
+                        results=self.evaluations_results,
+                        ep_lengths=self.evaluations_length,
+                        falls=np.array(self.evaluations_falls, dtype=bool),
+                    )
+            return out
+
+        def _on_training_end(self) -> None:
+            if self._last_eval_call != self.n_calls and self.n_calls > 0:
+                freq, self.eval_freq = self.eval_freq, self.n_calls
+                self._on_step()
+                self.eval_freq = freq
+
+    return SeededEvalCallback(
+        eval_env,
+        selection_seed=cfg.eval.seed,
+        n_eval_episodes=cfg.eval.episodes,
+        eval_freq=max(cfg.eval.freq // cfg.n_envs, 1),
+        best_model_save_path=str(run_dir),
+        log_path=str(run_dir),
+        deterministic=True,
+        callback_on_new_best=SaveVecNormalize(run_dir / "best_vecnormalize.pkl"),
+        verbose=0,
+    )
+
+
+def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
+    """A stable-baselines3 PPO or SAC model of the config on ``venv``."""
+    from stable_baselines3 import PPO, SAC
+
+    h = cfg.hyperparams
+    if cfg.algo == "ppo":
+        return PPO(
+            "MlpPolicy",
+            venv,
+            learning_rate=h.learning_rate,
+            n_steps=h.n_steps,
+            batch_size=h.batch_size,
+            n_epochs=h.n_epochs,
+            gamma=h.gamma,
+            gae_lambda=h.gae_lambda,
+            clip_range=h.clip_range,
+            ent_coef=h.ent_coef,
+            vf_coef=h.vf_coef,
+            max_grad_norm=h.max_grad_norm,
+            policy_kwargs={
+                "net_arch": {"pi": list(h.net_arch), "vf": list(h.net_arch)},
+                "log_std_init": h.log_std_init,
+            },
+            seed=seed,
+            device="cpu",
+            tensorboard_log=tensorboard_log,
+            verbose=0,
+        )
+    if cfg.algo == "sac":
+        return SAC(
+            "MlpPolicy",
+            venv,
+            learning_rate=h.learning_rate,
+            buffer_size=h.buffer_size,
+            batch_size=h.batch_size,
+            learning_starts=h.learning_starts,
+            tau=h.tau,
+            gamma=h.gamma,
+            train_freq=h.train_freq,
+            gradient_steps=h.gradient_steps,
+            ent_coef=h.ent_coef,
+            policy_kwargs={"net_arch": list(h.net_arch), "log_std_init": h.log_std_init},
+            seed=seed,
+            device="cpu",
+            tensorboard_log=tensorboard_log,
+            verbose=0,
+        )
+    raise ValueError(f"algo must be one of {ALGOS}, got {cfg.algo!r}")
+
+
+def make_normalized_venv(cfg: TrainConfig, feedback: str, seed: int, monitor_dir: str | None):
+    """The training vec env (`make_vec_env` of the config) inside `VecNormalize`."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = make_vec_env(
+        feedback, cfg.task, cfg.n_envs, 1000 * seed, cfg.vec_env, monitor_dir=monitor_dir
+    )
+    return VecNormalize(
+        venv,
+        norm_obs=cfg.normalize.obs,
+        norm_reward=cfg.normalize.reward,
+        clip_obs=cfg.normalize.clip_obs,
+        gamma=cfg.hyperparams.gamma,
+    )
+
+
+def train(
+    cfg: TrainConfig,
+    feedback: str,
+    seed: int,
+    run_dir: str | Path,
+    *,
+    command: str | None = None,
+    progress_bar: bool = True,
+) -> Path:
+    """Train one policy; return its run folder (contents: module docstring, `RUN_FILES`).
+
+    Raises:
+        ValueError: unknown feedback condition or negative seed.
+    """
+    import torch
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    if feedback not in FEEDBACKS:
+        raise ValueError(f"feedback must be one of {FEEDBACKS}, got {feedback!r}")
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
+    cfg.validate()
+    run = Path(run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, run / "config.yml", feedback=feedback, seed=seed)
+    (run / "command.txt").write_text((command or _command_line()) + "\n", encoding="utf-8")
+    torch.set_num_threads(cfg.torch_threads)
+
+    (run / "monitor").mkdir(exist_ok=True)
+    venv = make_normalized_venv(cfg, feedback, seed, str(run / "monitor"))
+    eval_env = VecNormalize(
+        DummyVecEnv(
+            [env_factory(feedback, cfg.task, pushes_per_episode=cfg.eval.pushes_per_episode)]
+        ),
+        norm_obs=cfg.normalize.obs,
+        norm_reward=False,
+        clip_obs=cfg.normalize.clip_obs,
+        training=False,
+    )
+    model = build_model(cfg, venv, seed, str(run / "tb"))
+    callback = _callbacks(eval_env, cfg, run)
+    t0 = time.perf_counter()
+    try:
+        model.learn(
+            total_timesteps=cfg.n_timesteps,
+            callback=callback,
+            progress_bar=progress_bar,
+            tb_log_name=f"{cfg.algo}-{feedback}-s{seed}",
+        )
+        model.save(str(run / "model.zip"))
+        venv.save(str(run / "vecnormalize.pkl"))
+    finally:
+        venv.close()
+        eval_env.close()
+    wall = time.perf_counter() - t0
+    (run / "train_time.txt").write_text(
+        f"steps {model.num_timesteps}\nwall_s {wall:.1f}\n"
+        f"frames_per_s {model.num_timesteps / wall:.1f}\n",
+        encoding="utf-8",
+    )
+    return run
+
+
+def _command_line() -> str:
+    return "python -m training.train " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="python -m training.train",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("--algo", choices=ALGOS, default="ppo")
+    ap.add_argument("--feedback", choices=FEEDBACKS, required=True)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", type=int, default=None, help="override n_timesteps")
+    ap.add_argument("--out", default="runs", help="parent folder of the run folder")
+    ap.add_argument("--run-dir", default=None, help="the run folder itself")
+    ap.add_argument("--config", default=None, help="YAML file instead of the packaged one")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config keys")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    overrides = list(args.overrides)
+    if args.steps is not None:
+        overrides.append(f"n_timesteps={args.steps}")
+    cfg = load_config(args.algo, overrides, path=args.config)
+    run_dir = args.run_dir or os.path.join(args.out, f"{args.algo}-{args.feedback}-s{args.seed}")
+    cmd = None
+    if argv is not None:
+        cmd = "python -m training.train " + " ".join(shlex.quote(a) for a in argv)
+    run = train(
+        cfg, args.feedback, args.seed, run_dir, command=cmd, progress_bar=not args.no_progress
+    )
+    print(f"run folder: {run}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
