@@ -149,22 +149,6 @@ class SuralpPhysics:
         }
 
 
-def quat_to_mat(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from unit quaternions (..., 4), w x y z order."""
-    w, x, y, z = (quat[..., i] for i in range(4))
-    out = np.empty(quat.shape[:-1] + (3, 3))
-    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    out[..., 0, 1] = 2 * (x * y - w * z)
-    out[..., 0, 2] = 2 * (x * z + w * y)
-    out[..., 1, 0] = 2 * (x * y + w * z)
-    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    out[..., 1, 2] = 2 * (y * z - w * x)
-    out[..., 2, 0] = 2 * (x * z - w * y)
-    out[..., 2, 1] = 2 * (y * z + w * x)
-    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return out
-
-
 def tilt_from_quat(quat: np.ndarray) -> np.ndarray:
     """Angle (...,) rad between a body's z axis and the world's, from quats (..., 4) wxyz."""
     cos_tilt = 1 - 2 * (quat[..., 1] ** 2 + quat[..., 2] ** 2)

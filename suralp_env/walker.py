@@ -19,7 +19,6 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from suralp_env import constants as C
 from suralp_env.gait import GaitParams, WalkPlan, make_plan
 from suralp_env.kinematics import leg_ik
 from suralp_env.model import RobotParams, build_model
@@ -123,8 +122,3 @@ def make_reference(
     for arr in (q, qd, trunk, com, servo):
         arr.setflags(write=False)
     return Reference(plan, q, qd, trunk, com, servo)
-
-
-def joint_index(name: str) -> int:
-    """Index of joint ``name`` in the 12-vector order."""
-    return C.JOINT_NAMES.index(name)
