@@ -53,7 +53,8 @@ class Reference:
         return qpos
 
 
-def _hip_offsets(rp: RobotParams) -> np.ndarray:
+def hip_offsets(rp: RobotParams) -> np.ndarray:
+    """(2, 3) hip joint centres [right, left] in the trunk frame, m."""
     return np.array(
         [
             [0.0, -rp.hip_offset_y_m, -rp.hip_offset_z_m],
@@ -64,7 +65,7 @@ def _hip_offsets(rp: RobotParams) -> np.ndarray:
 
 def _joint_targets(rp: RobotParams, trunk_pos: np.ndarray, feet: np.ndarray) -> np.ndarray:
     """(n, 12) IK solution for trunk positions (n, 3) and sole positions (n, 2, 3)."""
-    hips = _hip_offsets(rp)
+    hips = hip_offsets(rp)
     q = np.zeros((len(trunk_pos), 12))
     for i in range(2):
         ankle = feet[:, i] + np.array([0.0, 0.0, rp.sole_to_ankle_m])

@@ -37,6 +37,7 @@ from gymnasium import spaces
 from suralp_env.gait import Phase
 from suralp_env.kinematics import leg_ik
 from suralp_env.physics import tilt_from_quat
+from suralp_env.walker import hip_offsets
 
 RESIDUAL_SCALE_RAD = 0.5
 """``action_scale_rad`` the inner env needs: the largest joint offset the IK may ask."""
@@ -110,12 +111,7 @@ class FootstepAnkleTask(gym.Wrapper):
         }
         self._inner = inner
         rp = inner.robot
-        self._hips = np.array(
-            [
-                [0.0, -rp.hip_offset_y_m, -rp.hip_offset_z_m],
-                [0.0, rp.hip_offset_y_m, -rp.hip_offset_z_m],
-            ]
-        )
+        self._hips = hip_offsets(rp)
         self._ankle_up = np.array([0.0, 0.0, rp.sole_to_ankle_m])
         self._swing_foot, self._swing_s = self._swing_tables(inner.plan)
 
