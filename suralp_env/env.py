@@ -206,6 +206,7 @@ class SuralpWalkEnv(gym.Env):
         self._step = 0
         self._prev_action = np.zeros(12)
         self._push_until = -1.0
+        self._scheduled: list | None = None
         self._next_push = np.inf
         self._push_force = np.zeros(3)
         self._last_obs = np.zeros(start, dtype=np.float32)
@@ -237,6 +238,7 @@ class SuralpWalkEnv(gym.Env):
         self._prev_action = np.zeros(12)
         self._push_force = np.zeros(3)
         self._push_until = -1.0
+        self._scheduled = None
         self._next_push = (
             rng.uniform(*self.push_interval_s) if self.push_force_range_n is not None else np.inf
         )
@@ -260,7 +262,7 @@ class SuralpWalkEnv(gym.Env):
             targets = np.broadcast_to(
                 self._nominal_pose + self.absolute_scale_rad * action, (n, 12)
             )
-        pushes = self.push_force_range_n is not None
+        pushes = self.push_force_range_n is not None or self._scheduled is not None
         ctrl, sensordata = d.ctrl, d.sensordata
         for i in range(n):
             if pushes:
@@ -325,7 +327,34 @@ class SuralpWalkEnv(gym.Env):
         self.sensor_model.apply(raw, self.np_random)
         return raw
 
+    def schedule_pushes(self, pushes) -> None:
+        """Replace this episode's random pushes by explicit ones (call after `reset`).
+
+        Args:
+            pushes: sequence of (start_s, force (3,) N in world axes, duration_s);
+                applied at the trunk's CoM from start_s for duration_s, through the
+                same path as the random pushes (so ``info["truth"]["push_force"]``
+                and Newton's law in the truth include them). An empty sequence
+                means no pushes this episode.
+        """
+        sched = []
+        for start, force, duration in pushes:
+            f = np.asarray(force, dtype=float)
+            if f.shape != (3,) or not np.isfinite(f).all():
+                raise ValueError(f"push force must be a finite (3,) vector, got {force!r}")
+            if not (start >= 0 and duration > 0):
+                raise ValueError(f"push needs start_s >= 0 and duration_s > 0, got {start}, "
+                                 f"{duration}")  # fmt: skip
+            sched.append((float(start), f, float(start) + float(duration)))
+        self._scheduled = sched
+
     def _update_push(self, t: float) -> None:
+        if self._scheduled is not None:
+            self._push_force = sum(
+                (f for start, f, end in self._scheduled if start - 1e-9 <= t < end - 1e-9),
+                np.zeros(3),
+            )
+            return
         if self.push_force_range_n is None:
             return
         if t >= self._push_until:

@@ -5,14 +5,13 @@ episode, one in each 2.5 s window of 1-8.5 s, and tested on single-push episodes
 (one push at a random time in 1-8.5 s). The env's own push schedule (a random
 interval between pushes) cannot give either exactly, so this wrapper draws the
 schedule at every reset, from the env's ``np_random`` (a seed repeats exactly),
-and applies the force to the trunk through ``data.xfrc_applied`` for whole
-control steps. Build the env with ``push_force_range_n=None`` so that it leaves
-``xfrc_applied`` alone.
+and hands it to the env (`SuralpWalkEnv.schedule_pushes`), which applies it
+through its own push path. Build the env with ``push_force_range_n=None``.
 
 Each push: magnitude U(lo, hi) N, horizontal direction U(0, 2 pi), start time
 uniform in its window (rounded to a control step), ``duration_s`` long. The
-force of the current step is reported in ``info["push_force_n"]`` ((3,) N, world
-axes); the env's ``info["truth"]["push_force"]`` stays zero.
+force at the start of the current step is reported in ``info["push_force_n"]``
+((3,) N, world axes); the env's ``info["truth"]["push_force"]`` has it per substep.
 """
 
 from __future__ import annotations
@@ -70,7 +69,13 @@ class WindowedPushes(gym.Wrapper):
             mag = rng.uniform(*self.force_range_n)
             ang = rng.uniform(0.0, 2 * np.pi)
             self.schedule.append((start, np.array([mag * np.cos(ang), mag * np.sin(ang), 0.0])))
+        self.set_schedule(self.schedule)
         return obs, info
+
+    def set_schedule(self, schedule: list[tuple[float, np.ndarray]]) -> None:
+        """Use ``schedule`` [(start_s, force (3,) N)] for the rest of this episode."""
+        self.schedule = list(schedule)
+        self._inner.schedule_pushes([(t, f, self.duration_s) for t, f in self.schedule])
 
     def push_at(self, t_s: float) -> np.ndarray:
         """(3,) push force [N, world] of the control step starting at ``t_s``."""
@@ -80,9 +85,7 @@ class WindowedPushes(gym.Wrapper):
         return np.zeros(3)
 
     def step(self, action):
-        inner = self._inner
-        force = self.push_at(inner.time_s)
-        inner.data.xfrc_applied[inner.physics.trunk_body, :3] = force
+        force = self.push_at(self._inner.time_s)
         obs, reward, terminated, truncated, info = self.env.step(action)
         info["push_force_n"] = force
         return obs, reward, terminated, truncated, info

@@ -169,3 +169,18 @@ def test_effort_reading_models_motor_current():
     sl = env.unwrapped.observation_structure["joint_effort"]
     np.testing.assert_allclose(obs[sl], reading[-1], rtol=1e-6, atol=1e-3)
     assert env.observation_space.shape == (58,)
+
+
+def test_scheduled_pushes_enter_the_truth():
+    env = make()
+    env.reset(seed=0)
+    env.unwrapped.schedule_pushes([(0.05, (0.0, 120.0, 0.0), 0.03)])
+    pushes = []
+    for _ in range(12):
+        _, _, _, _, info = env.step(np.zeros(12, dtype=np.float32))
+        pushes.append(info["truth"]["push_force"])
+    p = np.concatenate(pushes)
+    assert np.count_nonzero(p[:, 1]) == 30 and p[:, 1].max() == 120.0
+    assert np.flatnonzero(p[:, 1])[0] == 50  # starts at t = 0.05 s
+    with pytest.raises(ValueError, match="finite"):
+        env.unwrapped.schedule_pushes([(0.0, (np.nan, 0, 0), 0.1)])

@@ -44,11 +44,13 @@ def test_push_reaches_the_trunk():
     env, wrapper = _env(1)
     env.reset(seed=0)
     t0, force = wrapper.schedule[0]
-    wrapper.schedule = [(0.0, force)]  # push now
+    wrapper.set_schedule([(0.0, force)])  # push now
     _, _, _, _, info = env.step(np.zeros(4))
     assert np.array_equal(info["push_force_n"], force)
     inner = env.unwrapped
     assert np.array_equal(inner.data.xfrc_applied[inner.physics.trunk_body, :3], force)
+    # the env applies it through its own push path: the truth knows it
+    assert np.array_equal(info["truth"]["push_force"][0], force)
     env.close()
 
 
