@@ -19,11 +19,14 @@ LOG_FORMAT_VERSION = 1
 
 
 def _vec(name: str, value, shape: tuple) -> np.ndarray:
+    """``value`` as a float array of ``shape`` ("n": any length), else ShapeError."""
     arr = np.asarray(value, dtype=float)
-    if arr.ndim != len(shape) or any(
-        e != "n" and e != a for e, a in zip(shape, arr.shape, strict=True)
-    ):
-        raise ShapeError(name, shape, arr.shape)
+    got = arr.shape
+    if len(got) != len(shape):
+        raise ShapeError(name, shape, got)
+    for e, a in zip(shape, got, strict=True):  # a plain loop: this runs at 1 kHz
+        if e != "n" and e != a:
+            raise ShapeError(name, shape, got)
     return arr
 
 
