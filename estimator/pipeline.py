@@ -195,9 +195,7 @@ class ContactForceEstimator:
                 if not res.found:
                     return self._fail(f"QP 1 failed: {res.status}", t0)
                 x = res.x
-                idx = res.active.nonzero()[0]
-                if idx.size:
-                    active += [prob.names[j] for j in idx.tolist()]
+                _add_active(active, res, prob)
             loaded: list[int] = []
             xs = x.tolist()
             for k, i in enumerate(feet):
@@ -235,9 +233,7 @@ class ContactForceEstimator:
                     if not res2.found:
                         return self._fail(f"QP 2 failed: {res2.status}", t0)
                     f = res2.x
-                    idx = res2.active.nonzero()[0]
-                    if idx.size:
-                        active += [prob2.names[j] for j in idx.tolist()]
+                    _add_active(active, res2, prob2)
                 if len(loaded) == 2:
                     corners[:] = f
                 else:
@@ -310,6 +306,13 @@ class ContactForceEstimator:
         warnings.warn(f"estimator: {reason}; holding the previous estimate", EstimatorWarning,
                       stacklevel=3)  # fmt: skip
         return self._hold(reason, t0)
+
+
+def _add_active(active: list[str], res, prob) -> None:
+    """Append the names of the rows active at the solution ``res`` of ``prob``."""
+    idx = res.active.nonzero()[0]
+    if idx.size:
+        active += [prob.names[j] for j in idx.tolist()]
 
 
 def _com_share_left(feet_pos_rel_com: np.ndarray) -> float:

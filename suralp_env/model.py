@@ -170,22 +170,15 @@ def _add_leg(trunk: mjcf.Element, side: str, p: RobotParams) -> None:
             armature=p.armature,
         )
         parent = body
-        if body_name == "thigh":
+        if body_name in ("thigh", "shank"):  # a capsule down to the next joint
+            length, radius = {"thigh": (p.upper_leg_m, 0.05), "shank": (p.lower_leg_m, 0.04)}[
+                body_name
+            ]
             body.add(
                 "geom",
                 type="capsule",
-                fromto=(0, 0, 0, 0, 0, -p.upper_leg_m),
-                size=(0.05,),
-                material="leg",
-                contype=0,
-                conaffinity=0,
-            )
-        elif body_name == "shank":
-            body.add(
-                "geom",
-                type="capsule",
-                fromto=(0, 0, 0, 0, 0, -p.lower_leg_m),
-                size=(0.04,),
+                fromto=(0, 0, 0, 0, 0, -length),
+                size=(radius,),
                 material="leg",
                 contype=0,
                 conaffinity=0,
