@@ -2,7 +2,7 @@
 
     python -m training.compare --preset {quick,full} [--out DIR] [--seeds 0 1 2]
         [--steps N] [--test-episodes N] [--video-steps N] [--address ADDR] [--no-ray]
-        [key=value ...]
+        [--workers N] [key=value ...]
 
 Trains every (condition, seed) of the preset with `training.train` (same config,
 budget and seeds for all three conditions), evaluates each run's selected
@@ -21,7 +21,11 @@ episodes, and the scripted walker (zero action) on them too, then writes into
 
 With Ray installed the grid runs as Ray tasks (``ray.init(address=...)``: local
 by default, a cluster with ``--address``); without it, or with ``--no-ray``, the
-runs go one after another in this process.
+runs go one after another, or ``--workers N`` at a time in local processes.
+
+The grid resumes: a run whose folder already holds a ``test_eval.json`` made
+with the same config and test episodes is read back instead of trained again,
+so a comparison stopped part-way is restarted with the same command.
 
 Test figures: return, fall rate, CoM distance, forward-velocity RMSE, and the
 estimator's corner-force and CoP RMSE in the policy's own rollouts; then one row
@@ -86,14 +90,15 @@ PRESETS: dict[str, Preset] = {
         test_episodes=3,
         video_steps=200,
     ),
-    # the experiment, sized for ~2 h on this 2-core machine from the throughput
-    # measured in docs/training.md (DummyVecEnv was the faster there; far below
-    # the ~1.5M steps the prototype suggests: raise --steps where compute allows)
+    # the experiment, sized for ~1-2 h on this 2-core machine (--workers 2) from
+    # the throughput measured in docs/training.md (DummyVecEnv was the faster
+    # there; far below the ~1.5M steps the prototype suggests: raise --steps
+    # where compute allows)
     "full": Preset(
         seeds=(0, 1, 2),
         steps=130_000,
         overrides=("eval.freq=32500", "eval.episodes=10", "vec_env=dummy"),
-        test_episodes=20,
+        test_episodes=30,
         video_steps=None,
     ),
 }
@@ -108,10 +113,18 @@ def _job(
     test_episodes: int,
     command: str,
 ) -> dict[str, Any]:
-    """Train one (condition, seed) and evaluate its selected checkpoint on the test seeds."""
+    """Train one (condition, seed) and evaluate its selected checkpoint on the test seeds.
+
+    A finished run (its ``test_eval.json`` made from the same config, feedback,
+    seed and test episodes) is read back instead.
+    """
     from training.train import train
 
     cfg = load_config(algo, overrides)
+    done = _finished_job(run_dir, cfg, feedback, seed, test_episodes)
+    if done is not None:
+        print(f"{feedback} seed {seed}: finished before, read from {run_dir}", flush=True)
+        return done
     train(cfg, feedback, seed, run_dir, command=command, progress_bar=False)
     run = load_run(run_dir, "best")
     t0 = time.perf_counter()
@@ -126,6 +139,8 @@ def _job(
     out = {
         "feedback": feedback,
         "seed": seed,
+        "test_episodes": test_episodes,
+        "config": dataclasses.asdict(cfg),
         "run_dir": run_dir,
         "summary": summarize(rows),
         "episodes": rows,
@@ -137,6 +152,39 @@ def _job(
     return out
 
 
+def _finished_job(
+    run_dir: str, cfg: Any, feedback: str, seed: int, test_episodes: int
+) -> dict[str, Any] | None:
+    """The saved result of this exact job, or None if it must (re)run."""
+    path = Path(run_dir) / "test_eval.json"
+    if not path.is_file():
+        return None
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = json.load(f)
+    except (OSError, json.JSONDecodeError):
+        return None
+    # JSON turns tuples into lists: compare through the same round trip
+    want = json.loads(json.dumps(dataclasses.asdict(cfg)))
+    same = (
+        doc.get("feedback") == feedback
+        and doc.get("seed") == seed
+        and doc.get("test_episodes") == test_episodes
+        and doc.get("config") == want
+    )
+    return doc if same else None
+
+
+def _grid_overrides(preset: Preset, extra_overrides: list[str] | None) -> list[str]:
+    """Every run's config overrides: the preset's, its budget, then the caller's."""
+    return [*preset.overrides, f"n_timesteps={preset.steps}", *(extra_overrides or [])]
+
+
+def _ray_cpus(cfg: Any) -> int:
+    """CPUs one run occupies: its worker processes with SubprocVecEnv, else one."""
+    return cfg.n_envs if cfg.vec_env == "subproc" else 1
+
+
 def run_grid(
     preset: Preset,
     out: Path,
@@ -145,9 +193,17 @@ def run_grid(
     *,
     address: str | None = None,
     use_ray: bool = True,
+    workers: int = 1,
 ) -> list[dict[str, Any]]:
-    """Train and test every (condition, seed); Ray tasks if available, else sequentially."""
-    overrides = [*preset.overrides, f"n_timesteps={preset.steps}", *(extra_overrides or [])]
+    """Train and test every (condition, seed): Ray tasks if available, else local.
+
+    Locally the jobs run one after another (``workers`` 1) or in a pool of
+    ``workers`` processes, longest condition first; results come back in grid
+    order (seed-major, then `FEEDBACKS`).
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    overrides = _grid_overrides(preset, extra_overrides)
     cfg = load_config(algo, overrides)  # fail fast on a bad key, before any training
     jobs = []
     for seed in preset.seeds:
@@ -162,15 +218,43 @@ def run_grid(
     ray = _import_ray() if use_ray else None
     if address is not None and ray is None:
         raise RuntimeError("--address needs Ray: pip install 'ray[default]' (or drop --address)")
-    if ray is None:
+    if ray is None and workers == 1:
         results = []
         for i, job in enumerate(jobs):
             print(f"[{i + 1}/{len(jobs)}] {job[2]} seed {job[3]}", flush=True)
             results.append(_job(*job))
         return results
+    if ray is None:
+        return _run_pool(jobs, workers)
+    started = not ray.is_initialized()
     ray.init(address=address, ignore_reinit_error=True)
-    remote = ray.remote(num_cpus=cfg.n_envs)(_job)
-    return ray.get([remote.remote(*job) for job in jobs])
+    try:
+        remote = ray.remote(num_cpus=_ray_cpus(cfg))(_job)
+        return ray.get([remote.remote(*job) for job in jobs])
+    finally:
+        if started:  # leave a caller's own Ray session running
+            ray.shutdown()
+
+
+# slowest first, so that a pool's last job is a short one (docs/training.md)
+_JOB_ORDER = {"estimated": 0, "sensed": 1, "none": 2}
+
+
+def _run_pool(jobs: list[tuple], workers: int) -> list[dict[str, Any]]:
+    """The jobs in ``workers`` spawned processes; results in the order of ``jobs``."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    order = sorted(range(len(jobs)), key=lambda i: (_JOB_ORDER.get(jobs[i][2], 9), i))
+    results: list[dict[str, Any] | None] = [None] * len(jobs)
+    # spawn: no fork of a process that may hold MuJoCo / torch state
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(_job, *jobs[i]): i for i in order}
+        for n, fut in enumerate(as_completed(futures)):
+            i = futures[fut]
+            results[i] = fut.result()
+            print(f"[{n + 1}/{len(jobs)}] done: {jobs[i][2]} seed {jobs[i][3]}", flush=True)
+    return [r for r in results if r is not None]
 
 
 def _import_ray():
@@ -304,6 +388,7 @@ def compare(
     *,
     address: str | None = None,
     use_ray: bool = True,
+    workers: int = 1,
     command: str | None = None,
 ) -> Path:
     """Run the grid and write the report (module docstring); return the output folder."""
@@ -311,7 +396,9 @@ def compare(
     out.mkdir(parents=True, exist_ok=True)
     (out / "command.txt").write_text((command or _command_line()) + "\n", encoding="utf-8")
     t0 = time.perf_counter()
-    results = run_grid(preset, out, algo, extra_overrides, address=address, use_ray=use_ray)
+    results = run_grid(
+        preset, out, algo, extra_overrides, address=address, use_ray=use_ray, workers=workers
+    )
     cfg = load_config(algo, [*preset.overrides, *(extra_overrides or [])])
     base_rows = evaluate_policy_episodes(
         zero_policy,
@@ -361,7 +448,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--test-episodes", type=int, default=None)
     ap.add_argument("--video-steps", type=int, default=None)
     ap.add_argument("--address", default=None, help="Ray cluster address (default: local)")
-    ap.add_argument("--no-ray", action="store_true", help="run sequentially even with Ray")
+    ap.add_argument("--no-ray", action="store_true", help="run locally even with Ray")
+    ap.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="local runs at a time without Ray (default 1: one after another)",
+    )
     ap.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config keys")
     args = ap.parse_args(argv)
     preset = PRESETS[args.preset]
@@ -377,6 +470,8 @@ def main(argv: list[str] | None = None) -> int:
     preset = dataclasses.replace(preset, **changes)
     if preset.steps < 1 or preset.test_episodes < 1 or not preset.seeds:
         raise SystemExit("--steps and --test-episodes must be >= 1 and --seeds non-empty")
+    if args.workers < 1:
+        raise SystemExit(f"--workers must be >= 1, got {args.workers}")
     command = None
     if argv is not None:
         command = "python -m training.compare " + " ".join(shlex.quote(a) for a in argv)
@@ -387,6 +482,7 @@ def main(argv: list[str] | None = None) -> int:
         list(args.overrides),
         address=args.address,
         use_ray=not args.no_ray,
+        workers=args.workers,
         command=command,
     )
     return 0

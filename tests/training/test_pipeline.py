@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -83,9 +84,64 @@ def test_saved_policy_loads_and_acts(report, which):
         env.close()
 
 
-def test_address_without_ray_is_a_clear_error(tmp_path):
-    if compare._import_ray() is not None:
-        pytest.skip("Ray is installed")
+def _episodes(results):
+    return {(r["feedback"], r["seed"]): r["episodes"] for r in results}
+
+
+def test_rerun_reads_finished_runs_back(report):
+    """The same grid on the same folder trains nothing again and returns the same rows."""
+    doc = json.loads((report / "results.json").read_text())
+    model = report / "runs" / "ppo-estimated-s0" / "best_model.zip"
+    before = model.stat().st_mtime_ns
+    again = compare.run_grid(*_tiny_grid(report), use_ray=False)
+    assert model.stat().st_mtime_ns == before
+    assert _episodes(again) == _episodes(doc["runs"])
+
+
+def test_changed_config_is_not_read_back(report, tmp_path):
+    """A finished run made with other settings is trained again, not reused."""
+    import shutil
+
+    shutil.copytree(report / "runs", tmp_path / "runs")
+    preset, _out, algo, extra = _tiny_grid(report)
+    extra = [*extra, "task.max_episode_steps=30"]
+    preset = dataclasses.replace(preset, seeds=(0,))
+    model = tmp_path / "runs" / "ppo-none-s0" / "best_model.zip"
+    before = model.stat().st_mtime_ns
+    compare._job(algo, compare._grid_overrides(preset, extra), "none", 0, str(model.parent), 1, "x")
+    assert model.stat().st_mtime_ns != before
+
+
+def _tiny_grid(out):
+    """run_grid arguments equal to the `report` fixture's TINY command line."""
+    overrides = [a for a in TINY if "=" in a]
+    preset = dataclasses.replace(
+        compare.PRESETS["quick"], steps=256, test_episodes=1, video_steps=20
+    )
+    return preset, out, "ppo", overrides
+
+
+@pytest.mark.parametrize("engine", ["pool", "ray"])
+def test_parallel_engines_give_the_sequential_results(report, tmp_path, engine):
+    """Two local processes, or Ray tasks, train and test exactly what the sequential path did."""
+    if engine == "ray":
+        pytest.importorskip("ray")
+    preset, _out, algo, extra = _tiny_grid(report)
+    results = compare.run_grid(preset, tmp_path, algo, extra, use_ray=engine == "ray", workers=2)
+    doc = json.loads((report / "results.json").read_text())
+    assert [(r["feedback"], r["seed"]) for r in results] == [
+        (r["feedback"], r["seed"]) for r in doc["runs"]
+    ]
+    assert _episodes(results) == _episodes(doc["runs"])
+
+
+def test_workers_must_be_positive(tmp_path):
+    with pytest.raises(ValueError, match="workers"):
+        compare.run_grid(compare.PRESETS["quick"], tmp_path, use_ray=False, workers=0)
+
+
+def test_address_without_ray_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setattr(compare, "_import_ray", lambda: None)  # as on a machine without Ray
     with pytest.raises(RuntimeError, match="Ray"):
         compare.run_grid(compare.PRESETS["quick"], tmp_path, address="ray://x:10001")
 
