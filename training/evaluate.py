@@ -40,6 +40,7 @@ EPISODE_KEYS = (
     "est_corner_rmse_n",
     "est_corner_rmse_pct_mg",
     "est_cop_rmse_ss_mm",
+    "est_corner_rmse_quiet_n",
 )
 """Keys of each episode row returned by `evaluate_policy_episodes`."""
 
@@ -124,7 +125,7 @@ def run_episode(
         "distance_m": float("nan") if x0 is None else float(x1 - x0),
         "velocity_rmse_mps": float(np.sqrt(np.mean(sq_vel))) if sq_vel else float("nan"),
     }
-    for key in ("est_corner_rmse_n", "est_corner_rmse_pct_mg", "est_cop_rmse_ss_mm"):
+    for key in EPISODE_KEYS[5:]:  # the estimator's figures (`wrappers.ACCURACY_KEYS`)
         row[key] = float(info.get(key, float("nan")))
     return row
 

@@ -179,6 +179,53 @@ def test_accuracy_keys_match_an_independent_computation():
     assert 0 < final["est_cop_rmse_ss_mm"] < 100
 
 
+def _pushed_run(force_n, duration_s, steps):
+    env = gym.make("SuralpWalkEstimatedForces-v0", max_episode_steps=steps)
+    env.reset(seed=0)
+    env.unwrapped.schedule_pushes([(0.5, np.array([force_n, 0.0, 0.0]), duration_s)])
+    infos = []
+    for _ in range(steps):
+        *_, term, trunc, info = env.step(ZERO)
+        infos.append(info)
+        if term or trunc:
+            break
+    env.close()
+    est = np.concatenate([i["estimated_corner_forces_substeps"] for i in infos])
+    true = np.concatenate([i["truth"]["corner_forces"] for i in infos])
+    pushed = np.concatenate([np.any(i["truth"]["push_force"] != 0, axis=1) for i in infos])
+    return infos, est, true, pushed
+
+
+def _quiet_rmse(est, true, keep):
+    return np.sqrt(np.mean((est[keep] - true[keep]) ** 2))
+
+
+def test_quiet_accuracy_leaves_out_the_push_and_what_follows():
+    infos, est, true, pushed = _pushed_run(400.0, 0.1, 120)
+    final = infos[-1]
+    assert not final["fell"] and pushed.sum() == 100  # 0.1 s of 1 kHz samples
+    first, last = np.flatnonzero(pushed)[[0, -1]]
+    keep = np.ones(len(pushed), dtype=bool)
+    keep[first : last + 201] = False  # the push and the 0.2 s after it
+    assert final["est_corner_rmse_quiet_n"] == pytest.approx(_quiet_rmse(est, true, keep))
+    assert final["est_quiet_share"] == pytest.approx(keep.mean())
+    # an unmodelled 400 N on the trunk: the pushed samples are the worst ones
+    assert final["est_corner_rmse_quiet_n"] < final["est_corner_rmse_n"]
+
+
+def test_quiet_accuracy_leaves_out_the_fall():
+    infos, est, true, pushed = _pushed_run(1500.0, 0.3, 400)
+    final = infos[-1]
+    assert final["fell"]
+    first, last = np.flatnonzero(pushed)[[0, -1]]
+    keep = np.ones(len(pushed), dtype=bool)
+    keep[first : last + 201] = False
+    keep[-500:] = False  # the last 0.5 s before the fall ended the episode
+    assert final["est_corner_rmse_quiet_n"] == pytest.approx(_quiet_rmse(est, true, keep))
+    # before the last step, the running figure still counts the recent samples
+    assert infos[-2]["est_quiet_share"] > final["est_quiet_share"]
+
+
 def test_monitor_logs_accuracy(tmp_path):
     from stable_baselines3.common.monitor import Monitor
 
