@@ -23,13 +23,18 @@ With Ray installed the grid runs as Ray tasks (``ray.init(address=...)``: local
 by default, a cluster with ``--address``); without it, or with ``--no-ray``, the
 runs go one after another, or ``--workers N`` at a time in local processes.
 
-The grid resumes: a run whose folder already holds a ``test_eval.json`` made
+The scripted walker's test episodes run beside the grid, and the videos after
+it, through the same engine.
+
+Everything resumes: a run whose folder already holds a ``test_eval.json`` made
 with the same config and test episodes is read back instead of trained again,
-so a comparison stopped part-way is restarted with the same command.
+as are ``zero_action.json`` and each video (with its ``.json`` note of the run
+it shows), so a comparison stopped part-way is restarted with the same command.
 
 Test figures: return, fall rate, CoM distance, forward-velocity RMSE, and the
-estimator's corner-force and CoP RMSE in the policy's own rollouts; then one row
-per run.
+estimator's corner-force and CoP RMSE in the policy's own rollouts, and each
+condition's training frames/s (selection evaluations included; runs that shared
+the machine share its cores); then one row per run.
 """
 
 from __future__ import annotations
@@ -185,6 +190,111 @@ def _ray_cpus(cfg: Any) -> int:
     return cfg.n_envs if cfg.vec_env == "subproc" else 1
 
 
+def grid_jobs(
+    preset: Preset, out: Path, algo: str = "ppo", extra_overrides: list[str] | None = None
+) -> list[tuple]:
+    """The `_job` argument tuples of every (condition, seed), seed-major then `FEEDBACKS`."""
+    overrides = _grid_overrides(preset, extra_overrides)
+    load_config(algo, overrides)  # fail fast on a bad key, before any training
+    jobs = []
+    for seed in preset.seeds:
+        for fb in FEEDBACKS:
+            run_dir = str(out / "runs" / f"{algo}-{fb}-s{seed}")
+            cmd = " ".join(
+                ["python -m training.train", f"--algo {algo}", f"--feedback {fb}"]
+                + [f"--seed {seed}", f"--run-dir {shlex.quote(run_dir)}"]
+                + [shlex.quote(o) for o in overrides]
+            )
+            jobs.append((algo, overrides, fb, seed, run_dir, preset.test_episodes, cmd))
+    return jobs
+
+
+# slowest first, so that a pool's last job is a short one (docs/training.md)
+_JOB_ORDER = {"estimated": 0, "sensed": 1, "none": 2}
+
+
+def _call(fn, args: tuple) -> Any:
+    return fn(*args)
+
+
+class Engine:
+    """Runs independent calls: as Ray tasks, in a local process pool, or in turn.
+
+    Args:
+        address: Ray cluster address (None: a local Ray); needs Ray.
+        use_ray: use Ray when it is installed.
+        workers: local processes at a time without Ray (1: in this process).
+        cpus_per_task: CPUs each Ray task asks for.
+    """
+
+    def __init__(
+        self,
+        address: str | None = None,
+        use_ray: bool = True,
+        workers: int = 1,
+        cpus_per_task: int = 1,
+    ) -> None:
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.ray = _import_ray() if use_ray else None
+        if address is not None and self.ray is None:
+            raise RuntimeError(
+                "--address needs Ray: pip install 'ray[default]' (or drop --address)"
+            )
+        self.address, self.workers, self.cpus = address, workers, cpus_per_task
+
+    def map(self, calls: list[tuple[Any, tuple, str]]) -> list[Any]:
+        """Results of ``fn(*args)`` for each ``(fn, args, label)``, in the order of ``calls``.
+
+        The local pool starts them in the order given (put the slowest first).
+        """
+        if self.ray is not None:
+            ray = self.ray
+            started = not ray.is_initialized()
+            ray.init(address=self.address, ignore_reinit_error=True)
+            try:
+                remote = ray.remote(num_cpus=self.cpus)(_call)
+                return ray.get([remote.remote(fn, args) for fn, args, _ in calls])
+            finally:
+                if started:  # leave a caller's own Ray session running
+                    ray.shutdown()
+        if self.workers == 1:
+            results = []
+            for i, (fn, args, label) in enumerate(calls):
+                print(f"[{i + 1}/{len(calls)}] {label}", flush=True)
+                results.append(fn(*args))
+            return results
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        out: list[Any] = [None] * len(calls)
+        # spawn: no fork of a process that may hold MuJoCo / torch state
+        with ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(fn, *args): i for i, (fn, args, _) in enumerate(calls)}
+            for n, fut in enumerate(as_completed(futures)):
+                i = futures[fut]
+                out[i] = fut.result()
+                print(f"[{n + 1}/{len(calls)}] done: {calls[i][2]}", flush=True)
+        return out
+
+
+def _grid_calls(jobs: list[tuple]) -> tuple[list[tuple[Any, tuple, str]], list[int]]:
+    """Engine calls for the grid jobs, slowest condition first, and the order they take."""
+    order = sorted(range(len(jobs)), key=lambda i: (_JOB_ORDER.get(jobs[i][2], 9), i))
+    return [(_job, jobs[i], f"{jobs[i][2]} seed {jobs[i][3]}") for i in order], order
+
+
+def _unsort(results: list[Any], order: list[int]) -> list[Any]:
+    out: list[Any] = [None] * len(order)
+    for r, i in zip(results, order, strict=True):
+        out[i] = r
+    return out
+
+
+def _engine(cfg: Any, address: str | None, use_ray: bool, workers: int) -> Engine:
+    return Engine(address, use_ray, workers, cpus_per_task=_ray_cpus(cfg))
+
+
 def run_grid(
     preset: Preset,
     out: Path,
@@ -201,60 +311,59 @@ def run_grid(
     ``workers`` processes, longest condition first; results come back in grid
     order (seed-major, then `FEEDBACKS`).
     """
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    overrides = _grid_overrides(preset, extra_overrides)
-    cfg = load_config(algo, overrides)  # fail fast on a bad key, before any training
-    jobs = []
-    for seed in preset.seeds:
-        for fb in FEEDBACKS:
-            run_dir = str(out / "runs" / f"{algo}-{fb}-s{seed}")
-            cmd = " ".join(
-                ["python -m training.train", f"--algo {algo}", f"--feedback {fb}"]
-                + [f"--seed {seed}", f"--run-dir {shlex.quote(run_dir)}"]
-                + [shlex.quote(o) for o in overrides]
-            )
-            jobs.append((algo, overrides, fb, seed, run_dir, preset.test_episodes, cmd))
-    ray = _import_ray() if use_ray else None
-    if address is not None and ray is None:
-        raise RuntimeError("--address needs Ray: pip install 'ray[default]' (or drop --address)")
-    if ray is None and workers == 1:
-        results = []
-        for i, job in enumerate(jobs):
-            print(f"[{i + 1}/{len(jobs)}] {job[2]} seed {job[3]}", flush=True)
-            results.append(_job(*job))
-        return results
-    if ray is None:
-        return _run_pool(jobs, workers)
-    started = not ray.is_initialized()
-    ray.init(address=address, ignore_reinit_error=True)
-    try:
-        remote = ray.remote(num_cpus=_ray_cpus(cfg))(_job)
-        return ray.get([remote.remote(*job) for job in jobs])
-    finally:
-        if started:  # leave a caller's own Ray session running
-            ray.shutdown()
+    cfg = load_config(algo, _grid_overrides(preset, extra_overrides))
+    engine = _engine(cfg, address, use_ray, workers)
+    calls, order = _grid_calls(grid_jobs(preset, out, algo, extra_overrides))
+    return _unsort(engine.map(calls), order)
 
 
-# slowest first, so that a pool's last job is a short one (docs/training.md)
-_JOB_ORDER = {"estimated": 0, "sensed": 1, "none": 2}
+def _zero_action_job(task: Any, episodes: int, pushes: int, path: str) -> list[dict[str, float]]:
+    """The scripted walker's test rows, read back from ``path`` if made with the same task."""
+    key = {"task": dataclasses.asdict(task), "episodes": episodes, "pushes": pushes}
+    key = json.loads(json.dumps(key))
+    file = Path(path)
+    if file.is_file():
+        try:
+            doc = json.loads(file.read_text(encoding="utf-8"))
+            if doc.get("key") == key:
+                return doc["episodes"]
+        except (OSError, json.JSONDecodeError, KeyError):
+            pass
+    rows = evaluate_policy_episodes(
+        zero_policy, "none", task, episodes, TEST_SEED, pushes_per_episode=pushes
+    )
+    file.write_text(json.dumps({"key": key, "episodes": rows}, indent=2), encoding="utf-8")
+    return rows
 
 
-def _run_pool(jobs: list[tuple], workers: int) -> list[dict[str, Any]]:
-    """The jobs in ``workers`` spawned processes; results in the order of ``jobs``."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+def _video_job(run_dir: str, feedback: str, path: str, video_steps: int | None) -> str:
+    """GIF of a run's selected policy on the first test seed; kept if already made of it."""
+    from training.play import record_video
 
-    order = sorted(range(len(jobs)), key=lambda i: (_JOB_ORDER.get(jobs[i][2], 9), i))
-    results: list[dict[str, Any] | None] = [None] * len(jobs)
-    # spawn: no fork of a process that may hold MuJoCo / torch state
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = {pool.submit(_job, *jobs[i]): i for i in order}
-        for n, fut in enumerate(as_completed(futures)):
-            i = futures[fut]
-            results[i] = fut.result()
-            print(f"[{n + 1}/{len(jobs)}] done: {jobs[i][2]} seed {jobs[i][3]}", flush=True)
-    return [r for r in results if r is not None]
+    model = Path(run_dir) / "best_model.zip"
+    key = {
+        "run_dir": run_dir,
+        "video_steps": video_steps,
+        "model_mtime_ns": model.stat().st_mtime_ns,
+    }
+    gif, side = Path(path), Path(path).with_suffix(".json")
+    if gif.is_file() and side.is_file():
+        try:
+            if json.loads(side.read_text(encoding="utf-8")) == key:
+                return path
+        except (OSError, json.JSONDecodeError):
+            pass
+    run = load_run(run_dir, "best")
+    record_video(
+        run.policy(),
+        feedback,
+        run.config.task,
+        gif,
+        max_steps=video_steps,
+        pushes_per_episode=run.config.eval.pushes_per_episode,
+    )
+    side.write_text(json.dumps(key), encoding="utf-8")
+    return path
 
 
 def _import_ray():
@@ -290,6 +399,15 @@ TABLE_COLUMNS = (
 )
 
 
+def frames_per_s(result: dict[str, Any]) -> float:
+    """A run's training env frames/s (its ``train_time.txt``, selection evaluations included)."""
+    for line in result.get("train_time", "").splitlines():
+        name, _, value = line.partition(" ")
+        if name == "frames_per_s":
+            return float(value)
+    return float("nan")
+
+
 def results_table(
     results: list[dict[str, Any]], baseline: dict[str, float], test_episodes: int, pushes: int
 ) -> str:
@@ -297,9 +415,9 @@ def results_table(
     head = (
         "| condition | seeds | "
         + " | ".join(c[1] for c in TABLE_COLUMNS)
-        + " | seeds below zero-action fall rate |"
+        + " | seeds below zero-action fall rate | training frames/s |"
     )
-    sep = "|---|---|" + "---|" * len(TABLE_COLUMNS) + "---|"
+    sep = "|---|---|" + "---|" * len(TABLE_COLUMNS) + "---|---|"
     lines = [
         f"Deterministic policies, {test_episodes} seeded test episodes each (seeds "
         f"{TEST_SEED}..{TEST_SEED + test_episodes - 1}, the same for every policy; "
@@ -317,9 +435,12 @@ def results_table(
         for key, _name, digits, scale in TABLE_COLUMNS:
             cells.append(_fmt(*_mean_std([r["summary"][key] for r in runs]), digits, scale))
         better = sum(r["summary"]["fell"] < baseline["fell"] for r in runs)
-        lines.append(f"| {fb} | {len(runs)} | " + " | ".join(cells) + f" | {better}/{len(runs)} |")
+        fps = _fmt(*_mean_std([frames_per_s(r) for r in runs]), 0)
+        lines.append(
+            f"| {fb} | {len(runs)} | " + " | ".join(cells) + f" | {better}/{len(runs)} | {fps} |"
+        )
     cells = [_fmt(baseline[k], float("nan"), d, s) for k, _n, d, s in TABLE_COLUMNS]
-    lines.append("| zero action (scripted walker) | - | " + " | ".join(cells) + " | - |")
+    lines.append("| zero action (scripted walker) | - | " + " | ".join(cells) + " | - | - |")
     lines += ["", "| run | " + " | ".join(c[1] for c in TABLE_COLUMNS) + " |"]
     lines.append("|---|" + "---|" * len(TABLE_COLUMNS))
     for r in results:
@@ -354,30 +475,18 @@ def plot_curves(results: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def save_videos(
+def video_calls(
     results: list[dict[str, Any]], out: Path, video_steps: int | None
-) -> dict[str, str]:
-    """GIF of each condition's best seed (highest mean test return) on the first test seed."""
-    from training.play import record_video
-
-    videos = {}
+) -> list[tuple[Any, tuple, str]]:
+    """One `_video_job` per condition: its best seed (highest mean test return)."""
+    calls = []
     for fb in FEEDBACKS:
         runs = [r for r in results if r["feedback"] == fb]
-        if not runs:
-            continue
-        best = max(runs, key=lambda r: r["summary"]["return"])
-        run = load_run(best["run_dir"], "best")
-        path = out / "videos" / f"{fb}.gif"
-        record_video(
-            run.policy(),
-            fb,
-            run.config.task,
-            path,
-            max_steps=video_steps,
-            pushes_per_episode=run.config.eval.pushes_per_episode,
-        )
-        videos[fb] = str(path)
-    return videos
+        if runs:
+            best = max(runs, key=lambda r: r["summary"]["return"])
+            path = str(out / "videos" / f"{fb}.gif")
+            calls.append((_video_job, (best["run_dir"], fb, path, video_steps), f"video {fb}"))
+    return calls
 
 
 def compare(
@@ -396,23 +505,22 @@ def compare(
     out.mkdir(parents=True, exist_ok=True)
     (out / "command.txt").write_text((command or _command_line()) + "\n", encoding="utf-8")
     t0 = time.perf_counter()
-    results = run_grid(
-        preset, out, algo, extra_overrides, address=address, use_ray=use_ray, workers=workers
-    )
-    cfg = load_config(algo, [*preset.overrides, *(extra_overrides or [])])
-    base_rows = evaluate_policy_episodes(
-        zero_policy,
-        "none",
-        cfg.task,
-        preset.test_episodes,
-        TEST_SEED,
-        pushes_per_episode=cfg.eval.pushes_per_episode,
-    )
+    cfg = load_config(algo, _grid_overrides(preset, extra_overrides))
+    engine = _engine(cfg, address, use_ray, workers)
+    calls, order = _grid_calls(grid_jobs(preset, out, algo, extra_overrides))
+    # the scripted walker's test episodes need no training: they run beside the grid
+    pushes = cfg.eval.pushes_per_episode
+    zero = (cfg.task, preset.test_episodes, pushes, str(out / "zero_action.json"))
+    done = engine.map([*calls, (_zero_action_job, zero, "zero action")])
+    results, base_rows = _unsort(done[:-1], order), done[-1]
     baseline = summarize(base_rows)
-    table = results_table(results, baseline, preset.test_episodes, cfg.eval.pushes_per_episode)
+    table = results_table(results, baseline, preset.test_episodes, pushes)
     (out / "results.md").write_text(table, encoding="utf-8")
     plot_curves(results, out / "curves.png")
-    videos = save_videos(results, out, preset.video_steps)
+    vcalls = video_calls(results, out, preset.video_steps)
+    videos = {
+        args[1]: path for (_fn, args, _l), path in zip(vcalls, engine.map(vcalls), strict=True)
+    }
     doc = {
         "preset": dataclasses.asdict(preset),
         "algo": algo,

@@ -98,6 +98,26 @@ def test_rerun_reads_finished_runs_back(report):
     assert _episodes(again) == _episodes(doc["runs"])
 
 
+def test_rerun_of_the_whole_comparison_redoes_nothing(report):
+    """Run folders, the zero-action episodes and the videos are all read back."""
+    made = [report / "zero_action.json", *sorted((report / "videos").glob("*.gif"))]
+    made += sorted((report / "runs").glob("*/best_model.zip"))
+    before = [f.stat().st_mtime_ns for f in made]
+    table = (report / "results.md").read_text()
+    assert compare.main(["--preset", "quick", "--out", str(report), *TINY]) == 0
+    assert [f.stat().st_mtime_ns for f in made] == before
+    again = (report / "results.md").read_text()
+    # the same figures (training frames/s are read from the same train_time.txt)
+    assert again == table
+
+
+def test_table_reports_training_throughput(report):
+    doc = json.loads((report / "results.json").read_text())
+    for r in doc["runs"]:
+        fps = compare.frames_per_s(r)
+        assert fps > 0 and f"{fps:.0f}" in (report / "results.md").read_text()
+
+
 def test_changed_config_is_not_read_back(report, tmp_path):
     """A finished run made with other settings is trained again, not reused."""
     import shutil
