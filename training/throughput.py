@@ -1,11 +1,12 @@
-"""PPO training throughput (env frames/s) per feedback condition, in one run.
+"""Training throughput (env frames/s) per feedback condition, in one run.
 
-    python -m training.throughput [--steps 4096] [--vec-env subproc dummy] [key=value ...]
+    python -m training.throughput [--algo ppo|sac] [--steps 4096] [--vec-env subproc,dummy]
+        [--feedback none,estimated,sensed] [key=value ...]
 
 For each condition and vec-env kind, builds the training setup of
-``training/configs/ppo.yml`` (same envs, `VecNormalize`, network; no evaluation
+``training/configs/<algo>.yml`` (same envs, `VecNormalize`, network; no evaluation
 callback) and times ``model.learn(steps)``: env stepping, policy inference and the
-PPO updates, after construction. Prints a Markdown table of frames/s.
+gradient updates, after construction. Prints a Markdown table of frames/s.
 """
 
 from __future__ import annotations
@@ -34,26 +35,50 @@ def measure(cfg: TrainConfig, feedback: str, steps: int) -> float:
         venv.close()
 
 
+def _choices(*allowed: str):
+    """An argparse type: a comma-separated list of ``allowed`` names."""
+
+    def parse(text: str) -> list[str]:
+        names = [t for t in text.split(",") if t]
+        bad = [n for n in names if n not in allowed]
+        if bad or not names:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: give a comma-separated subset of {', '.join(allowed)}"
+            )
+        return names
+
+    return parse
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m training.throughput",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    ap.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
     ap.add_argument("--steps", type=int, default=4096, help="env steps timed per condition")
     ap.add_argument(
-        "--vec-env", nargs="+", choices=("subproc", "dummy"), default=["subproc", "dummy"]
+        "--vec-env",
+        type=_choices("subproc", "dummy"),
+        default=["subproc", "dummy"],
+        help="comma-separated vec-env kinds (default subproc,dummy)",
     )
-    ap.add_argument("--feedback", nargs="+", choices=FEEDBACKS, default=list(FEEDBACKS))
+    ap.add_argument(
+        "--feedback",
+        type=_choices(*FEEDBACKS),
+        default=list(FEEDBACKS),
+        help="comma-separated conditions (default all three)",
+    )
     ap.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config keys")
     args = ap.parse_args(argv)
     results: dict[tuple[str, str], float] = {}
     for kind in args.vec_env:
-        cfg = load_config("ppo", [*args.overrides, f"vec_env={kind}"])
+        cfg = load_config(args.algo, [*args.overrides, f"vec_env={kind}"])
         for fb in args.feedback:
             results[(kind, fb)] = measure(cfg, fb, args.steps)
             print(f"{kind:8s} {fb:10s} {results[(kind, fb)]:8.0f} frames/s", flush=True)
-    print(f"\nPPO, {cfg.n_envs} envs, {args.steps} steps per cell (frames/s)\n")
+    print(f"\n{args.algo.upper()}, {cfg.n_envs} envs, {args.steps} steps per cell (frames/s)\n")
     print("| vec env | " + " | ".join(args.feedback) + " |")
     print("|---|" + "---|" * len(args.feedback))
     for kind in args.vec_env:

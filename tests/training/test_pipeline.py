@@ -201,3 +201,21 @@ def test_train_cli_sac(tmp_path):
     assert loaded.config.algo == "sac" and loaded.seed == 1
     obs = np.zeros(loaded.model.observation_space.shape, dtype=np.float32)
     assert loaded.policy()(obs).shape == (4,)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_throughput_cli_times_both_algorithms(algo, capsys):
+    from training import throughput
+
+    args = ["--algo", algo, "--steps", "64", "--vec-env", "dummy", "--feedback", "none"]
+    args += ["task.max_episode_steps=30"]
+    args += (
+        ["hyperparams.n_steps=32", "hyperparams.batch_size=32"]
+        if algo == "ppo"
+        else ["hyperparams.learning_starts=32", "hyperparams.batch_size=16"]
+    )
+    assert throughput.main(args) == 0
+    out = capsys.readouterr().out
+    assert f"{algo.upper()}, " in out
+    fps = float(out.split("| dummy | ")[1].split(" |")[0])
+    assert fps > 0
