@@ -1,5 +1,7 @@
 """The in-rollout evaluation and the wrapper benchmark run on small presets."""
 
+import numpy as np
+
 from wrappers import bench, evaluate
 
 
@@ -15,3 +17,23 @@ def test_evaluate_table(capsys, tmp_path):
 def test_bench_runs(capsys):
     assert bench.main(["--steps", "20", "--repeats", "1"]) == 0
     assert "SensorForceObservation" in capsys.readouterr().out
+
+
+def test_push_response_before_and_after_pushes(tmp_path):
+    """Undisturbed, the walk follows its schedule and Newton pins the total force;
+    after 300 N pushes the contacts leave the schedule."""
+    from wrappers import push_response
+
+    r = push_response.rollout_errors("paper", 0, (300.0, 300.0))
+    after, before = push_response.windows(r, (0.3, 2.0))
+    assert after.any() and before.any() and not (after & before).any()
+    assert r["pushed"][before].sum() == 0 and r["pushed"].sum() >= 100
+    mg = 114.0 * 9.81
+    # the accelerometer sees the whole robot's acceleration: total F_z within 5% mg
+    assert np.sqrt(np.mean(r["total"][before] ** 2)) < 0.05 * mg
+    assert r["contact_off_plan"][before].mean() < 0.10
+    assert r["contact_off_plan"][after].mean() > 2 * r["contact_off_plan"][before].mean()
+    out = tmp_path / "p.md"
+    args = ["--episodes", "1", "--presets", "paper", "--pushes", "300", "300", "--out", str(out)]
+    assert push_response.main(args) == 0
+    assert "| paper |" in out.read_text()
