@@ -20,7 +20,8 @@ they do not:
 
 Each is given over the samples ``--after`` seconds after a push started (the
 push's aftermath) and over the samples from 0.5 s to the first push (the
-undisturbed walk), as RMS over the pooled samples of all episodes.
+undisturbed walk), both without the last 0.5 s of an episode that fell, as RMS
+over the pooled samples of all episodes.
 """
 
 from __future__ import annotations
@@ -77,16 +78,25 @@ def rollout_errors(preset: str, seed: int, push_range_n: tuple[float, float]) ->
 
 START_S = 0.5
 """The 'before' window starts here: the smoother starts from zero at reset."""
+FALL_MARGIN_S = 0.5
+"""Both windows leave out the last this-many seconds of an episode that fell."""
 
 
 def windows(r: dict, after_s: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """Masks (n,): samples ``after_s`` after a push start; from `START_S` to the first push."""
+    """Masks (n,): samples ``after_s`` after a push start; from `START_S` to the first push.
+
+    Neither holds the last `FALL_MARGIN_S` of an episode that fell (the fall itself).
+    """
     t = r["t_s"]
     starts = t[1:][np.diff(r["pushed"].astype(int)) == 1]
     aftermath = np.zeros(len(t), dtype=bool)
     for t0 in starts:
         aftermath |= (t >= t0 + after_s[0]) & (t < t0 + after_s[1])
     before = (t >= START_S) & (t < (starts[0] if len(starts) else np.inf))
+    if r["fell"]:
+        standing = t < t[-1] - FALL_MARGIN_S
+        aftermath &= standing
+        before &= standing
     return aftermath, before
 
 
@@ -117,7 +127,8 @@ def markdown(results: dict[str, dict], args) -> str:
         f"Scripted walker, pushes U({args.pushes[0]:g}, {args.pushes[1]:g}) N for 0.1 s every "
         f"2-4 s, seeds {args.seed}-{args.seed + args.episodes - 1} (the same for every preset). "
         f"'after': {lo:g}-{hi:g} s after each push starts; 'before': from {START_S:g} s to the "
-        "first push. "
+        "first push; neither holds the last "
+        f"{FALL_MARGIN_S:g} s of an episode that fell. "
         "RMS over the pooled 1 kHz samples.",
         "",
         f"Command: `{args.command}`",
