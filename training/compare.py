@@ -42,6 +42,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import shlex
 import sys
 import time
@@ -121,16 +122,22 @@ def _job(
     """Train one (condition, seed) and evaluate its selected checkpoint on the test seeds.
 
     A finished run (its ``test_eval.json`` made from the same config, feedback,
-    seed and test episodes) is read back instead.
+    seed and test episodes) is read back instead; if it lacks some of today's
+    `EPISODE_KEYS` (made by older code), only its test episodes run again.
     """
     from training.train import train
 
     cfg = load_config(algo, overrides)
     done = _finished_job(run_dir, cfg, feedback, seed, test_episodes)
-    if done is not None:
+    if done is not None and _has_all_keys(done):
         print(f"{feedback} seed {seed}: finished before, read from {run_dir}", flush=True)
         return done
-    train(cfg, feedback, seed, run_dir, command=command, progress_bar=False)
+    if done is None:
+        # a test_eval.json of other settings must not outlive the run it described
+        (Path(run_dir) / "test_eval.json").unlink(missing_ok=True)
+        train(cfg, feedback, seed, run_dir, command=command, progress_bar=False)
+    else:
+        print(f"{feedback} seed {seed}: trained before, testing again", flush=True)
     run = load_run(run_dir, "best")
     t0 = time.perf_counter()
     rows = evaluate_policy_episodes(
@@ -152,9 +159,19 @@ def _job(
         "test_eval_wall_s": time.perf_counter() - t0,
         "train_time": (Path(run_dir) / "train_time.txt").read_text(encoding="utf-8"),
     }
-    with open(Path(run_dir) / "test_eval.json", "w", encoding="utf-8") as f:
-        json.dump(out, f, indent=2)
+    _write_json(Path(run_dir) / "test_eval.json", out)
     return out
+
+
+def _write_json(path: Path, doc: Any) -> None:
+    """Write atomically: a stopped process leaves the old file or the new, never half."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _has_all_keys(doc: dict[str, Any]) -> bool:
+    return all(set(EPISODE_KEYS) <= set(row) for row in doc.get("episodes", [{}]))
 
 
 def _finished_job(
@@ -162,7 +179,7 @@ def _finished_job(
 ) -> dict[str, Any] | None:
     """The saved result of this exact job, or None if it must (re)run."""
     path = Path(run_dir) / "test_eval.json"
-    if not path.is_file():
+    if not path.is_file() or not (Path(run_dir) / "best_model.zip").is_file():
         return None
     try:
         with open(path, encoding="utf-8") as f:
@@ -177,7 +194,10 @@ def _finished_job(
         and doc.get("test_episodes") == test_episodes
         and doc.get("config") == want
     )
-    return doc if same else None
+    if not same:
+        return None
+    doc["run_dir"] = run_dir  # where it is now (the folder may have moved)
+    return doc
 
 
 def _grid_overrides(preset: Preset, extra_overrides: list[str] | None) -> list[str]:
@@ -220,20 +240,17 @@ def _call(fn, args: tuple) -> Any:
 class Engine:
     """Runs independent calls: as Ray tasks, in a local process pool, or in turn.
 
+    A call is ``(fn, args, label, cpus)``: ``fn(*args)``, a label for the log and
+    the CPUs it occupies (what a Ray task asks for).
+
     Args:
         address: Ray cluster address (None: a local Ray); needs Ray.
-        use_ray: use Ray when it is installed.
+        use_ray: use Ray when it is installed (then ``workers`` is not used: Ray
+            schedules by CPUs).
         workers: local processes at a time without Ray (1: in this process).
-        cpus_per_task: CPUs each Ray task asks for.
     """
 
-    def __init__(
-        self,
-        address: str | None = None,
-        use_ray: bool = True,
-        workers: int = 1,
-        cpus_per_task: int = 1,
-    ) -> None:
+    def __init__(self, address: str | None = None, use_ray: bool = True, workers: int = 1) -> None:
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.ray = _import_ray() if use_ray else None
@@ -241,26 +258,34 @@ class Engine:
             raise RuntimeError(
                 "--address needs Ray: pip install 'ray[default]' (or drop --address)"
             )
-        self.address, self.workers, self.cpus = address, workers, cpus_per_task
+        if self.ray is not None and workers > 1:
+            print(
+                f"note: Ray is installed, so it schedules the runs by CPUs and --workers "
+                f"{workers} is not used (--no-ray for the local pool)",
+                flush=True,
+            )
+        self.address, self.workers = address, workers
 
-    def map(self, calls: list[tuple[Any, tuple, str]]) -> list[Any]:
-        """Results of ``fn(*args)`` for each ``(fn, args, label)``, in the order of ``calls``.
+    def map(self, calls: list[tuple[Any, tuple, str, int]]) -> list[Any]:
+        """Results of every call, in the order of ``calls``.
 
-        The local pool starts them in the order given (put the slowest first).
+        The local pool starts them in the order given (put the slowest first); a
+        failed call raises once the calls already started have ended.
         """
         if self.ray is not None:
             ray = self.ray
             started = not ray.is_initialized()
             ray.init(address=self.address, ignore_reinit_error=True)
             try:
-                remote = ray.remote(num_cpus=self.cpus)(_call)
-                return ray.get([remote.remote(fn, args) for fn, args, _ in calls])
+                remote = ray.remote(_call)
+                refs = [remote.options(num_cpus=c).remote(fn, args) for fn, args, _, c in calls]
+                return ray.get(refs)
             finally:
                 if started:  # leave a caller's own Ray session running
                     ray.shutdown()
         if self.workers == 1:
             results = []
-            for i, (fn, args, label) in enumerate(calls):
+            for i, (fn, args, label, _c) in enumerate(calls):
                 print(f"[{i + 1}/{len(calls)}] {label}", flush=True)
                 results.append(fn(*args))
             return results
@@ -270,29 +295,34 @@ class Engine:
         out: list[Any] = [None] * len(calls)
         # spawn: no fork of a process that may hold MuJoCo / torch state
         with ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(fn, *args): i for i, (fn, args, _) in enumerate(calls)}
+            futures = {pool.submit(fn, *args): i for i, (fn, args, _l, _c) in enumerate(calls)}
             for n, fut in enumerate(as_completed(futures)):
                 i = futures[fut]
-                out[i] = fut.result()
+                try:
+                    out[i] = fut.result()
+                except Exception:
+                    print(f"failed: {calls[i][2]}; cancelling what has not started", flush=True)
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    raise
                 print(f"[{n + 1}/{len(calls)}] done: {calls[i][2]}", flush=True)
         return out
 
 
-def _grid_calls(jobs: list[tuple]) -> tuple[list[tuple[Any, tuple, str]], list[int]]:
+def _grid_calls(
+    jobs: list[tuple], cpus: int
+) -> tuple[list[tuple[Any, tuple, str, int]], list[int]]:
     """Engine calls for the grid jobs, slowest condition first, and the order they take."""
     order = sorted(range(len(jobs)), key=lambda i: (_JOB_ORDER.get(jobs[i][2], 9), i))
-    return [(_job, jobs[i], f"{jobs[i][2]} seed {jobs[i][3]}") for i in order], order
+    calls = [(_job, jobs[i], f"{jobs[i][2]} seed {jobs[i][3]}", cpus) for i in order]
+    return calls, order
 
 
 def _unsort(results: list[Any], order: list[int]) -> list[Any]:
+    """Undo `_grid_calls`' reordering: ``results[k]`` belongs to job ``order[k]``."""
     out: list[Any] = [None] * len(order)
     for r, i in zip(results, order, strict=True):
         out[i] = r
     return out
-
-
-def _engine(cfg: Any, address: str | None, use_ray: bool, workers: int) -> Engine:
-    return Engine(address, use_ray, workers, cpus_per_task=_ray_cpus(cfg))
 
 
 def run_grid(
@@ -312,8 +342,8 @@ def run_grid(
     order (seed-major, then `FEEDBACKS`).
     """
     cfg = load_config(algo, _grid_overrides(preset, extra_overrides))
-    engine = _engine(cfg, address, use_ray, workers)
-    calls, order = _grid_calls(grid_jobs(preset, out, algo, extra_overrides))
+    engine = Engine(address, use_ray, workers)
+    calls, order = _grid_calls(grid_jobs(preset, out, algo, extra_overrides), _ray_cpus(cfg))
     return _unsort(engine.map(calls), order)
 
 
@@ -325,14 +355,14 @@ def _zero_action_job(task: Any, episodes: int, pushes: int, path: str) -> list[d
     if file.is_file():
         try:
             doc = json.loads(file.read_text(encoding="utf-8"))
-            if doc.get("key") == key:
+            if doc.get("key") == key and all(set(EPISODE_KEYS) <= set(r) for r in doc["episodes"]):
                 return doc["episodes"]
         except (OSError, json.JSONDecodeError, KeyError):
             pass
     rows = evaluate_policy_episodes(
         zero_policy, "none", task, episodes, TEST_SEED, pushes_per_episode=pushes
     )
-    file.write_text(json.dumps({"key": key, "episodes": rows}, indent=2), encoding="utf-8")
+    _write_json(file, {"key": key, "episodes": rows})
     return rows
 
 
@@ -396,6 +426,7 @@ TABLE_COLUMNS = (
     ("velocity_rmse_mps", "velocity RMSE m/s", 3, 1.0),
     ("est_corner_rmse_n", "estimator corner RMSE N", 1, 1.0),
     ("est_cop_rmse_ss_mm", "estimator CoP RMSE mm", 1, 1.0),
+    ("est_corner_rmse_quiet_n", "estimator corner RMSE outside pushes and falls N", 1, 1.0),
 )
 
 
@@ -477,7 +508,7 @@ def plot_curves(results: list[dict[str, Any]], path: Path) -> None:
 
 def video_calls(
     results: list[dict[str, Any]], out: Path, video_steps: int | None
-) -> list[tuple[Any, tuple, str]]:
+) -> list[tuple[Any, tuple, str, int]]:
     """One `_video_job` per condition: its best seed (highest mean test return)."""
     calls = []
     for fb in FEEDBACKS:
@@ -485,7 +516,8 @@ def video_calls(
         if runs:
             best = max(runs, key=lambda r: r["summary"]["return"])
             path = str(out / "videos" / f"{fb}.gif")
-            calls.append((_video_job, (best["run_dir"], fb, path, video_steps), f"video {fb}"))
+            args = (best["run_dir"], fb, path, video_steps)
+            calls.append((_video_job, args, f"video {fb}", 1))
     return calls
 
 
@@ -506,12 +538,12 @@ def compare(
     (out / "command.txt").write_text((command or _command_line()) + "\n", encoding="utf-8")
     t0 = time.perf_counter()
     cfg = load_config(algo, _grid_overrides(preset, extra_overrides))
-    engine = _engine(cfg, address, use_ray, workers)
-    calls, order = _grid_calls(grid_jobs(preset, out, algo, extra_overrides))
+    engine = Engine(address, use_ray, workers)
+    calls, order = _grid_calls(grid_jobs(preset, out, algo, extra_overrides), _ray_cpus(cfg))
     # the scripted walker's test episodes need no training: they run beside the grid
     pushes = cfg.eval.pushes_per_episode
     zero = (cfg.task, preset.test_episodes, pushes, str(out / "zero_action.json"))
-    done = engine.map([*calls, (_zero_action_job, zero, "zero action")])
+    done = engine.map([*calls, (_zero_action_job, zero, "zero action", 1)])
     results, base_rows = _unsort(done[:-1], order), done[-1]
     baseline = summarize(base_rows)
     table = results_table(results, baseline, preset.test_episodes, pushes)
@@ -519,7 +551,7 @@ def compare(
     plot_curves(results, out / "curves.png")
     vcalls = video_calls(results, out, preset.video_steps)
     videos = {
-        args[1]: path for (_fn, args, _l), path in zip(vcalls, engine.map(vcalls), strict=True)
+        args[1]: path for (_f, args, _l, _c), path in zip(vcalls, engine.map(vcalls), strict=True)
     }
     doc = {
         "preset": dataclasses.asdict(preset),

@@ -51,6 +51,8 @@ def rollout_errors(preset: str, seed: int, push_range_n: tuple[float, float]) ->
         est, true, pushed, contact, planned = [], [], [], [], []
         while True:
             *_, terminated, truncated, info = env.step(zero)
+            if "estimated_corner_forces_substeps" not in info:  # diverged: no samples
+                break
             est.append(info["estimated_corner_forces_substeps"])
             true.append(info["truth"]["corner_forces"])
             pushed.append(np.any(info["truth"]["push_force"] != 0.0, axis=1))
@@ -72,7 +74,7 @@ def rollout_errors(preset: str, seed: int, push_range_n: tuple[float, float]) ->
         "split": 0.5 * (d_right - d_left),
         "pushed": np.concatenate(pushed),
         "contact_off_plan": np.any(np.concatenate(contact) != np.concatenate(planned), axis=1),
-        "fell": bool(info.get("fell", False)),
+        "fell": bool(info.get("fell", False) or info.get("diverged", False)),
     }
 
 

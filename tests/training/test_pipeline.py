@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from training import compare
-from training.config import load_saved_config
+from training.config import FEEDBACKS, load_saved_config
 from training.envs import make_env
 from training.evaluate import load_run
 from training.train import RUN_FILES
@@ -102,6 +102,7 @@ def test_rerun_of_the_whole_comparison_redoes_nothing(report):
     """Run folders, the zero-action episodes and the videos are all read back."""
     made = [report / "zero_action.json", *sorted((report / "videos").glob("*.gif"))]
     made += sorted((report / "runs").glob("*/best_model.zip"))
+    assert len(made) == 7  # 1 + 3 videos + 3 runs
     before = [f.stat().st_mtime_ns for f in made]
     table = (report / "results.md").read_text()
     assert compare.main(["--preset", "quick", "--out", str(report), *TINY]) == 0
@@ -113,9 +114,34 @@ def test_rerun_of_the_whole_comparison_redoes_nothing(report):
 
 def test_table_reports_training_throughput(report):
     doc = json.loads((report / "results.json").read_text())
+    rows = {
+        line.split(" | ")[0].strip("| "): line.rstrip(" |").split(" | ")[-1]
+        for line in (report / "results.md").read_text().splitlines()
+        if line.startswith("| ") and " | 1 | " in line
+    }
     for r in doc["runs"]:
         fps = compare.frames_per_s(r)
-        assert fps > 0 and f"{fps:.0f}" in (report / "results.md").read_text()
+        assert fps > 0 and rows[r["feedback"]] == f"{fps:.0f}"  # one seed: the mean is the run
+
+
+def test_results_made_by_older_code_are_tested_again_not_retrained(report, tmp_path):
+    """A test_eval.json without today's episode keys: the policy is kept, its test rerun."""
+    import shutil
+
+    run = tmp_path / "ppo-none-s0"
+    shutil.copytree(report / "runs" / "ppo-none-s0", run)
+    doc = json.loads((run / "test_eval.json").read_text())
+    for row in doc["episodes"]:
+        del row["est_corner_rmse_quiet_n"]
+    (run / "test_eval.json").write_text(json.dumps(doc))
+    model_time = (run / "best_model.zip").stat().st_mtime_ns
+    preset, _out, algo, extra = _tiny_grid(report)
+    job = compare.grid_jobs(preset, tmp_path, algo, extra)[0]
+    out = compare._job(*job[:4], str(run), *job[5:])
+    assert (run / "best_model.zip").stat().st_mtime_ns == model_time
+    assert (
+        out["episodes"] == json.loads((report / "results.json").read_text())["runs"][0]["episodes"]
+    )
 
 
 def test_changed_config_is_not_read_back(report, tmp_path):
@@ -149,9 +175,7 @@ def test_parallel_engines_give_the_sequential_results(report, tmp_path, engine):
     preset, _out, algo, extra = _tiny_grid(report)
     results = compare.run_grid(preset, tmp_path, algo, extra, use_ray=engine == "ray", workers=2)
     doc = json.loads((report / "results.json").read_text())
-    assert [(r["feedback"], r["seed"]) for r in results] == [
-        (r["feedback"], r["seed"]) for r in doc["runs"]
-    ]
+    assert [(r["feedback"], r["seed"]) for r in results] == [(fb, 0) for fb in FEEDBACKS]
     assert _episodes(results) == _episodes(doc["runs"])
 
 

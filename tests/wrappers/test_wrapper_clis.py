@@ -37,3 +37,19 @@ def test_push_response_before_and_after_pushes(tmp_path):
     args = ["--episodes", "1", "--presets", "paper", "--pushes", "300", "300", "--out", str(out)]
     assert push_response.main(args) == 0
     assert "| paper |" in out.read_text()
+
+
+def test_push_response_windows_leave_out_the_fall():
+    """Synthetic episode: pushes at 1 s and 3 s, a fall ending it at 4 s."""
+    from wrappers import push_response
+
+    t = np.arange(4000) / 1000.0
+    pushed = ((t >= 1.0) & (t < 1.1)) | ((t >= 3.0) & (t < 3.1))
+    r = {"t_s": t, "pushed": pushed, "fell": True}
+    after, before = push_response.windows(r, (0.3, 2.0))
+    assert np.array_equal(before, (t >= 0.5) & (t < 1.0))
+    standing = t < t[-1] - push_response.FALL_MARGIN_S
+    window = ((t >= 1.3) & (t < 3.0)) | ((t >= 3.3) & (t < 5.0))
+    assert np.array_equal(after, window & standing)
+    r["fell"] = False
+    assert push_response.windows(r, (0.3, 2.0))[0][-1]  # no fall: the end counts
