@@ -480,6 +480,47 @@ def results_table(
     return "\n".join(lines) + "\n"
 
 
+def paired_table(results: list[dict[str, Any]], base_rows: list[dict[str, float]]) -> str:
+    """Markdown: each condition against the scripted walker on the same test episodes.
+
+    Per condition, over all its seeds' episodes: the mean change in fall rate and
+    in return (policy minus zero action on the same seeded episode) with its
+    standard error (episodes taken as independent: seed-to-seed spread is in the
+    main table), and the discordant pairs (the policy fell where the walker did not
+    / the walker fell where the policy did not).
+    """
+    base_fell = np.array([r["fell"] for r in base_rows], dtype=float)
+    base_ret = np.array([r["return"] for r in base_rows], dtype=float)
+    lines = [
+        "Against the scripted walker, episode by episode (same seeds; mean +- standard error "
+        "over all seeds' episodes):",
+        "",
+        "| condition | episodes | fall rate change, points | return change "
+        "| policy fell, walker did not | walker fell, policy did not |",
+        "|---|---|---|---|---|---|",
+    ]
+    for fb in FEEDBACKS:
+        runs = [r for r in results if r["feedback"] == fb]
+        if not runs:
+            continue
+        d_fell, d_ret = [], []
+        for r in runs:
+            eps = r["episodes"][: len(base_rows)]
+            d_fell.append(np.array([e["fell"] for e in eps], dtype=float) - base_fell[: len(eps)])
+            d_ret.append(np.array([e["return"] for e in eps], dtype=float) - base_ret[: len(eps)])
+        df, dr = np.concatenate(d_fell), np.concatenate(d_ret)
+        n = len(df)
+
+        def se(x, n=n):
+            return float(x.std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
+
+        lines.append(
+            f"| {fb} | {n} | {_fmt(df.mean(), se(df), 1, 100.0)} | {_fmt(dr.mean(), se(dr), 1)} "
+            f"| {int(np.sum(df > 0))} | {int(np.sum(df < 0))} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def plot_curves(results: list[dict[str, Any]], path: Path) -> None:
     """Selection-evaluation return and fall rate vs training steps, one colour per condition."""
     import matplotlib
@@ -547,6 +588,7 @@ def compare(
     results, base_rows = _unsort(done[:-1], order), done[-1]
     baseline = summarize(base_rows)
     table = results_table(results, baseline, preset.test_episodes, pushes)
+    table += "\n" + paired_table(results, base_rows)
     (out / "results.md").write_text(table, encoding="utf-8")
     plot_curves(results, out / "curves.png")
     vcalls = video_calls(results, out, preset.video_steps)

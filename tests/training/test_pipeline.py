@@ -243,3 +243,15 @@ def test_throughput_cli_times_both_algorithms(algo, capsys):
     assert f"{algo.upper()}, " in out
     fps = float(out.split("| dummy | ")[1].split(" |")[0])
     assert fps > 0
+
+
+def test_paired_table_against_hand_computed_differences():
+    base = [{"fell": 1.0, "return": 10.0}, {"fell": 0.0, "return": 20.0},
+            {"fell": 1.0, "return": 30.0}]  # fmt: skip
+    eps = [{"fell": 0.0, "return": 15.0}, {"fell": 0.0, "return": 20.0},
+           {"fell": 1.0, "return": 25.0}]  # fmt: skip
+    table = compare.paired_table([{"feedback": "sensed", "seed": 0, "episodes": eps}], base)
+    # fall change: mean(-1, 0, 0) = -33.3 points, SE std(ddof 1)/sqrt(3) = 33.3 points;
+    # return change: mean(5, 0, -5) = 0, SE 5/sqrt(3) = 2.9; one walker-only fall
+    assert "| sensed | 3 | -33.3 +- 33.3 | 0.0 +- 2.9 | 0 | 1 |" in table
+    assert "| none |" not in table  # no runs, no row
