@@ -125,9 +125,13 @@ def _job(
     seed and test episodes) is read back instead; if it lacks some of today's
     `EPISODE_KEYS` (made by older code), only its test episodes run again.
     """
+    import torch
+
     from training.train import train
 
     cfg = load_config(algo, overrides)
+    # as in training: more intra-op threads than cores slow each policy call ~4x
+    torch.set_num_threads(cfg.torch_threads)
     done = _finished_job(run_dir, cfg, feedback, seed, test_episodes)
     if done is not None and _has_all_keys(done):
         print(f"{feedback} seed {seed}: finished before, read from {run_dir}", flush=True)
@@ -384,6 +388,9 @@ def _video_job(run_dir: str, feedback: str, path: str, video_steps: int | None) 
         except (OSError, json.JSONDecodeError):
             pass
     run = load_run(run_dir, "best")
+    import torch
+
+    torch.set_num_threads(run.config.torch_threads)
     record_video(
         run.policy(),
         feedback,
