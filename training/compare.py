@@ -537,13 +537,14 @@ def plot_curves(results: list[dict[str, Any]], path: Path) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for colour, fb in zip(("C0", "C1", "C2"), FEEDBACKS, strict=True):
-        for r in (r for r in results if r["feedback"] == fb):
+        for k, r in enumerate(r for r in results if r["feedback"] == fb):
             data = np.load(Path(r["run_dir"]) / "evaluations.npz")
             t = data["timesteps"]
+            style = dict(color=colour, ls=("-", "--", ":", "-.")[k % 4], marker="os^v"[k % 4])
             label = f"{fb} s{r['seed']}"
-            axes[0].plot(t, data["results"].mean(axis=1), "o-", color=colour, label=label)
+            axes[0].plot(t, data["results"].mean(axis=1), label=label, **style)
             if "falls" in data:
-                axes[1].plot(t, 100 * data["falls"].mean(axis=1), "o-", color=colour, label=label)
+                axes[1].plot(t, 100 * data["falls"].mean(axis=1), label=label, **style)
     axes[0].set(xlabel="training steps", ylabel="selection return", title="deterministic return")
     axes[1].set(xlabel="training steps", ylabel="fall rate %", title="selection fall rate")
     for ax in axes:
