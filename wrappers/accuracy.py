@@ -41,8 +41,9 @@ class EstimationAccuracy(gym.Wrapper):
       model covers: outside every trunk push and the ``push_settle_s`` after it
       (an external force the IMU sees as if the feet pushed), and, once an episode
       ends in a fall, outside its last ``fall_margin_s`` (tipping over the sole
-      edge, the trunk hitting the floor; rounded up to whole control steps). ``est_quiet_share``: the share of samples
-      it counts. NaN while no sample counts.
+      edge, the trunk hitting the floor; rounded up to whole control steps).
+      ``est_quiet_share``: the share of samples it counts. NaN while no sample
+      counts.
     """
 
     def __init__(
