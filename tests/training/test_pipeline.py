@@ -114,11 +114,10 @@ def test_rerun_of_the_whole_comparison_redoes_nothing(report):
 
 def test_table_reports_training_throughput(report):
     doc = json.loads((report / "results.json").read_text())
-    rows = {
-        line.split(" | ")[0].strip("| "): line.rstrip(" |").split(" | ")[-1]
-        for line in (report / "results.md").read_text().splitlines()
-        if line.startswith("| ") and " | 1 | " in line
-    }
+    rows = {}  # condition -> last cell of its row in the first (per-condition) table
+    for line in (report / "results.md").read_text().splitlines():
+        if line.startswith("| ") and " | 1 | " in line:
+            rows.setdefault(line.split(" | ")[0].strip("| "), line.rstrip(" |").split(" | ")[-1])
     for r in doc["runs"]:
         fps = compare.frames_per_s(r)
         assert fps > 0 and rows[r["feedback"]] == f"{fps:.0f}"  # one seed: the mean is the run
