@@ -17,10 +17,12 @@ large enough for them (`RESIDUAL_SCALE_RAD`, see `training.envs`).
 
 Observation: the inner observation without its 12-dim ``prev_action`` (the
 residual the wrapper sent) and with, appended: the gravity direction in trunk
-axes (3; from the simulated trunk orientation, a stand-in for an IMU attitude
-filter), ``q - q_plan`` (12, rad), the planned support phase one-hot (3, DS/LS/RS)
-and the filtered action (4). Force features of the feedback wrappers stay where
-they were (after the base observation), so the three conditions differ only there.
+axes (3; ``gravity_source="truth"``: from the simulated trunk orientation, as in
+the prototype; ``"imu"``: from a Mahony attitude filter run on every 1 kHz IMU
+sample, what a real robot can have), ``q - q_plan`` (12, rad), the planned
+support phase one-hot (3, DS/LS/RS) and the filtered action (4). Force features
+of the feedback wrappers stay where they were (after the base observation), so the
+three conditions differ only there.
 
 Reward (each term in ``info["reward_<term>"]``, summing to the reward; the env's
 own terms are replaced): ``alive`` 1, ``com`` 0.5 exp(-(|c_xy - c_plan,xy| / 0.1 m)^2),
@@ -34,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from estimator.orientation import MahonyFilter
 from suralp_env.gait import Phase
 from suralp_env.kinematics import leg_ik
 from suralp_env.physics import tilt_from_quat
@@ -71,6 +74,9 @@ class FootstepAnkleTask(gym.Wrapper):
         action_filter_alpha: low-pass coefficient per control step, in (0, 1].
         com_tolerance_m: width of the CoM-tracking kernel [m].
         com_weight, upright_weight, action_weight, fall_penalty: reward weights.
+        gravity_source: where the observed gravity direction comes from: ``"truth"``
+            (the simulated trunk orientation) or ``"imu"`` (`MahonyFilter` on the
+            IMU samples of ``info["sensors"]``, the IMU being aligned with the trunk).
     """
 
     def __init__(
@@ -85,9 +91,14 @@ class FootstepAnkleTask(gym.Wrapper):
         upright_weight: float = 1.0,
         action_weight: float = 0.1,
         fall_penalty: float = 20.0,
+        gravity_source: str = "truth",
     ) -> None:
         super().__init__(env)
         inner = env.unwrapped
+        if gravity_source not in ("truth", "imu"):
+            raise ValueError(f"gravity_source must be 'truth' or 'imu', got {gravity_source!r}")
+        self.gravity_source = gravity_source
+        self._attitude = MahonyFilter() if gravity_source == "imu" else None
         if inner.action_mode != "residual":
             raise ValueError(f"needs action_mode='residual', got {inner.action_mode!r}")
         if not 0.0 < action_filter_alpha <= 1.0:
@@ -120,6 +131,7 @@ class FootstepAnkleTask(gym.Wrapper):
         prev = struct["prev_action"]
         self._keep = np.r_[0 : prev.start, prev.stop : n_in]
         self._q_slice = struct["joint_pos"]
+        self._accel_slice, self._gyro_slice = struct["accelerometer"], struct["gyro"]
         n_out = len(self._keep) + 3 + 12 + 3 + 4
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_out,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
@@ -157,7 +169,10 @@ class FootstepAnkleTask(gym.Wrapper):
         q = obs[self._q_slice]
         phase = np.zeros(3)
         phase[int(inner.plan.phase[k])] = 1.0
-        gravity = _gravity_in_trunk(inner.data.qpos[3:7])
+        if self._attitude is None:
+            gravity = _gravity_in_trunk(inner.data.qpos[3:7])
+        else:
+            gravity = _gravity_in_trunk(self._attitude.quat)
         return np.concatenate(
             [obs[self._keep], gravity, q - inner.reference.q[k], phase, self._filtered]
         ).astype(np.float32)
@@ -165,6 +180,10 @@ class FootstepAnkleTask(gym.Wrapper):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
         self._reset_state()
+        if self._attitude is not None:  # the first update aligns tilt with the accelerometer
+            self._attitude.reset()
+            dt = self._inner.robot.timestep_s
+            self._attitude.update(obs[self._gyro_slice], obs[self._accel_slice], dt)
         return self._task_obs(obs), info
 
     def joint_offsets(self, k: int) -> np.ndarray:
@@ -215,6 +234,10 @@ class FootstepAnkleTask(gym.Wrapper):
         obs, _, terminated, truncated, info = self.env.step(
             np.clip(residual, -1.0, 1.0).astype(np.float32)
         )
+        if self._attitude is not None and "sensors" in info:
+            sensors, dt = info["sensors"], self._inner.robot.timestep_s
+            for gyro, accel in zip(sensors["gyro"], sensors["accelerometer"], strict=True):
+                self._attitude.update(gyro, accel, dt)
         terms = self._reward_terms(info, a, terminated)
         for name in [key for key in info if key.startswith("reward_")]:
             del info[name]

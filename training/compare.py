@@ -196,12 +196,36 @@ def _finished_job(
         doc.get("feedback") == feedback
         and doc.get("seed") == seed
         and doc.get("test_episodes") == test_episodes
-        and doc.get("config") == want
+        and _with_new_defaults(doc.get("config"), cfg) == want
     )
     if not same:
         return None
     doc["run_dir"] = run_dir  # where it is now (the folder may have moved)
     return doc
+
+
+def _with_new_defaults(saved: Any, obj: Any) -> Any:
+    """A saved config (JSON) with each field it lacks set to that field's default.
+
+    A field added after a run was made did not exist for it: the run behaved as
+    the field's default does, so it matches a config that keeps the default.
+    """
+    if not dataclasses.is_dataclass(obj) or not isinstance(saved, dict):
+        return saved
+    out = dict(saved)
+    for f in dataclasses.fields(obj):
+        if f.name in out:
+            out[f.name] = _with_new_defaults(out[f.name], getattr(obj, f.name))
+            continue
+        if f.default is not dataclasses.MISSING:
+            value = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            value = f.default_factory()
+        else:
+            continue
+        value = dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
+        out[f.name] = json.loads(json.dumps(value))
+    return out
 
 
 def _grid_overrides(preset: Preset, extra_overrides: list[str] | None) -> list[str]:
@@ -359,7 +383,9 @@ def _zero_action_job(task: Any, episodes: int, pushes: int, path: str) -> list[d
     if file.is_file():
         try:
             doc = json.loads(file.read_text(encoding="utf-8"))
-            if doc.get("key") == key and all(set(EPISODE_KEYS) <= set(r) for r in doc["episodes"]):
+            saved = dict(doc.get("key", {}))
+            saved["task"] = _with_new_defaults(saved.get("task"), task)
+            if saved == key and all(set(EPISODE_KEYS) <= set(r) for r in doc["episodes"]):
                 return doc["episodes"]
         except (OSError, json.JSONDecodeError, KeyError):
             pass

@@ -49,6 +49,9 @@ class TaskConfig:
         max_episode_steps: episode cap in control steps (1010 = the paper's 10.1 s walk).
         footstep_scale_m, ankle_scale_rad, action_filter_alpha, com_tolerance_m,
             fall_penalty: `training.actions.FootstepAnkleTask` parameters.
+        gravity_source: the observed gravity direction: "truth" (the simulated trunk
+            orientation, as the prototype and the committed `full` run) or "imu"
+            (a Mahony filter on the IMU samples, what a real robot has).
     """
 
     pushes_per_episode: int = 3
@@ -65,6 +68,7 @@ class TaskConfig:
     action_filter_alpha: float = 0.25
     com_tolerance_m: float = 0.1
     fall_penalty: float = 20.0
+    gravity_source: Literal["truth", "imu"] = "truth"
 
 
 @dataclass

@@ -100,6 +100,7 @@ def make_env(
         action_filter_alpha=task.action_filter_alpha,
         com_tolerance_m=task.com_tolerance_m,
         fall_penalty=task.fall_penalty,
+        gravity_source=task.gravity_source,
     )
 
 

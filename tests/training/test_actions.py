@@ -93,3 +93,37 @@ def test_force_conditions_differ_only_by_the_force_features(env, feedback):
         assert np.allclose(a[34:], b[46:])  # the task's features after the 12 forces
     finally:
         other.close()
+
+
+def test_imu_gravity_follows_the_true_trunk_tilt():
+    """gravity_source="imu": the Mahony filter on the noisy 1 kHz IMU samples tracks
+    the simulated trunk's gravity direction through a pushed walk."""
+    task = dataclasses.replace(TaskConfig(), gravity_source="imu", pushes_per_episode=1)
+    env = make_env("none", task)
+    truth_env = make_env("none", dataclasses.replace(task, gravity_source="truth"))
+    g = slice(34, 37)  # after the 34 base values (layout test above)
+    try:
+        obs, _ = env.reset(seed=3)
+        ref, _ = truth_env.reset(seed=3)
+        errors = []
+        pushed, done = False, False
+        while not done:
+            zero = np.zeros(4, dtype=np.float32)
+            obs, _, term, trunc, info = env.step(zero)
+            ref, *_ = truth_env.step(zero)
+            pushed |= bool(np.any(info["truth"]["push_force"] != 0))
+            done = term or trunc
+            assert np.linalg.norm(obs[g]) == pytest.approx(1.0, abs=1e-6)
+            errors.append(np.degrees(np.arccos(np.clip(obs[g] @ ref[g], -1, 1))))
+        # same seed, same physics: only the observed gravity differs
+        assert np.array_equal(np.delete(obs, np.s_[34:37]), np.delete(ref, np.s_[34:37]))
+        assert pushed
+        assert 0 < np.max(errors) < 3.0 and np.mean(errors) < 1.0  # degrees
+    finally:
+        env.close()
+        truth_env.close()
+
+
+def test_unknown_gravity_source_is_refused():
+    with pytest.raises(ValueError, match="gravity_source"):
+        make_env("none", dataclasses.replace(TaskConfig(), gravity_source="magic"))

@@ -254,3 +254,18 @@ def test_paired_table_against_hand_computed_differences():
     # return change: mean(5, 0, -5) = 0, SE 5/sqrt(3) = 2.9; one walker-only fall
     assert "| sensed | 3 | -33.3 +- 33.3 | 0.0 +- 2.9 | 0 | 1 |" in table
     assert "| none |" not in table  # no runs, no row
+
+
+def test_a_config_field_added_later_matches_its_default(report):
+    """Runs saved before `task.gravity_source` existed are the default ("truth") runs."""
+    from training.config import load_config
+
+    doc = json.loads((report / "results.json").read_text())["runs"][0]
+    saved = json.loads(json.dumps(doc["config"]))
+    del saved["task"]["gravity_source"]  # as written by the older code
+    preset, _out, algo, extra = _tiny_grid(report)
+    overrides = compare._grid_overrides(preset, extra)
+    want = json.loads(json.dumps(dataclasses.asdict(load_config(algo, overrides))))
+    assert compare._with_new_defaults(saved, load_config(algo, overrides)) == want
+    imu = load_config(algo, [*overrides, "task.gravity_source=imu"])
+    assert compare._with_new_defaults(saved, imu) != json.loads(json.dumps(dataclasses.asdict(imu)))
