@@ -122,8 +122,9 @@ def _job(
     """Train one (condition, seed) and evaluate its selected checkpoint on the test seeds.
 
     A finished run (its ``test_eval.json`` made from the same config, feedback,
-    seed and test episodes) is read back instead; if it lacks some of today's
-    `EPISODE_KEYS` (made by older code), only its test episodes run again.
+    seed and test episodes) is read back instead. A trained run whose test had
+    another number of episodes, or lacks some of today's `EPISODE_KEYS` (made by
+    older code), keeps its policy: only its test episodes run again.
     """
     import torch
 
@@ -132,8 +133,8 @@ def _job(
     cfg = load_config(algo, overrides)
     # as in training: more intra-op threads than cores slow each policy call ~4x
     torch.set_num_threads(cfg.torch_threads)
-    done = _finished_job(run_dir, cfg, feedback, seed, test_episodes)
-    if done is not None and _has_all_keys(done):
+    done = _finished_job(run_dir, cfg, feedback, seed)
+    if done is not None and done.get("test_episodes") == test_episodes and _has_all_keys(done):
         print(f"{feedback} seed {seed}: finished before, read from {run_dir}", flush=True)
         return done
     if done is None:
@@ -178,10 +179,8 @@ def _has_all_keys(doc: dict[str, Any]) -> bool:
     return all(set(EPISODE_KEYS) <= set(row) for row in doc.get("episodes", [{}]))
 
 
-def _finished_job(
-    run_dir: str, cfg: Any, feedback: str, seed: int, test_episodes: int
-) -> dict[str, Any] | None:
-    """The saved result of this exact job, or None if it must (re)run."""
+def _finished_job(run_dir: str, cfg: Any, feedback: str, seed: int) -> dict[str, Any] | None:
+    """The saved result of a run trained with this config, feedback and seed, or None."""
     path = Path(run_dir) / "test_eval.json"
     if not path.is_file() or not (Path(run_dir) / "best_model.zip").is_file():
         return None
@@ -195,7 +194,6 @@ def _finished_job(
     same = (
         doc.get("feedback") == feedback
         and doc.get("seed") == seed
-        and doc.get("test_episodes") == test_episodes
         and _with_new_defaults(doc.get("config"), cfg) == want
     )
     if not same:

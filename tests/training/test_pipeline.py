@@ -269,3 +269,18 @@ def test_a_config_field_added_later_matches_its_default(report):
     assert compare._with_new_defaults(saved, load_config(algo, overrides)) == want
     imu = load_config(algo, [*overrides, "task.gravity_source=imu"])
     assert compare._with_new_defaults(saved, imu) != json.loads(json.dumps(dataclasses.asdict(imu)))
+
+
+def test_more_test_episodes_retest_the_saved_policy(report, tmp_path):
+    import shutil
+
+    run = tmp_path / "ppo-sensed-s0"
+    shutil.copytree(report / "runs" / "ppo-sensed-s0", run)
+    model_time = (run / "best_model.zip").stat().st_mtime_ns
+    preset, _out, algo, extra = _tiny_grid(report)
+    job = compare.grid_jobs(preset, tmp_path, algo, extra)[2]  # sensed, seed 0
+    assert job[2] == "sensed"
+    out = compare._job(*job[:4], str(run), 2, job[6])
+    assert (run / "best_model.zip").stat().st_mtime_ns == model_time  # not retrained
+    first = json.loads((report / "results.json").read_text())["runs"][2]["episodes"][0]
+    assert len(out["episodes"]) == 2 and out["episodes"][0] == first
