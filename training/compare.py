@@ -27,9 +27,10 @@ The scripted walker's test episodes run beside the grid, and the videos after
 it, through the same engine.
 
 Everything resumes: a run whose folder already holds a ``test_eval.json`` made
-with the same config and test episodes is read back instead of trained again,
-as are ``zero_action.json`` and each video (with its ``.json`` note of the run
-it shows), so a comparison stopped part-way is restarted with the same command.
+with the same config is read back instead of trained again (only re-tested if
+the test episodes changed or the file predates today's figures), as are
+``zero_action.json`` and each video (with its ``.json`` note of the run it
+shows), so a comparison stopped part-way is restarted with the same command.
 
 Test figures: return, fall rate, CoM distance, forward-velocity RMSE, and the
 estimator's corner-force and CoP RMSE in the policy's own rollouts, and each
@@ -175,7 +176,13 @@ def _write_json(path: Path, doc: Any) -> None:
     os.replace(tmp, path)
 
 
+def _jsonable(value: Any) -> Any:
+    """``value`` as it reads back from JSON (tuples become lists): for comparisons."""
+    return json.loads(json.dumps(value))
+
+
 def _has_all_keys(doc: dict[str, Any]) -> bool:
+    """Every episode row of a saved result holds today's `EPISODE_KEYS`."""
     return all(set(EPISODE_KEYS) <= set(row) for row in doc.get("episodes", [{}]))
 
 
@@ -189,8 +196,7 @@ def _finished_job(run_dir: str, cfg: Any, feedback: str, seed: int) -> dict[str,
             doc = json.load(f)
     except (OSError, json.JSONDecodeError):
         return None
-    # JSON turns tuples into lists: compare through the same round trip
-    want = json.loads(json.dumps(dataclasses.asdict(cfg)))
+    want = _jsonable(dataclasses.asdict(cfg))
     same = (
         doc.get("feedback") == feedback
         and doc.get("seed") == seed
@@ -222,7 +228,7 @@ def _with_new_defaults(saved: Any, obj: Any) -> Any:
         else:
             continue
         value = dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
-        out[f.name] = json.loads(json.dumps(value))
+        out[f.name] = _jsonable(value)
     return out
 
 
@@ -375,15 +381,14 @@ def run_grid(
 
 def _zero_action_job(task: Any, episodes: int, pushes: int, path: str) -> list[dict[str, float]]:
     """The scripted walker's test rows, read back from ``path`` if made with the same task."""
-    key = {"task": dataclasses.asdict(task), "episodes": episodes, "pushes": pushes}
-    key = json.loads(json.dumps(key))
+    key = _jsonable({"task": dataclasses.asdict(task), "episodes": episodes, "pushes": pushes})
     file = Path(path)
     if file.is_file():
         try:
             doc = json.loads(file.read_text(encoding="utf-8"))
             saved = dict(doc.get("key", {}))
             saved["task"] = _with_new_defaults(saved.get("task"), task)
-            if saved == key and all(set(EPISODE_KEYS) <= set(r) for r in doc["episodes"]):
+            if saved == key and _has_all_keys(doc):
                 return doc["episodes"]
         except (OSError, json.JSONDecodeError, KeyError):
             pass

@@ -125,7 +125,7 @@ def run_episode(
         "distance_m": float("nan") if x0 is None else float(x1 - x0),
         "velocity_rmse_mps": float(np.sqrt(np.mean(sq_vel))) if sq_vel else float("nan"),
     }
-    for key in EPISODE_KEYS[5:]:  # the estimator's figures (`wrappers.ACCURACY_KEYS`)
+    for key in (k for k in EPISODE_KEYS if k.startswith("est_")):  # from ACCURACY_KEYS
         row[key] = float(info.get(key, float("nan")))
     return row
 

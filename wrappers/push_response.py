@@ -27,6 +27,7 @@ over the pooled samples of all episodes.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -169,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 <= args.after[0] < args.after[1]:
         ap.error(f"--after needs 0 <= FROM < TO, got {args.after}")
     args.command = "python -m wrappers.push_response " + " ".join(
-        argv if argv is not None else __import__("sys").argv[1:]
+        argv if argv is not None else sys.argv[1:]
     )
     results = {}
     for preset in args.presets.split(","):
