@@ -14,6 +14,7 @@ from gymnasium.envs.registration import register
 from suralp_env.env import OBSERVATION_TABLE, SuralpWalkEnv
 from suralp_env.gait import GaitParams, Phase, WalkPlan, make_plan
 from suralp_env.model import RobotParams, build_mjcf, build_model, export_xml
+from suralp_env.pushes import Push, PushDistribution, PushSchedule
 from suralp_env.sensors import EffortModel, SensorNoise
 
 PAPER_WALK_STEPS = 1010
@@ -29,6 +30,9 @@ __all__ = [
     "OBSERVATION_TABLE",
     "GaitParams",
     "Phase",
+    "Push",
+    "PushDistribution",
+    "PushSchedule",
     "RobotParams",
     "EffortModel",
     "SensorNoise",

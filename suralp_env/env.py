@@ -14,7 +14,9 @@ from suralp_env import constants as C
 from suralp_env.gait import GaitParams
 from suralp_env.model import RobotParams, build_model
 from suralp_env.physics import SuralpPhysics, tilt_from_quat
+from suralp_env.pushes import PushDistribution, PushSchedule
 from suralp_env.sensors import EffortModel, EffortSensor, SensorModel, SensorNoise
+from suralp_env.streams import EpisodeStreams
 from suralp_env.walker import make_reference
 
 OBSERVATION_TABLE: tuple[tuple[str, int, str, str], ...] = (
@@ -95,12 +97,18 @@ class SuralpWalkEnv(gym.Env):
             `EffortModel.realistic()` (a current reading is never ideal); pass
             ``EffortModel()`` for the true actuator torque.
         observe_joint_effort (bool): also put the effort reading in the observation.
-        friction_range (tuple | None): foot friction drawn per episode from U(lo, hi).
+        friction_range (tuple | None): contact friction coefficient drawn per episode
+            from U(lo, hi); set on the floor and on every contact sphere (MuJoCo
+            gives a contact the larger of its two geoms' friction).
         payload_mass_range_kg (tuple | None): extra trunk mass per episode, U(lo, hi).
-        push_force_range_n (tuple | None): magnitude of random horizontal trunk
-            pushes, U(lo, hi) [N]; None disables pushes.
-        push_duration_s (float): length of each push [s].
-        push_interval_s (tuple): time between push starts, U(lo, hi) [s].
+        pushes (PushDistribution | None): how each episode's trunk pushes are
+            drawn (`suralp_env.pushes`); ``PushDistribution.recovery()`` is the
+            one-push episode of the feedback experiment. None: no pushes.
+        push_force_range_n (tuple | None): shorthand for ``pushes=PushDistribution(
+            force_range_n=..., duration_s=push_duration_s, interval_s=push_interval_s)``
+            (a push every U(interval) s) [N]; not together with ``pushes``.
+        push_duration_s (float): length of each push of the shorthand [s].
+        push_interval_s (tuple): time between push starts of the shorthand [s].
         render_mode ("rgb_array" | "depth_array" | "human" | None), width, height.
     """
 
@@ -129,6 +137,7 @@ class SuralpWalkEnv(gym.Env):
         observe_joint_effort: bool = False,
         friction_range: tuple[float, float] | None = None,
         payload_mass_range_kg: tuple[float, float] | None = None,
+        pushes: PushDistribution | None = None,
         push_force_range_n: tuple[float, float] | None = None,
         push_duration_s: float = 0.1,
         push_interval_s: tuple[float, float] = (2.0, 4.0),
@@ -180,9 +189,17 @@ class SuralpWalkEnv(gym.Env):
         self.observe_joint_effort = observe_joint_effort
         self.friction_range = friction_range
         self.payload_mass_range_kg = payload_mass_range_kg
-        self.push_force_range_n = push_force_range_n
-        self.push_duration_s = push_duration_s
-        self.push_interval_s = push_interval_s
+        if push_force_range_n is not None:
+            if pushes is not None:
+                raise ValueError("give pushes= or push_force_range_n=, not both")
+            pushes = PushDistribution(
+                force_range_n=push_force_range_n,
+                duration_s=push_duration_s,
+                interval_s=push_interval_s,
+            )
+        if pushes is not None and not isinstance(pushes, PushDistribution):
+            raise TypeError(f"pushes must be a PushDistribution or None, got {pushes!r}")
+        self.push_distribution = pushes
         self._nominal_trunk_mass = float(self.model.body_mass[self.physics.trunk_body])
         self._nominal_pose = self.reference.q[0].copy()
         self._settled_qpos, self._settled_qvel = _settled_state(self.model, self.reference)
@@ -205,10 +222,8 @@ class SuralpWalkEnv(gym.Env):
         self._render_size = (width, height)
         self._step = 0
         self._prev_action = np.zeros(12)
-        self._push_until = -1.0
-        self._scheduled: list | None = None
-        self._next_push = np.inf
-        self._push_force = np.zeros(3)
+        self._pushes = PushSchedule()
+        self._streams = EpisodeStreams(0)
         self._last_obs = np.zeros(start, dtype=np.float32)
 
     # ------------------------------------------------------------------ episode
@@ -216,15 +231,38 @@ class SuralpWalkEnv(gym.Env):
     def time_s(self) -> float:
         return self._step * self.robot.timestep_s
 
+    def episode_rng(self, name: str) -> np.random.Generator:
+        """This episode's generator of stream ``name`` (`suralp_env.streams`).
+
+        Every random draw of the env and its wrappers comes from a named stream
+        derived from the episode seed, so one seed gives the same physics, pushes
+        and noise in every feedback condition. Call after `reset`.
+        """
+        return self._streams.get(name)
+
+    @property
+    def push_schedule(self) -> PushSchedule:
+        """This episode's pushes (drawn at reset, or set by `schedule_pushes`)."""
+        return self._pushes
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode. ``options={"pushes": ...}`` sets its pushes: a
+        `PushDistribution` to draw them from, or explicit pushes (a sequence of
+        `Push` or (start_s, force (3,) N, duration_s); empty: none)."""
         super().reset(seed=seed)
+        opts = dict(options or {})
+        unknown = set(opts) - {"pushes"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: ['pushes']")
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        rng = self.np_random
+        # the only draw from np_random: every stream of the episode derives from it
+        self._streams = EpisodeStreams(int(self.np_random.integers(2**63)))
+        physics = self.episode_rng("physics")
         if self.friction_range is not None:
-            m.geom_friction[self.physics.corner_geoms, 0] = rng.uniform(*self.friction_range)
+            self.physics.set_friction(m, physics.uniform(*self.friction_range))
         if self.payload_mass_range_kg is not None:
-            extra = rng.uniform(*self.payload_mass_range_kg)
+            extra = physics.uniform(*self.payload_mass_range_kg)
             m.body_mass[self.physics.trunk_body] = self._nominal_trunk_mass + extra
             mujoco.mj_setConst(m, d)
         d.qpos[:] = self._settled_qpos
@@ -233,19 +271,19 @@ class SuralpWalkEnv(gym.Env):
         mujoco.mj_forward(m, d)
         self.physics.total_mass = float(m.body_subtreemass[self.physics.trunk_body])
         self.sensor_model.reset()
-        self.effort_sensor.reset(rng)
+        self.effort_sensor.reset(self.episode_rng("effort"))
         self._step = 0
         self._prev_action = np.zeros(12)
-        self._push_force = np.zeros(3)
-        self._push_until = -1.0
-        self._scheduled = None
-        self._next_push = (
-            rng.uniform(*self.push_interval_s) if self.push_force_range_n is not None else np.inf
-        )
+        pushes = opts.get("pushes", self.push_distribution)
+        if isinstance(pushes, PushDistribution):
+            horizon = len(self.plan) * self.robot.timestep_s
+            self._pushes = pushes.draw(self.episode_rng("pushes"), self.dt, horizon)
+        else:
+            self._pushes = PushSchedule(() if pushes is None else pushes)
         rows = d.sensordata[None, :].copy()
         raw = self._read_sensors(rows)
         obs = self._observation(raw, 0)
-        info = {"time_s": 0.0, "diverged": False}
+        info = {"time_s": 0.0, "diverged": False, "pushes": self._pushes.as_list()}
         return obs, info
 
     def step(self, action):
@@ -262,13 +300,12 @@ class SuralpWalkEnv(gym.Env):
             targets = np.broadcast_to(
                 self._nominal_pose + self.absolute_scale_rad * action, (n, 12)
             )
-        pushes = self.push_force_range_n is not None or self._scheduled is not None
+        pushes = len(self._pushes) > 0
         ctrl, sensordata = d.ctrl, d.sensordata
         for i in range(n):
             if pushes:
-                self._update_push((k0 + i) * self.robot.timestep_s)
-                d.xfrc_applied[self.physics.trunk_body, :3] = self._push_force
-                push[i] = self._push_force
+                push[i] = self._pushes.force_at((k0 + i) * self.robot.timestep_s)
+                d.xfrc_applied[self.physics.trunk_body, :3] = push[i]
             ctrl[:] = targets[i]
             mujoco.mj_step(m, d)
             rows[i] = sensordata
@@ -303,6 +340,7 @@ class SuralpWalkEnv(gym.Env):
             "truth": truth,
             "true_corner_forces": truth["corner_forces"][-1],
             "true_cop": truth["cop_in_foot"][-1],
+            "push_force_n": push[0],
             "diverged": False,
             "fell": terminated,
         }
@@ -323,49 +361,21 @@ class SuralpWalkEnv(gym.Env):
     def _read_sensors(self, rows: np.ndarray) -> dict[str, np.ndarray]:
         """Raw samples through the effort model (true joint speed) then the IMU/encoders."""
         raw = self.physics.raw_samples(rows)
-        self.effort_sensor.apply(raw, self.np_random)
-        self.sensor_model.apply(raw, self.np_random)
+        self.effort_sensor.apply(raw, self.episode_rng("effort"))
+        self.sensor_model.apply(raw, self.episode_rng("imu"), self.episode_rng("encoders"))
         return raw
 
     def schedule_pushes(self, pushes) -> None:
-        """Replace this episode's random pushes by explicit ones (call after `reset`).
+        """Replace the rest of this episode's pushes by explicit ones (after `reset`).
 
         Args:
-            pushes: sequence of (start_s, force (3,) N in world axes, duration_s);
-                applied at the trunk's CoM from start_s for duration_s, through the
-                same path as the random pushes (so ``info["truth"]["push_force"]``
-                and Newton's law in the truth include them). An empty sequence
-                means no pushes this episode.
+            pushes: sequence of `Push` or (start_s, force (3,) N in world axes,
+                duration_s); applied at the trunk's CoM from start_s for duration_s,
+                through the same path as drawn pushes (so ``info["truth"]["push_force"]``
+                and Newton's law in the truth include them). Empty: no pushes.
+                ``reset(options={"pushes": ...})`` does the same from the start.
         """
-        sched = []
-        for start, force, duration in pushes:
-            f = np.asarray(force, dtype=float)
-            if f.shape != (3,) or not np.isfinite(f).all():
-                raise ValueError(f"push force must be a finite (3,) vector, got {force!r}")
-            if not (start >= 0 and duration > 0):
-                raise ValueError(f"push needs start_s >= 0 and duration_s > 0, got {start}, "
-                                 f"{duration}")  # fmt: skip
-            sched.append((float(start), f, float(start) + float(duration)))
-        self._scheduled = sched
-
-    def _update_push(self, t: float) -> None:
-        if self._scheduled is not None:
-            self._push_force = sum(
-                (f for start, f, end in self._scheduled if start - 1e-9 <= t < end - 1e-9),
-                np.zeros(3),
-            )
-            return
-        if self.push_force_range_n is None:
-            return
-        if t >= self._push_until:
-            self._push_force = np.zeros(3)
-        if t >= self._next_push:
-            rng = self.np_random
-            mag = rng.uniform(*self.push_force_range_n)
-            ang = rng.uniform(0.0, 2 * np.pi)
-            self._push_force = np.array([mag * np.cos(ang), mag * np.sin(ang), 0.0])
-            self._push_until = t + self.push_duration_s
-            self._next_push = t + rng.uniform(*self.push_interval_s)
+        self._pushes = PushSchedule(pushes)
 
     def _observation(self, raw: dict[str, np.ndarray], plan_idx: int) -> np.ndarray:
         phase = 2 * np.pi * self.plan.gait_phase[plan_idx]

@@ -88,8 +88,21 @@ class SuralpPhysics:
                 for k in range(1, self.corners_per_foot + 1)
             ]
         )
+        self.floor_geom = model.geom(C.FLOOR_GEOM).id
         self.total_mass = float(model.body_subtreemass[self.trunk_body])
         self.gravity = np.array(model.opt.gravity)
+
+    def set_friction(self, model: mujoco.MjModel, mu: float) -> None:
+        """Set the sliding friction of every foot contact to ``mu`` (-).
+
+        MuJoCo gives a contact the larger of its two geoms' friction (geoms of equal
+        priority), so the floor and the contact spheres are set together; the
+        torsional and rolling coefficients are left as built.
+        """
+        if not (np.isfinite(mu) and mu > 0):
+            raise ValueError(f"friction must be finite and > 0, got {mu}")
+        model.geom_friction[self.corner_geoms, 0] = mu
+        model.geom_friction[self.floor_geom, 0] = mu
 
     def raw_samples(self, rows: np.ndarray) -> dict[str, np.ndarray]:
         """The raw signals a real robot has, from recorded rows (n, nsensordata).

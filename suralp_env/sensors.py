@@ -1,4 +1,7 @@
-"""Sensor models for the raw IMU, encoder and joint-effort signals (randomness: the env's rng).
+"""Sensor models for the raw IMU, encoder and joint-effort signals.
+
+Randomness comes from the env's named episode streams (``"imu"``, ``"encoders"``,
+``"effort"``; `suralp_env.streams`).
 
 Off by default: the env then returns MuJoCo's ideal readings. `SensorNoise.realistic`
 gives values typical of a MEMS IMU (e.g. ADIS16470-class: gyro noise density
@@ -67,9 +70,16 @@ class SensorModel:
         self.accel_bias[:] = 0.0
         self.gyro_bias[:] = 0.0
 
-    def apply(self, raw: dict[str, np.ndarray], rng: np.random.Generator) -> None:
-        """Corrupt ``raw`` (from `SuralpPhysics.raw_samples`, n rows) in place."""
+    def apply(
+        self,
+        raw: dict[str, np.ndarray],
+        imu_rng: np.random.Generator,
+        encoder_rng: np.random.Generator,
+    ) -> None:
+        """Corrupt ``raw`` (from `SuralpPhysics.raw_samples`, n rows) in place; the IMU
+        and the encoders draw from their own generators."""
         nz = self.noise
+        rng = imu_rng
         if nz.is_ideal:
             return
         n = raw["accelerometer"].shape[0]
@@ -87,7 +97,7 @@ class SensorModel:
             res = nz.encoder_resolution_rad
             raw["joint_pos"] = np.round(raw["joint_pos"] / res) * res
         if nz.joint_vel_noise_std > 0:
-            raw["joint_vel"] = raw["joint_vel"] + rng.normal(
+            raw["joint_vel"] = raw["joint_vel"] + encoder_rng.normal(
                 0.0, nz.joint_vel_noise_std, raw["joint_vel"].shape
             )
 

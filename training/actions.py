@@ -77,6 +77,10 @@ class FootstepAnkleTask(gym.Wrapper):
         gravity_source: where the observed gravity direction comes from: ``"truth"``
             (the simulated trunk orientation) or ``"imu"`` (`MahonyFilter` on the
             IMU samples of ``info["sensors"]``, the IMU being aligned with the trunk).
+        attitude_kp: the Mahony filter's accelerometer gain [rad/s per unit error]
+            with ``gravity_source="imu"``; its tilt follows the accelerometer with a
+            time constant ~1/kp s. Walking accelerations tilt the measured specific
+            force, so a low gain (gyro-led) tracks the tilt better in a walk.
     """
 
     def __init__(
@@ -92,13 +96,14 @@ class FootstepAnkleTask(gym.Wrapper):
         action_weight: float = 0.1,
         fall_penalty: float = 20.0,
         gravity_source: str = "truth",
+        attitude_kp: float = 0.5,
     ) -> None:
         super().__init__(env)
         inner = env.unwrapped
         if gravity_source not in ("truth", "imu"):
             raise ValueError(f"gravity_source must be 'truth' or 'imu', got {gravity_source!r}")
         self.gravity_source = gravity_source
-        self._attitude = MahonyFilter() if gravity_source == "imu" else None
+        self._attitude = MahonyFilter(kp=attitude_kp) if gravity_source == "imu" else None
         if inner.action_mode != "residual":
             raise ValueError(f"needs action_mode='residual', got {inner.action_mode!r}")
         if not 0.0 < action_filter_alpha <= 1.0:
@@ -126,16 +131,43 @@ class FootstepAnkleTask(gym.Wrapper):
         self._ankle_up = np.array([0.0, 0.0, rp.sole_to_ankle_m])
         self._swing_foot, self._swing_s = self._swing_tables(inner.plan)
 
-        struct = inner.observation_structure
         n_in = env.observation_space.shape[0]
+        struct = {  # the innermost wrapper's layout that fits (force features included)
+            name: sl
+            for name, sl in env.get_wrapper_attr("observation_structure").items()
+            if sl.stop <= n_in
+        }
         prev = struct["prev_action"]
         self._keep = np.r_[0 : prev.start, prev.stop : n_in]
         self._q_slice = struct["joint_pos"]
         self._accel_slice, self._gyro_slice = struct["accelerometer"], struct["gyro"]
+        self.observation_structure = self._task_structure(struct, prev)
         n_out = len(self._keep) + 3 + 12 + 3 + 4
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_out,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         self._reset_state()
+
+    def _task_structure(self, inner: dict[str, slice], prev: slice) -> dict[str, slice]:
+        """Slices of this wrapper's observation: the inner ones without ``prev_action``,
+        then ``gravity`` (3), ``joint_pos_error`` (12, rad), ``support_phase`` (3,
+        DS/LS/RS one-hot), ``filtered_action`` (4)."""
+        n = prev.stop - prev.start
+        out = {}
+        for name, sl in inner.items():
+            if name == "prev_action":
+                continue
+            shift = n if sl.start >= prev.stop else 0
+            out[name] = slice(sl.start - shift, sl.stop - shift)
+        start = len(self._keep)
+        for name, size in (
+            ("gravity", 3),
+            ("joint_pos_error", 12),
+            ("support_phase", 3),
+            ("filtered_action", 4),
+        ):
+            out[name] = slice(start, start + size)
+            start += size
+        return out
 
     # ------------------------------------------------------------------ tables
     @staticmethod

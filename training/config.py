@@ -38,8 +38,10 @@ class TaskConfig:
 
     Attributes:
         pushes_per_episode: trunk pushes per training episode, one in each equal part
-            of ``push_window_s`` (`training.pushes.WindowedPushes`).
-        push_window_s: span the pushes fall in [s].
+            of ``push_window_s`` (`suralp_env.PushDistribution` with ``count``).
+        push_window_s: span the pushes start in [s]; the default (1.0, 4.6) is two
+            strides of the gait, so every phase of a stride is equally likely, and
+            leaves >= 5.4 s of the walk after the push for a fall to show.
         push_force_range_n: trunk push magnitude U(lo, hi) [N], random horizontal direction.
         push_duration_s: length of each push [s].
         payload_mass_range_kg: extra trunk mass per episode U(lo, hi) [kg]; None: none.
@@ -52,16 +54,17 @@ class TaskConfig:
         gravity_source: the observed gravity direction: "truth" (the simulated trunk
             orientation, as the prototype and the committed `full` run) or "imu"
             (a Mahony filter on the IMU samples, what a real robot has).
+        attitude_kp: that Mahony filter's accelerometer gain [rad/s per unit error].
     """
 
-    pushes_per_episode: int = 3
-    push_window_s: tuple[float, float] = (1.0, 8.5)
+    pushes_per_episode: int = 1
+    push_window_s: tuple[float, float] = (1.0, 4.6)
     push_force_range_n: tuple[float, float] = (250.0, 500.0)
     push_duration_s: float = 0.1
     payload_mass_range_kg: tuple[float, float] | None = (0.0, 10.0)
     friction_range: tuple[float, float] | None = (0.7, 1.0)
     sensor_noise: Literal["realistic", "ideal"] = "realistic"
-    estimator_config: str = "paper"
+    estimator_config: str = "effort-aware"
     max_episode_steps: int = 1010
     footstep_scale_m: float = 0.10
     ankle_scale_rad: float = 0.05
@@ -69,6 +72,7 @@ class TaskConfig:
     com_tolerance_m: float = 0.1
     fall_penalty: float = 20.0
     gravity_source: Literal["truth", "imu"] = "truth"
+    attitude_kp: float = 0.5
 
 
 @dataclass

@@ -22,7 +22,6 @@ import suralp_env
 import wrappers
 from training.actions import RESIDUAL_SCALE_RAD, FootstepAnkleTask
 from training.config import FEEDBACKS, TaskConfig
-from training.pushes import WindowedPushes
 
 TEST_SEED = 2_000_000
 """First seed of the final (test) evaluation episodes, apart from training and selection."""
@@ -35,12 +34,24 @@ def env_id(feedback: str) -> str:
     return f"wrappers:{wrappers.FEEDBACK_IDS[feedback]}"
 
 
-def env_kwargs(feedback: str, task: TaskConfig) -> dict:
+def push_distribution(task: TaskConfig, pushes_per_episode: int | None = None):
+    """The task's `suralp_env.PushDistribution`: ``pushes_per_episode`` (default the
+    task's) pushes, one in each equal part of ``task.push_window_s``."""
+    n = task.pushes_per_episode if pushes_per_episode is None else pushes_per_episode
+    return suralp_env.PushDistribution(
+        force_range_n=task.push_force_range_n,
+        duration_s=task.push_duration_s,
+        count=n,
+        window_s=task.push_window_s,
+    )
+
+
+def env_kwargs(feedback: str, task: TaskConfig, pushes_per_episode: int | None = None) -> dict:
     """`gymnasium.make` keyword arguments of the task (identical across conditions)."""
     kw = {
         "action_mode": "residual",
         "action_scale_rad": RESIDUAL_SCALE_RAD,
-        "push_force_range_n": None,  # pushes come from `WindowedPushes`
+        "pushes": push_distribution(task, pushes_per_episode),
         "payload_mass_range_kg": task.payload_mass_range_kg,
         "friction_range": task.friction_range,
         "sensor_noise": (
@@ -82,14 +93,10 @@ def make_env(
 
     ``pushes_per_episode`` overrides the task's (evaluation uses single-push episodes).
     """
-    kw = env_kwargs(feedback, task)
+    kw = env_kwargs(feedback, task, pushes_per_episode)
     if render_mode is not None:
         kw.update(render_mode=render_mode, width=width, height=height)
     env = gym.make(env_id(feedback), **kw)
-    n_pushes = task.pushes_per_episode if pushes_per_episode is None else pushes_per_episode
-    env = WindowedPushes(
-        env, n_pushes, task.push_window_s, task.push_force_range_n, task.push_duration_s
-    )
     if shadow_estimator and feedback != "estimated":
         est = wrappers.EstimatedForceObservation(env, task.estimator_config)
         env = _DropTail(wrappers.EstimationAccuracy(est), 2 * est.n_corners + 4)
@@ -101,6 +108,7 @@ def make_env(
         com_tolerance_m=task.com_tolerance_m,
         fall_penalty=task.fall_penalty,
         gravity_source=task.gravity_source,
+        attitude_kp=task.attitude_kp,
     )
 
 

@@ -35,14 +35,18 @@ FEEDBACK_IDS = {
 
 
 def make_estimated(
-    estimator_config="paper",
+    estimator_config="effort-aware",
     include_contact: bool = False,
     smoothed=True,
     track_accuracy: bool = True,
     **env_kwargs,
 ) -> gym.Env:
     """SuralpWalk-v0 with `EstimatedForceObservation` (entry point of its id), and
-    `EstimationAccuracy` on top unless ``track_accuracy=False``."""
+    `EstimationAccuracy` on top unless ``track_accuracy=False``.
+
+    The default estimator is ``"effort-aware"``: the best one that needs no force
+    sensor (IMU, encoders and motor currents, contacts estimated); ``"paper"`` is
+    the paper's method (IMU and encoders alone, contacts from the gait plan)."""
     env = suralp_env.SuralpWalkEnv(**env_kwargs)
     env = EstimatedForceObservation(
         env, estimator_config, include_contact=include_contact, smoothed=smoothed

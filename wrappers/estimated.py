@@ -19,14 +19,18 @@ def suralp_robot_description(env: gym.Env) -> RobotDescription:
 
 
 class EstimatedForceObservation(ForceFeatureWrapper):
-    """Appends corner forces and CoP estimated from the IMU and encoders alone.
+    """Appends corner forces and CoP estimated without force sensors.
 
-    The estimator runs on every 1 kHz substep sample of ``info["sensors"]`` with
-    the env's planned contact flags; the last substep's estimate is appended.
+    The estimator runs on every 1 kHz substep sample of ``info["sensors"]`` (IMU,
+    encoders and the motor-current effort reading) with the env's planned contact
+    flags as its prior; the last substep's estimate is appended.
 
     Args:
         env: a ``SuralpWalk-v0`` env (possibly wrapped).
-        config: an `EstimatorConfig`, or a preset name ("paper", "full-dynamics", ...).
+        config: an `EstimatorConfig`, or a preset name: ``"effort-aware"`` (default;
+            IMU, encoders and motor currents, contacts estimated), ``"paper"`` (the
+            paper's method: IMU and encoders, contacts from the plan),
+            ``"full-dynamics"``, ...
         smoothed: append the Kalman-smoothed corner forces (the paper's output)
             rather than QP 2's raw ones.
         include_contact: also append the contact flags the estimator used.
@@ -42,7 +46,7 @@ class EstimatedForceObservation(ForceFeatureWrapper):
     def __init__(
         self,
         env: gym.Env,
-        config: EstimatorConfig | str = "paper",
+        config: EstimatorConfig | str = "effort-aware",
         *,
         smoothed: bool = True,
         include_contact: bool = False,

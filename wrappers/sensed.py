@@ -63,7 +63,8 @@ class ForceSensorModel:
         lag_s: first-order lag time constant, s (0: none).
         faults: faults injected at fixed times.
         random_fault_rate_per_min: rate of random faults (kind, corner, start drawn
-            from the env's rng), per minute of episode; 0 disables.
+            from the episode's ``"load_cells"`` stream), per minute of episode; 0
+            disables.
         random_fault_magnitudes: (offset N, drift N/s) of random faults.
     """
 
@@ -208,12 +209,15 @@ class SensorForceObservation(ForceFeatureWrapper):
         )
 
     def _reset_source(self) -> None:
+        # the sensors' own stream: the env's physics, pushes and noise stay paired
+        # with the other feedback conditions of the same seed
         inner = self.env.unwrapped
-        self.sensors.reset(inner.np_random, inner.plan.params.duration_s)
+        self._rng = inner.episode_rng("load_cells")
+        self.sensors.reset(self._rng, inner.plan.params.duration_s)
 
     def _features(self, info):
         t = info["sensors"]["t_s"]
-        reading = self.sensors.read(info["truth"]["corner_forces"], t, self.env.unwrapped.np_random)
+        reading = self.sensors.read(info["truth"]["corner_forces"], t, self._rng)
         cop = cop_from_corner_forces(reading[-1], self.points)
         contact = reading[-1].reshape(2, -1).sum(axis=1) > MIN_FOOT_FORCE_N
         info["sensed_corner_forces"] = reading

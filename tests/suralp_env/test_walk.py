@@ -134,7 +134,7 @@ def test_pushes_enter_newtons_law():
     err = acc[pushed, :2] - expected[pushed, :2]
     assert np.sqrt(np.mean(err**2)) < 0.01 * 9.81
     # and without the push term, the horizontal balance would be off by F/m
-    assert np.abs(acc[pushed, :2] - (f[pushed, :2] / m)).max() > 1.5
+    assert np.linalg.norm(acc[pushed, :2] - (f[pushed, :2] / m), axis=1).max() > 1.5  # 200/114
 
 
 def test_control_rate_is_configurable():

@@ -18,14 +18,14 @@ SuralpWalk-v0:
     seed: 1000000
     pushes_per_episode: 1    # selection and test episodes: one push each
   task:
-    pushes_per_episode: 3                # one per 2.5 s window of 1-8.5 s (training)
-    push_window_s: [1.0, 8.5]
+    pushes_per_episode: 1                # one push per episode, as in selection and test
+    push_window_s: [1.0, 4.6]            # two strides: every gait phase; >= 5.4 s left to fall
     push_force_range_n: [250.0, 500.0]   # zero action fell in ~42% of single-push episodes (prototype)
     push_duration_s: 0.1
     payload_mass_range_kg: [0.0, 10.0]
     friction_range: [0.7, 1.0]
     sensor_noise: realistic
-    estimator_config: paper
+    estimator_config: effort-aware
     max_episode_steps: 1010
     footstep_scale_m: 0.10
     ankle_scale_rad: 0.05
