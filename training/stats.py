@@ -1,0 +1,72 @@
+"""Statistics of fall rates: Wilson intervals, paired differences, exact McNemar tests.
+
+Every arm of an experiment runs the same seeded episodes, so two arms are
+compared episode by episode: only the discordant pairs (one fell, the other did
+not) carry information about their difference.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import stats as _st
+
+Z95 = 1.959963984540054
+"""Two-sided 95% normal quantile."""
+Z80 = 0.8416212335729143
+"""One-sided 80% normal quantile (power 0.8)."""
+
+
+def wilson(falls: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval (lo, hi) of a proportion ``falls / n`` (shares, not %)."""
+    if n <= 0:
+        raise ValueError(f"n must be > 0, got {n}")
+    if not 0 <= falls <= n:
+        raise ValueError(f"falls must be in [0, n], got {falls} of {n}")
+    p = falls / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def mcnemar_exact(b: int, c: int) -> float:
+    """Two-sided exact McNemar p-value for ``b`` and ``c`` discordant pairs."""
+    if b < 0 or c < 0:
+        raise ValueError(f"discordant counts must be >= 0, got {b}, {c}")
+    if b + c == 0:
+        return 1.0
+    return float(min(1.0, _st.binomtest(min(b, c), b + c, 0.5).pvalue))
+
+
+def paired(a: Sequence[bool], b: Sequence[bool]) -> dict[str, float]:
+    """Paired comparison of fall outcomes of arms ``a`` and ``b`` on the same episodes.
+
+    Returns ``diff_points`` (fall rate of a minus b, percentage points), its 95%
+    interval ``ci95`` (normal approximation on the per-episode differences),
+    ``p`` (exact McNemar), the discordant counts ``a_only`` / ``b_only`` and
+    ``resolvable_points``: the smallest true difference this many episodes with
+    this discordance would detect with power 0.8 at alpha 0.05.
+    """
+    x = np.asarray(a, dtype=float)
+    y = np.asarray(b, dtype=float)
+    if x.shape != y.shape or x.ndim != 1 or x.size == 0:
+        raise ValueError(f"need two equal non-empty 1-d outcome lists, got {x.shape}, {y.shape}")
+    n = x.size
+    d = x - y
+    a_only, b_only = int((d > 0).sum()), int((d < 0).sum())
+    mean = float(d.mean())
+    sd = float(d.std(ddof=1)) if n > 1 else 0.0
+    se = sd / math.sqrt(n)
+    discordance = (a_only + b_only) / n
+    return {
+        "episodes": n,
+        "diff_points": 100 * mean,
+        "ci95": [100 * (mean - Z95 * se), 100 * (mean + Z95 * se)],
+        "p": mcnemar_exact(a_only, b_only),
+        "a_only": a_only,
+        "b_only": b_only,
+        "resolvable_points": 100 * (Z95 + Z80) * math.sqrt(discordance / n),
+    }
