@@ -1,0 +1,159 @@
+"""The feedback experiment: statistics, controllers against the simulator's truth, the run."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from training.config import TaskConfig
+from training.controllers import CopFeedbackStabiliser, ImuAnkleStabiliser, ZeroAction
+from training.envs import make_env
+from training.stats import mcnemar_exact, paired, wilson
+
+
+def test_wilson_interval_matches_the_closed_form():
+    # 5 of 10: the textbook Wilson interval (e.g. Agresti & Coull 1998)
+    lo, hi = wilson(5, 10)
+    assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
+    lo, hi = wilson(0, 20)
+    assert lo == 0.0 and hi == pytest.approx(0.1611, abs=1e-4)
+    with pytest.raises(ValueError, match="falls"):
+        wilson(11, 10)
+
+
+def test_mcnemar_is_the_binomial_tail_of_the_discordant_pairs():
+    assert mcnemar_exact(1, 9) == pytest.approx(2 * 11 / 1024)  # 2 P(X <= 1), X ~ B(10, 1/2)
+    assert mcnemar_exact(4, 4) == 1.0 and mcnemar_exact(0, 0) == 1.0
+
+
+def test_paired_difference_uses_only_what_differs():
+    a = [True] * 30 + [False] * 70
+    b = [True] * 10 + [False] * 20 + [False] * 60 + [True] * 10  # 20 a-only, 10 b-only
+    res = paired(a, b)
+    assert res["diff_points"] == pytest.approx(10.0)
+    assert (res["a_only"], res["b_only"]) == (20, 10)
+    d = np.array(a, float) - np.array(b, float)
+    half = 1.959964 * d.std(ddof=1) / 10
+    assert res["ci95"] == pytest.approx([10 - 100 * half, 10 + 100 * half], abs=1e-3)
+    assert res["p"] == pytest.approx(mcnemar_exact(20, 10))
+    # 30% discordant pairs in 100 episodes resolve ~15 points
+    assert res["resolvable_points"] == pytest.approx(100 * 2.8016 * np.sqrt(0.3 / 100), rel=1e-3)
+
+
+def _task(**kw) -> TaskConfig:
+    base = dict(gravity_source="imu", attitude_kp=0.1, max_episode_steps=150,
+                push_window_s=(0.6, 0.8), sensor_noise="ideal")  # fmt: skip
+    base.update(kw)
+    return dataclasses.replace(TaskConfig(), **base)
+
+
+def test_imu_stabiliser_reads_the_true_tilt():
+    """Its pitch and roll (from the Mahony filter) follow the simulated trunk's."""
+    env = make_env("none", _task())
+    ctrl = ImuAnkleStabiliser(env, kp=1.0, kd_s=0.0)
+    obs, _ = env.reset(seed=3)
+    errs = []
+    for _ in range(150):
+        obs, _, term, trunc, info = env.step(ctrl(obs))
+        w, x, y, z = info["truth"]["base_quat"][-1]
+        g = -np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+        true = np.array([np.arctan2(g[0], -g[2]), np.arctan2(-g[1], -g[2])])
+        errs.append(ctrl.tilt_offsets(obs) - true)
+        if term or trunc:
+            break
+    env.close()
+    assert np.degrees(np.sqrt(np.mean(np.square(errs), axis=0))).max() < 0.3
+
+
+def test_imu_stabiliser_needs_the_imu_attitude():
+    env = make_env("none", _task(gravity_source="truth"))
+    with pytest.raises(ValueError, match="gravity_source='imu'"):
+        ImuAnkleStabiliser(env)
+    with pytest.raises(ValueError, match="force condition"):
+        CopFeedbackStabiliser(make_env("none", _task()))
+
+
+def test_zmp_from_ideal_sensors_is_the_true_zmp():
+    """With ideal load cells the measured ZMP is the one of the simulator's foot wrenches."""
+    import gymnasium as gym
+
+    from training.actions import FootstepAnkleTask
+    from training.envs import env_kwargs
+    from wrappers import ForceSensorModel
+
+    kw = env_kwargs("sensed", _task())
+    base = gym.make("wrappers:SuralpWalkSensedForces-v0", sensor_model=ForceSensorModel(), **kw)
+    env = FootstepAnkleTask(base, gravity_source="imu", attitude_kp=0.1)
+    ctrl = CopFeedbackStabiliser(env, kz_rad_per_m=0.0)
+    obs, _ = env.reset(seed=1)
+    inner = env.unwrapped
+    errs = []
+    for _ in range(100):
+        obs, _, term, trunc, info = env.step(ctrl(obs))
+        tr = info["truth"]
+        fz = tr["foot_force_in_world"][-1, :, 2]
+        if term or trunc:
+            break
+        if fz.sum() < 100:
+            continue
+        # truth: each foot's CoP at the foot's real position (world), weighted by F_z
+        cop = tr["cop_in_foot"][-1].reshape(2, 2)
+        zmp_true = (fz[:, None] * (tr["foot_pos"][-1, :, :2] + cop)).sum(0) / fz.sum()
+        k = inner.plan.index(inner.time_s)
+        errs.append(ctrl.zmp_error(obs) + inner.plan.zmp_ref[k] - zmp_true)
+    env.close()
+    # the controller puts each CoP at the planned foot position; the real feet are
+    # within a few mm of it (soft-contact creep), the corner weighting is the wrench's
+    assert len(errs) > 50
+    assert np.abs(errs).max() < 0.01
+
+
+def test_controllers_act_only_through_the_ankles():
+    env = make_env("sensed", _task())
+    obs, _ = env.reset(seed=0)
+    for ctrl in (
+        ZeroAction(env),
+        ImuAnkleStabiliser(env),
+        CopFeedbackStabiliser(env, kz_rad_per_m=-0.5),
+    ):
+        ctrl.reset()
+        a = ctrl(obs)
+        assert a.shape == (4,) and a.dtype == np.float32
+        assert np.array_equal(a[:2], [0, 0]) and np.all(np.abs(a) <= 1)
+    env.close()
+
+
+@pytest.mark.slow
+def test_quick_experiment_writes_a_consistent_report(tmp_path):
+    from training.feedback_experiment import main
+
+    out = tmp_path / "fb"
+    assert main(["--preset", "quick", "--out", str(out), "--workers", "2"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["arms"]) == {
+        "walker", "imu-ankle", "cop-sensed", "cop-estimated-effort-aware", "cop-estimated-paper",
+    }  # fmt: skip
+    for arm in summary["arms"].values():
+        assert arm["kind"] == "controller" and arm["episodes"] == 3
+        lo, hi = arm["ci95"]
+        assert lo <= arm["fall_rate"] <= hi
+    assert {p["episodes"] for p in summary["paired"]} == {3}
+    assert (out / "results.md").exists() and (out / "fall_rates.png").exists()
+    assert len(list((out / "media").glob("*.gif"))) == 5
+    # every arm met the same pushes: pairing reaches the episode records
+    rows = {}
+    for path in (out / "episodes").rglob("test-*.json"):
+        doc = json.loads(path.read_text())
+        rows.setdefault(doc["arm"], []).extend(doc["rows"])
+    pushes = {
+        a: sorted((r["seed"], tuple(r["push_force_n"])) for r in rs) for a, rs in rows.items()
+    }
+    assert len({tuple(v) for v in pushes.values()}) == 1
+    # a second run resumes: nothing is recomputed, the summary is the same
+    before = (out / "summary.json").read_text()
+    assert main(["--preset", "quick", "--out", str(out), "--workers", "1"]) == 0
+    after = json.loads((out / "summary.json").read_text())
+    assert after["arms"] == json.loads(before)["arms"]
