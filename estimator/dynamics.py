@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from .robot import MujocoKinematics
+from .views import RebindsViews
 
 
 class LowPass:
@@ -36,7 +37,7 @@ class LowPass:
         return self.y
 
 
-class InverseDynamicsWrench:
+class InverseDynamicsWrench(RebindsViews):
     """Ground wrench from inverse dynamics on a contact-free copy of the robot model.
 
     Args:
@@ -71,7 +72,15 @@ class InverseDynamicsWrench:
         d.qpos[:] = self.model.qpos0
         a = kin.root_qposadr
         d.qpos[a : a + 3] = 0.0  # the base sits at the world origin
-        self._root_quat = d.qpos[a + 3 : a + 7]  # views, written in place
+        self._bind_views()
+
+    _VIEWS = ("_root_quat", "_qpos_joints", "_qvel", "_qacc", "_qfrc", "_com")
+
+    def _bind_views(self) -> None:
+        """Views into ``self.data``, written or read in place."""
+        d, kin, n = self.data, self.kin, self.kin.n_joints
+        a = kin.root_qposadr
+        self._root_quat = d.qpos[a + 3 : a + 7]
         if isinstance(kin._joint_index, slice):
             lo = int(kin.joint_qposadr[0])
             self._qpos_joints = d.qpos[lo : lo + n]

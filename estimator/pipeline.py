@@ -29,9 +29,10 @@ from .qp import SIDE, CornerForceQP, FootWrenchQP
 from .robot import MujocoKinematics, RobotDescription
 from .sample import Estimate, Sample
 from .solvers import make_solver
+from .views import RebindsViews
 
 
-class ContactForceEstimator:
+class ContactForceEstimator(RebindsViews):
     """Estimates contact wrenches and corner normal forces from IMU + encoder samples.
 
     Args:
@@ -100,8 +101,13 @@ class ContactForceEstimator:
         self._rot9 = np.empty(9)
         self._quat = np.empty(4)
         self._target = np.zeros(6)
-        self._force3 = self._target[:3]  # a view, written in place
+        self._bind_views()
         self.reset()
+
+    _VIEWS = ("_force3",)
+
+    def _bind_views(self) -> None:
+        self._force3 = self._target[:3]  # a view, written in place
 
     def reset(self) -> None:
         """Forget all filter state (orientation, differentiation, Kalman, last estimate)."""

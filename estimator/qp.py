@@ -33,6 +33,7 @@ import numpy as np
 
 from .constraints import ConstraintRows
 from .errors import ConfigError
+from .views import RebindsViews
 
 INF = 1e30
 EQ = 5
@@ -67,7 +68,7 @@ class QuadraticProblem:
     var_names: tuple[str, ...]
 
 
-class FootWrenchQP:
+class FootWrenchQP(RebindsViews):
     """Builder of QP 1, one cached problem per contact pattern.
 
     Args:
@@ -124,10 +125,16 @@ class FootWrenchQP:
             nb=0, key=("qp1", contact, self.swing_as_equalities, id(self)), names=tuple(names),
             var_names=tuple(f"{SIDE[i]}.{v}" for i in feet for v in _WRENCH),
         )  # fmt: skip
-        cmat = np.zeros((6, nv))
-        entry = (prob, feet, cmat, prob.P.reshape(-1)[:: nv + 1])
+        entry = (prob, feet, np.zeros((6, nv)), _diagonal(prob.P))
         self._cache[contact] = entry
         return entry
+
+    def _bind_views(self) -> None:
+        """Each cached problem's diagonal view of its P, added to in place."""
+        self._cache = {
+            k: (prob, feet, cmat, _diagonal(prob.P))
+            for k, (prob, feet, cmat, _) in self._cache.items()
+        }
 
     def build(
         self,
@@ -211,6 +218,11 @@ class FootWrenchQP:
     def unconstrained(prob: QuadraticProblem) -> np.ndarray:
         """Minimiser (n,) of the cost alone (the pseudo-inverse baseline)."""
         return np.linalg.solve(prob.P, -prob.q)
+
+
+def _diagonal(p: np.ndarray) -> np.ndarray:
+    """The diagonal of a C-contiguous square ``p`` as a writable view (n,)."""
+    return p.reshape(-1)[:: p.shape[0] + 1]
 
 
 class CornerForceQP:

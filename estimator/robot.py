@@ -18,6 +18,7 @@ import numpy as np
 
 from .errors import ConfigError, ShapeError
 from .geometry import convex_hull
+from .views import RebindsViews
 
 
 @dataclass
@@ -49,7 +50,7 @@ class Kinematics(Protocol):
         ...
 
 
-class MujocoKinematics:
+class MujocoKinematics(RebindsViews):
     """Forward kinematics of a floating-base MuJoCo model, with its own ``MjData``.
 
     The free joint is placed at the world origin (only relative positions are used),
@@ -115,7 +116,17 @@ class MujocoKinematics:
         self.data.qpos[:] = model.qpos0
         a = self.root_qposadr
         self.data.qpos[a : a + 3] = 0.0
-        self._qpos_root_quat = self.data.qpos[a + 3 : a + 7]  # a view, written in place
+        self._bind_views()
+
+    _VIEWS = (
+        "_qpos_root_quat", "_qpos_joints", "_site_xpos", "_site_xmat", "_xmat", "_com",
+        "_feet_rot9", "_root_rot9",
+    )  # fmt: skip
+
+    def _bind_views(self) -> None:
+        """Views into ``self.data`` and ``self._out``, written or read in place."""
+        a = self.root_qposadr
+        self._qpos_root_quat = self.data.qpos[a + 3 : a + 7]
         adr = self.joint_qposadr
         contiguous = len(adr) > 0 and np.array_equal(adr, np.arange(adr[0], adr[0] + len(adr)))
         if contiguous:  # write into a view of the joints' qpos block
