@@ -18,13 +18,14 @@ yaw about +z.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import mujoco
 import numpy as np
 from dm_control import mjcf
 
 from suralp_env import constants as C
+from suralp_env.params import Shape, normalise_fields
 
 TABLE_I_CORNERS_IN_FOOT = np.array(
     [[-0.110, 0.0675], [0.122, 0.0675], [-0.110, -0.0675], [0.122, -0.0675]]
@@ -39,6 +40,14 @@ class LinkInertia:
     mass: float
     com: tuple[float, float, float]
     diaginertia: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        normalise_fields(self, {"mass": (), "com": (3,), "diaginertia": (3,)})
+        if not self.mass > 0:
+            raise ValueError(f"LinkInertia.mass must be > 0 kg, got {self.mass}")
+
+
+_LINKS = ("trunk", "hip_yaw_link", "hip_roll_link", "thigh", "shank", "ankle_link", "foot")
 
 
 @dataclass(frozen=True)
@@ -101,14 +110,25 @@ class RobotParams:
     )
 
     def __post_init__(self) -> None:
-        pts = np.asarray(self.contact_points_in_foot, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1:
-            raise ValueError(
-                f"contact_points_in_foot must have shape (n, 2) with n >= 1, got {pts.shape}"
-            )
+        # arrays and lists become tuples: the params are hashed and compared
+        shapes: dict[str, Shape] = {
+            f.name: () for f in fields(self) if f.type == "float"
+        }  # fmt: skip
+        shapes.update(
+            contact_points_in_foot=(None, 2),
+            imu_pos_in_trunk=(3,),
+            contact_solref=(2,),
+            joint_limits_rad=(len(C.LEG_JOINTS), 2),
+        )
+        normalise_fields(self, shapes)
+        for name in _LINKS:
+            if not isinstance(getattr(self, name), LinkInertia):
+                raise TypeError(
+                    f"RobotParams.{name} must be a LinkInertia, got {getattr(self, name)!r}"
+                )
         for name in ("upper_leg_m", "lower_leg_m", "sole_to_ankle_m", "timestep_s", "kp"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+                raise ValueError(f"RobotParams.{name} must be positive, got {getattr(self, name)}")
 
     @property
     def links(self) -> tuple[LinkInertia, ...]:

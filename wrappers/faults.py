@@ -42,6 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from suralp_env.params import normalise_fields
+
 FAULT_KINDS = ("offset", "drift", "frozen", "dropout")
 """Kinds a flag can be given (`wrappers.sensed.SensorFault` kinds)."""
 
@@ -147,7 +149,8 @@ class FaultMonitorConfig:
         for name in ("frozen_samples", "dropout_samples"):
             if int(getattr(self, name)) < 2:
                 raise ValueError(f"FaultMonitorConfig.{name} must be >= 2")
-        if len(self.residual_std) != 3 or not all(s > 0 for s in self.residual_std):
+        normalise_fields(self, {"residual_std": (3,)})
+        if not all(s > 0 for s in self.residual_std):
             raise ValueError(f"residual_std must be 3 values > 0, got {self.residual_std}")
 
 

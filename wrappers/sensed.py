@@ -22,6 +22,7 @@ from typing import Literal
 import gymnasium as gym
 import numpy as np
 
+from suralp_env.params import normalise_fields
 from wrappers.base import ForceFeatureWrapper
 from wrappers.features import MIN_FOOT_FORCE_N, cop_from_corner_forces
 
@@ -78,6 +79,11 @@ class ForceSensorModel:
     random_fault_magnitudes: tuple[float, float] = (80.0, 40.0)
 
     def __post_init__(self) -> None:
+        normalise_fields(self, {"random_fault_magnitudes": (2,)})
+        faults = tuple(self.faults)
+        if not all(isinstance(f, SensorFault) for f in faults):
+            raise TypeError(f"ForceSensorModel.faults must be SensorFault objects, got {faults!r}")
+        object.__setattr__(self, "faults", faults)
         for name in (
             "noise_std_n",
             "bias_range_n",
