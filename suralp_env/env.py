@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from suralp_env import constants as C
+from suralp_env.display import available_render_modes, require_human_window
 from suralp_env.gait import GaitParams
 from suralp_env.model import RobotParams, build_model
 from suralp_env.physics import SuralpPhysics, tilt_from_quat
@@ -151,6 +152,13 @@ class SuralpWalkEnv(gym.Env):
             raise ValueError(f"control_substeps must be >= 1, got {control_substeps}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        if render_mode == "human":
+            require_human_window()  # a clean error, not a GLFW abort, without a display
+        # what this machine can render (check_env tries every listed mode)
+        self.metadata = {
+            **self.metadata,
+            "render_modes": available_render_modes(self.metadata["render_modes"]),
+        }
         for name, rng_ in (
             ("friction_range", friction_range),
             ("payload_mass_range_kg", payload_mass_range_kg),
@@ -442,6 +450,12 @@ class SuralpWalkEnv(gym.Env):
                 self.model, self.data, width=w, height=h, camera_name=C.TRACKING_CAMERA
             )
         return self._renderer.render(self.render_mode)
+
+    def __getstate__(self) -> dict:
+        # a renderer holds a GL context: a copy opens its own on its first render()
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
 
     def close(self) -> None:
         if self._renderer is not None:
