@@ -52,7 +52,7 @@ class ForceFeatureWrapper(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         self._reset_source()
         zeros = np.zeros(2 * self.n_corners)
-        contact = self.env.unwrapped.plan.contact[0]
+        contact = self.env.unwrapped.plan.contact[0].copy()  # state owns its data
         self._last = (zeros, np.zeros(4), contact)
         return self._augment(obs, zeros, np.zeros(4), contact), info
 
