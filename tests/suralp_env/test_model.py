@@ -108,3 +108,69 @@ def test_ik_inverts_mujoco_forward_kinematics(rng):
             0.27,
         )
         np.testing.assert_allclose(got, q, atol=1e-9)
+
+
+def test_params_take_arrays_and_lists():
+    import gymnasium as gym
+
+    from suralp_env.model import LinkInertia
+
+    pts = TABLE_I_CORNERS_IN_FOOT * 0.9  # a numpy array, as users pass it
+    robot = RobotParams(
+        contact_points_in_foot=pts,
+        imu_pos_in_trunk=np.array([0.0, 0.0, 0.12]),
+        joint_limits_rad=[list(lim) for lim in RobotParams().joint_limits_rad],
+        contact_solref=np.array([0.005, 1.0]),
+        kp=np.float32(30000.0),
+        foot=LinkInertia(np.array(3.0), [0.006, 0.0, -0.09], np.array([0.0063, 0.015, 0.02])),
+    )
+    assert robot.contact_points_in_foot == tuple(map(tuple, pts.tolist()))
+    same = RobotParams(
+        contact_points_in_foot=tuple(map(tuple, pts.tolist())), imu_pos_in_trunk=(0, 0, 0.12)
+    )
+    assert robot == same and hash(robot) == hash(same)
+    env = gym.make("SuralpWalk-v0", robot=robot)  # raised "unhashable type" before
+    env.reset(seed=0)
+    m = env.unwrapped.model
+    for k, (x, y) in enumerate(pts, start=1):  # the spheres sit where the array says
+        geom = m.geom(C.corner_name("left", k))
+        assert geom.pos[:2] == pytest.approx([x, y], abs=1e-12)
+    assert m.site(C.IMU_SITE).pos == pytest.approx([0.0, 0.0, 0.12])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (
+            dict(contact_points_in_foot=np.zeros((4, 3))),
+            r"contact_points_in_foot must be of shape \(n, 2\), got shape \(4, 3\)",
+        ),
+        (
+            dict(contact_points_in_foot=np.zeros((0, 2))),
+            r"contact_points_in_foot must be of shape \(n, 2\)",
+        ),
+        (
+            dict(contact_points_in_foot=[[0.1, 0.0], [0.2]]),
+            r"contact_points_in_foot must be numbers, of shape \(n, 2\)",
+        ),
+        (
+            dict(imu_pos_in_trunk=[0.0, 0.1]),
+            r"imu_pos_in_trunk must be of shape \(3,\), got shape \(2,\)",
+        ),
+        (dict(joint_limits_rad=np.zeros((12, 2))), r"joint_limits_rad must be of shape \(6, 2\)"),
+        (dict(contact_solref=(0.005, np.nan)), r"contact_solref must be finite"),
+        (dict(kp=[1.0, 2.0]), r"RobotParams.kp must be a scalar"),
+    ],
+)
+def test_bad_param_arrays_name_the_field_and_shape(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        RobotParams(**kwargs)
+
+
+def test_bad_link_inertia_names_the_field():
+    from suralp_env.model import LinkInertia
+
+    with pytest.raises(ValueError, match=r"LinkInertia.com must be of shape \(3,\)"):
+        LinkInertia(1.0, (0.0, 0.0), (1.0, 1.0, 1.0))
+    with pytest.raises(TypeError, match="RobotParams.trunk must be a LinkInertia"):
+        RobotParams(trunk=(79.0, (0, 0, 0.17), (4.2, 3.2, 1.6)))

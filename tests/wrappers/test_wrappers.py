@@ -240,3 +240,22 @@ def test_monitor_logs_accuracy(tmp_path):
     env.close()
     text = (tmp_path / "m.monitor.csv").read_text().splitlines()
     assert "est_corner_rmse_n" in text[1] and len(text) == 3
+
+
+def test_sensor_and_monitor_params_take_arrays_and_lists():
+    from wrappers import FaultMonitorConfig
+
+    faults = [SensorFault("offset", 0, 0.2, 50.0)]  # a list, not a tuple
+    model = ForceSensorModel(faults=faults, random_fault_magnitudes=np.array([60.0, 30.0]))
+    assert model == ForceSensorModel(faults=tuple(faults), random_fault_magnitudes=(60.0, 30.0))
+    env = gym.make("SuralpWalkSensedForces-v0", sensor_model=model)
+    _, infos = run(env, 30)
+    assert infos[-1]["sensor_faults_active"][0]  # the listed fault is in force
+    cfg = FaultMonitorConfig(residual_std=np.array([10.0, 3.0, 4.0]))
+    assert cfg == FaultMonitorConfig() and hash(cfg) == hash(FaultMonitorConfig())
+    with pytest.raises(ValueError, match=r"random_fault_magnitudes must be of shape \(2,\)"):
+        ForceSensorModel(random_fault_magnitudes=[1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match=r"residual_std must be of shape \(3,\)"):
+        FaultMonitorConfig(residual_std=(1.0, 2.0))
+    with pytest.raises(TypeError, match="faults must be SensorFault"):
+        ForceSensorModel(faults=[("offset", 0, 0.2, 50.0)])
