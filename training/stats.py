@@ -29,7 +29,10 @@ def wilson(falls: int, n: int, z: float = Z95) -> tuple[float, float]:
     den = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # exact at the ends (rounding would put the bound a hair past the rate)
+    lo = 0.0 if falls == 0 else max(0.0, centre - half)
+    hi = 1.0 if falls == n else min(1.0, centre + half)
+    return lo, hi
 
 
 def mcnemar_exact(b: int, c: int) -> float:

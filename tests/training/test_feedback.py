@@ -20,6 +20,7 @@ def test_wilson_interval_matches_the_closed_form():
     assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
     lo, hi = wilson(0, 20)
     assert lo == 0.0 and hi == pytest.approx(0.1611, abs=1e-4)
+    assert wilson(20, 20)[1] == 1.0
     with pytest.raises(ValueError, match="falls"):
         wilson(11, 10)
 
