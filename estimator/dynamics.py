@@ -7,6 +7,14 @@ copy of the model gives ``qfrc_inverse``; its six free-joint rows are the genera
 force the contacts must supply. MuJoCo's free joint has translational DoFs along the
 world axes (force rows in world axes) and rotational DoFs in the body frame about the
 body origin (moment rows in body axes, about the free-joint body's origin).
+
+With the IMU on the free-joint body the base's angular velocity and origin
+acceleration follow from the gyro and accelerometer in closed form (rigid lever arm).
+With the IMU below joints (a torso above a waist) they come from the kinematics of
+those joints: the base's angular velocity is the gyro's minus the joints' share
+(``J_rot q_dot`` of the IMU site), and its linear acceleration is the one that makes
+the IMU site's acceleration (``mj_rnePostConstraint`` + ``mj_objectAcceleration``,
+with the joints' accelerations and the base's angular one) equal the accelerometer's.
 """
 
 from __future__ import annotations
@@ -68,9 +76,8 @@ class InverseDynamicsWrench:
         self._target = np.zeros(6)
         self._fresh = True
         d, kin = self.data, kinematics
-        d.qpos[:] = self.model.qpos0
+        d.qpos[:] = kin.qpos_ref  # fixed joints at their values, the base at the origin
         a = kin.root_qposadr
-        d.qpos[a : a + 3] = 0.0  # the base sits at the world origin
         self._root_quat = d.qpos[a + 3 : a + 7]  # views, written in place
         if isinstance(kin._joint_index, slice):
             lo = int(kin.joint_qposadr[0])
@@ -80,6 +87,8 @@ class InverseDynamicsWrench:
         self._qvel, self._qacc = d.qvel, d.qacc  # zero except the entries set per call
         self._qfrc = d.qfrc_inverse
         self._com = d.subtree_com[kin.root_body]
+        self._jacp, self._jacr = np.zeros((3, self.model.nv)), np.zeros((3, self.model.nv))
+        self._acc6 = np.zeros(6)
 
     def reset(self) -> None:
         """Forget the differentiation history."""
@@ -107,11 +116,14 @@ class InverseDynamicsWrench:
             dt_s: s. gravity: (3,) m/s^2 world.
         """
         kin, d = self.kin, self.data
-        w_body = self._r_root_imu @ gyro
         qd = (joint_pos - self._prev_q) / dt_s if joint_vel is None else joint_vel
+        if self._fresh and joint_vel is None:
+            qd = np.zeros_like(joint_pos)
+        if kin.imu_on_root:
+            w_body = self._r_root_imu @ gyro
+        else:
+            w_body = self._base_rate_below_joints(imu_quat, imu_rot, gyro, joint_pos, qd)
         if self._fresh:
-            if joint_vel is None:
-                qd = np.zeros_like(joint_pos)
             qdd, alpha = self._qdd.y, self._alpha.y
             self._fresh = False
         else:
@@ -120,6 +132,8 @@ class InverseDynamicsWrench:
         self._prev_q[:] = joint_pos
         self._prev_qd[:] = qd
         self._prev_w[:] = w_body
+        if not kin.imu_on_root:
+            return self._target_below_joints(imu_rot, accel, w_body, qd, qdd, alpha)
 
         v = kin.root_dofadr
         mujoco.mju_mulQuat(self._root_quat, imu_quat, kin._root_from_imu_conj)
@@ -141,6 +155,39 @@ class InverseDynamicsWrench:
         qacc[kin.joint_dofadr] = qdd
         mujoco.mj_inverse(self.model, d)
         # root origin at 0: subtree_com is the CoM minus the root origin
+        return free_joint_wrench(self._qfrc[v : v + 6], r_root, self._com, out=self._target)
+
+    def _base_rate_below_joints(self, imu_quat, imu_rot, gyro, joint_pos, qd) -> np.ndarray:
+        """Base angular velocity (3,) rad/s, root axes, when joints separate the IMU from
+        the base; leaves the pose of this sample in ``self.data`` (kinematics done)."""
+        kin, m, d = self.kin, self.model, self.data
+        self._root_quat[:] = kin.root_quat(imu_quat, joint_pos)
+        self._qpos_joints[kin._joint_index] = joint_pos
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, kin.imu_site_id)
+        w_world = imu_rot @ gyro - self._jacr[:, kin.joint_dofadr] @ qd
+        return d.xmat[kin.root_body].reshape(3, 3).T @ w_world
+
+    def _target_below_joints(self, imu_rot, accel, w_body, qd, qdd, alpha) -> np.ndarray:
+        """`target` for an IMU below joints (pose already set by `_base_rate_below_joints`)."""
+        kin, m, d = self.kin, self.model, self.data
+        v, jd = kin.root_dofadr, kin.joint_dofadr
+        qvel, qacc = self._qvel, self._qacc
+        qvel[v : v + 3] = 0.0
+        qvel[v + 3 : v + 6] = w_body
+        qvel[jd] = qd
+        qacc[v : v + 3] = 0.0
+        qacc[v + 3 : v + 6] = alpha
+        qacc[jd] = qdd
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_rnePostConstraint(m, d)  # cacc of every body, gravity included
+        mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_SITE, kin.imu_site_id,
+                                     self._acc6, 0)  # fmt: skip
+        # the base's translational DoFs add their acceleration to every point
+        qacc[v : v + 3] = imu_rot @ accel - self._acc6[3:]
+        mujoco.mj_inverse(m, d)
+        r_root = d.xmat[kin.root_body].reshape(3, 3)
         return free_joint_wrench(self._qfrc[v : v + 6], r_root, self._com, out=self._target)
 
 

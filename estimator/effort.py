@@ -16,6 +16,15 @@ coordinates (``W_i = blockdiag(R_i, R_i) w_i``), weighted by the inverse noise
 of each row, for `qp.FootWrenchQP.build_from_rows`; `EffortRows.leg_wrenches`
 solves each leg's rows alone (no contact assumption), the effort-implied load
 used by contact detection (``contact.py``).
+
+Legs of any length (``chains.py``): the rows are the full Jacobians' (nv rows), so a
+waist or spine DoF, on both legs' chains, carries both feet's wrenches. A leg's own
+rows (its DoFs on no other chain) alone give its foot wrench: exactly (a square solve)
+with 6 joints, by least squares with more, and with fewer (a 5-joint leg, rank 5) the
+minimum-norm wrench: the component no joint of that leg feels is taken as zero. Rows of
+DoFs the encoders do not give (fixed joints) are left out (weight 0): their efforts
+are unknown. Per-sample data are plain arrays (``g`` (2, nv, 6), ``b`` (nv,), the own
+DoF index arrays), what a compiled per-sample core would take as is.
 """
 
 from __future__ import annotations
@@ -23,6 +32,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from .chains import leg_chains
 from .dynamics import InverseDynamicsWrench
 from .errors import ConfigError
 
@@ -35,7 +45,8 @@ class EffortRows:
             ``qfrc_inverse`` and kinematics (call its ``target`` first).
         base_force_sigma_n: noise of the free-joint force rows [N].
         base_moment_sigma_nm: noise of the free-joint moment rows [N*m].
-        effort_sigma_nm: noise of a joint-effort row [N*m] (reading error).
+        effort_sigma_nm: noise of a joint-effort row [N*m] (reading error): one value,
+            or (n_joints,) per joint in ``Sample.joint_effort`` order.
     """
 
     def __init__(
@@ -43,44 +54,52 @@ class EffortRows:
         dynamics: InverseDynamicsWrench,
         base_force_sigma_n: float,
         base_moment_sigma_nm: float,
-        effort_sigma_nm: float,
+        effort_sigma_nm: float | np.ndarray,
     ) -> None:
+        kin = dynamics.kin
+        sig = np.broadcast_to(np.asarray(effort_sigma_nm, dtype=float), (kin.n_joints,))
         for name, v in (("base_force_sigma_n", base_force_sigma_n),
                         ("base_moment_sigma_nm", base_moment_sigma_nm),
-                        ("effort_sigma_nm", effort_sigma_nm)):  # fmt: skip
+                        ("effort_sigma_nm", float(sig.min()) if sig.size else 1.0)):  # fmt: skip
             if not v > 0:
                 raise ConfigError(f"{name} must be > 0, got {v}")
         self.dyn = dynamics
-        kin = dynamics.kin
         m = dynamics.model
         self.nv = m.nv
         v = kin.root_dofadr
-        self.row_scale = np.full(m.nv, 1.0 / effort_sigma_nm)
+        self.joint_dofs = np.asarray(kin.joint_dofadr, dtype=int)
+        self.row_scale = np.zeros(m.nv)  # DoFs without an encoder (fixed joints): no row
+        self.row_scale[self.joint_dofs] = 1.0 / sig
         self.row_scale[v : v + 3] = 1.0 / base_force_sigma_n
         self.row_scale[v + 3 : v + 6] = 1.0 / base_moment_sigma_nm
-        self.joint_dofs = np.asarray(kin.joint_dofadr, dtype=int)
-        self.site_ids = [int(s) for s in kin.foot_site_ids]
         self._jacp = np.zeros((3, m.nv))
         self._jacr = np.zeros((3, m.nv))
         self.g = np.zeros((2, m.nv, 6))  # per foot, columns of foot-frame [F, M]
         self.b = np.zeros(m.nv)
         self.feet_rot = np.zeros((2, 3, 3))
-        # each leg's DoFs: the joints that move its foot frame (found once at qpos0, on
-        # a scratch MjData: the dynamics' own keeps its base at the origin)
+        self._feet_pos = np.zeros((2, 3))
+        # the legs' chains and ranks at the reference pose, on a scratch MjData (the
+        # dynamics' own keeps its base at the origin)
         scratch = mujoco.MjData(m)
+        scratch.qpos[:] = kin.qpos_ref
         mujoco.mj_kinematics(m, scratch)
         mujoco.mj_comPos(m, scratch)
-        self.leg_dofs = []
-        for sid in self.site_ids:
-            mujoco.mj_jacSite(m, scratch, self._jacp, self._jacr, sid)
-            moved = np.abs(np.vstack([self._jacp, self._jacr])).sum(axis=0) > 0
-            dofs = [int(j) for j in self.joint_dofs if moved[j]]
-            self.leg_dofs.append(np.array(dofs, dtype=int))
-        if any(len(x) != 6 for x in self.leg_dofs):
-            raise ConfigError(
-                "effort rows need 6 joints per leg between the base and each foot site, got "
-                f"{[len(x) for x in self.leg_dofs]}"
-            )
+        kin.foot_frames(scratch, self._feet_pos, self.feet_rot)
+
+        def jacobian(i: int) -> np.ndarray:
+            kin.foot_jacobian(scratch, i, self._feet_pos[i], self._jacp, self._jacr)
+            return np.vstack([self._jacp, self._jacr])
+
+        self.chains = leg_chains(m, kin.root_body, tuple(kin.foot_body_ids), jacobian)
+        # each leg's own estimated DoFs, in Sample.joint_pos order
+        self.leg_dofs = [np.array([d for d in self.joint_dofs.tolist() if d in set(own.tolist())],
+                                  dtype=int) for own in self.chains.own]  # fmt: skip
+        for i, dofs in enumerate(self.leg_dofs):
+            if dofs.size == 0:
+                raise ConfigError(
+                    f"the {('right', 'left')[i]} leg has no estimated joint of its own "
+                    "between the base and its foot: the effort rows cannot see its load"
+                )
 
     def build(self, joint_effort: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rows for the current state and efforts ``joint_effort`` (n,) [N*m].
@@ -89,11 +108,11 @@ class EffortRows:
             g (2, nv, 6): per foot the scaled columns on its foot-frame wrench;
             b (nv,): the scaled right-hand side. Rows are divided by their noise.
         """
-        m, d = self.dyn.model, self.dyn.data
-        for i, sid in enumerate(self.site_ids):
-            mujoco.mj_jacSite(m, d, self._jacp, self._jacr, sid)
-            r = d.site_xmat[sid].reshape(3, 3)
-            self.feet_rot[i] = r
+        d, kin = self.dyn.data, self.dyn.kin
+        kin.foot_frames(d, self._feet_pos, self.feet_rot)
+        for i in (0, 1):
+            kin.foot_jacobian(d, i, self._feet_pos[i], self._jacp, self._jacr)
+            r = self.feet_rot[i]
             np.matmul(self._jacp.T, r, out=self.g[i, :, :3])
             np.matmul(self._jacr.T, r, out=self.g[i, :, 3:])
         self.g *= self.row_scale[None, :, None]
@@ -110,8 +129,12 @@ class EffortRows:
         out = np.zeros((2, 6))
         for i, dofs in enumerate(self.leg_dofs):
             a = self.g[i, dofs, :]
-            try:
-                out[i] = np.linalg.solve(a, self.b[dofs])
-            except np.linalg.LinAlgError:  # a stretched (singular) leg
-                out[i] = np.linalg.lstsq(a, self.b[dofs], rcond=1e-9)[0]
+            if len(dofs) == 6:
+                try:
+                    out[i] = np.linalg.solve(a, self.b[dofs])
+                    continue
+                except np.linalg.LinAlgError:  # a stretched (singular) leg
+                    pass
+            # more or fewer than 6 own joints, or singular: least squares, minimum norm
+            out[i] = np.linalg.lstsq(a, self.b[dofs], rcond=1e-9)[0]
         return out
