@@ -28,13 +28,16 @@ class EstimatorConfig:
             the stance legs' joint-effort rows in one weighted least squares, ``effort.py``;
             needs ``Sample.joint_effort``).
         effort_sigma_nm, base_force_sigma_n, base_moment_sigma_nm: noise of the
-            effort rows [N*m] and of the free-joint force [N] / moment [N*m] rows, the
-            inverse row weights of the effort-aware least squares.
+            effort rows [N*m] (one value or a tuple, one per joint) and of the
+            free-joint force [N] / moment [N*m] rows, the inverse row weights of the
+            effort-aware least squares; None (default) scales them to the robot
+            (``scaling.py``: 1/300 of each actuator's force limit; 0.45% of m g,
+            0.18% of m g x 1 m).
         contact_source: ``"plan"`` (``Sample.contact``, the gait schedule) or
             ``"estimated"`` (``contact.py``: effort-implied loads if the sample has
             efforts, foot heights, the schedule as a prior).
         contact_thresholds: a :class:`~estimator.contact.ContactThresholds` or None
-            (its defaults).
+            (its defaults scaled to the robot's weight and foot length, ``scaling.py``).
         orientation_source: ``"filter"`` (Mahony filter on gyro + accelerometer),
             ``"known"`` (``Sample.orientation``, required), ``"auto"`` (known if given).
         mahony_kp: [1/s], mahony_ki: [1/s^2] filter gains; mahony_accel_gate: relative
@@ -69,9 +72,9 @@ class EstimatorConfig:
     """
 
     dynamics: str = "com"
-    effort_sigma_nm: float = 2.0
-    base_force_sigma_n: float = 5.0
-    base_moment_sigma_nm: float = 2.0
+    effort_sigma_nm: float | tuple[float, ...] | None = None
+    base_force_sigma_n: float | None = None
+    base_moment_sigma_nm: float | None = None
     contact_source: str = "plan"
     contact_thresholds: ContactThresholds | None = None
     orientation_source: str = "filter"

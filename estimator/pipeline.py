@@ -16,6 +16,7 @@ import warnings
 import mujoco
 import numpy as np
 
+from . import scaling
 from .config import EstimatorConfig
 from .constraints import foot_constraints
 from .contact import ContactEstimator
@@ -60,9 +61,9 @@ class ContactForceEstimator:
         if cfg.symmetric_cop_box:
             ext = pts.max(axis=(0, 1)) - pts.min(axis=(0, 1))
             box = tuple(cfg.cop_box_size_m) if cfg.cop_box_size_m else (ext[0], ext[1])
-        if not np.allclose(pts[0], pts[1]):
-            raise ConfigError("QP 1 uses one constraint set: both feet need the same points")
         rows = foot_constraints(pts[0], robot.friction, cfg.qp1_constraints, box)
+        if not np.array_equal(pts[0], pts[1]):  # feet that differ: one row set per foot
+            rows = (rows, foot_constraints(pts[1], robot.friction, cfg.qp1_constraints, box))
         self.qp1 = FootWrenchQP(
             rows, cfg.qp1_weight, literal_cost=cfg.literal_cost,
             swing_as_equalities=cfg.swing_as_equalities,
@@ -89,13 +90,13 @@ class ContactForceEstimator:
             self.dynamics = InverseDynamicsWrench(
                 robot.kinematics, cfg.joint_acc_cutoff_hz, cfg.angular_acc_cutoff_hz
             )
-            self.effort_rows = EffortRows(
-                self.dynamics, cfg.base_force_sigma_n, cfg.base_moment_sigma_nm,
-                cfg.effort_sigma_nm,
-            )  # fmt: skip
+            self.effort_rows = EffortRows(self.dynamics, *scaling.effort_row_sigmas(robot, cfg))
         elif cfg.dynamics != "com":
             raise ConfigError(f"dynamics={cfg.dynamics!r} needs MujocoKinematics")
-        self.contact_estimator = ContactEstimator(pts, cfg.contact_thresholds)
+        self.contact_estimator = ContactEstimator(
+            pts, cfg.contact_thresholds or scaling.contact_thresholds(robot.weight_n,
+                                                                      robot.foot_length_m)
+        )  # fmt: skip
         self.n_joints = int(robot.kinematics.n_joints)
         self._rot9 = np.empty(9)
         self._quat = np.empty(4)
@@ -272,7 +273,7 @@ class ContactForceEstimator:
     def _violations(self, i: int, w: np.ndarray) -> list[str]:
         """QP 1 rows the foot-frame wrench ``w`` (6,) violates (pinv baseline only)."""
         tol = self.config.violation_tol
-        rows = self.qp1.rows
+        rows = self.qp1.foot_rows[i]
         g = rows.matrix @ w
         out = [f"{SIDE[i]}.{rows.names[j]}" for j in np.flatnonzero(g > tol)]
         normals, offsets, _ = self._hulls[i]

@@ -71,7 +71,8 @@ class FootWrenchQP:
     """Builder of QP 1, one cached problem per contact pattern.
 
     Args:
-        rows: per-foot constraint rows on the foot-frame wrench (``constraints.py``).
+        rows: constraint rows on the foot-frame wrench (``constraints.py``), one set
+            for both feet or a (right, left) pair (feet with different contact points).
         weight: W = weight * I (on N and N*m alike), > 0.
         literal_cost: the paper's (13) literally (linear term missing its factor 2).
         swing_as_equalities: keep the swing foot's six variables zeroed by equalities,
@@ -80,7 +81,7 @@ class FootWrenchQP:
 
     def __init__(
         self,
-        rows: ConstraintRows,
+        rows: ConstraintRows | tuple[ConstraintRows, ConstraintRows],
         weight: float = 0.01,
         *,
         literal_cost: bool = False,
@@ -88,7 +89,11 @@ class FootWrenchQP:
     ) -> None:
         if not weight > 0:
             raise ConfigError(f"QP 1 weight must be > 0, got {weight}")
-        self.rows = rows
+        pair = rows if isinstance(rows, tuple) else (rows, rows)
+        if len(pair) != 2:
+            raise ConfigError(f"QP 1 rows: one set or a (right, left) pair, got {len(pair)}")
+        self.foot_rows: tuple[ConstraintRows, ConstraintRows] = pair
+        self.rows = pair[0]
         self.weight = float(weight)
         self.linear_factor = 1.0 if literal_cost else 2.0
         self.swing_as_equalities = swing_as_equalities
@@ -103,19 +108,23 @@ class FootWrenchQP:
 
     def _make(self, contact: tuple[bool, bool]) -> tuple:
         feet = self.feet_in_problem(contact)
-        nv, g = 6 * len(feet), self.rows.matrix
-        r = g.shape[0]
+        nv = 6 * len(feet)
+        counts = [self.foot_rows[i].matrix.shape[0] for i in feet]
+        r_all = sum(counts)
         swing = [k for k, i in enumerate(feet) if not contact[i]]
-        m = r * len(feet) + 6 * len(swing)
+        m = r_all + 6 * len(swing)
         a = np.zeros((m, nv))
         lower, upper = np.full(m, -INF), np.zeros(m)
         sense = np.zeros(m, dtype=np.intc)
         names: list[str] = []
+        r0 = 0
         for k, i in enumerate(feet):
-            a[r * k : r * k + r, 6 * k : 6 * k + 6] = g
-            names += [f"{SIDE[i]}.{n}" for n in self.rows.names]
+            g = self.foot_rows[i].matrix
+            a[r0 : r0 + g.shape[0], 6 * k : 6 * k + 6] = g
+            r0 += g.shape[0]
+            names += [f"{SIDE[i]}.{n}" for n in self.foot_rows[i].names]
         for j, k in enumerate(swing):
-            rows = slice(r * len(feet) + 6 * j, r * len(feet) + 6 * j + 6)
+            rows = slice(r_all + 6 * j, r_all + 6 * j + 6)
             a[rows, 6 * k : 6 * k + 6] = np.eye(6)
             lower[rows], sense[rows] = 0.0, EQ
             names += [f"{SIDE[feet[k]]}.swing_zero{c}" for c in range(6)]

@@ -91,7 +91,8 @@ class RobotDescription:
     @property
     def foot_length_m(self) -> float:
         """Largest x extent of a foot's contact points [m], the scale of the height defaults."""
-        return float((self.contact_points[:, :, 0].max(1) - self.contact_points[:, :, 0].min(1)).max())
+        x = self.contact_points[:, :, 0]
+        return float((x.max(axis=1) - x.min(axis=1)).max())
 
     def describe(self) -> str:
         """A readable summary of what the description holds and what was found in the
