@@ -13,7 +13,7 @@ Quick start::
 from .config import PRESETS, EstimatorConfig
 from .errors import ConfigError, EstimatorError, EstimatorWarning, ShapeError
 from .pipeline import ContactForceEstimator
-from .robot import FootKinematics, Kinematics, MujocoKinematics, RobotDescription
+from .robot import FootFrame, FootKinematics, Kinematics, MujocoKinematics, RobotDescription
 from .sample import (
     Estimate,
     Sample,
@@ -32,6 +32,7 @@ __all__ = [
     "EstimatorConfig",
     "EstimatorError",
     "EstimatorWarning",
+    "FootFrame",
     "FootKinematics",
     "Kinematics",
     "MujocoKinematics",

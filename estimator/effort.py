@@ -74,26 +74,25 @@ class EffortRows:
         self.row_scale[v + 3 : v + 6] = 1.0 / base_moment_sigma_nm
         self._jacp = np.zeros((3, m.nv))
         self._jacr = np.zeros((3, m.nv))
-        self.g = np.zeros((2, m.nv, 6))  # per foot, columns of foot-frame [F, M]
-        self.b = np.zeros(m.nv)
         self.feet_rot = np.zeros((2, 3, 3))
         self._feet_pos = np.zeros((2, 3))
-        # the legs' chains and ranks at the reference pose, on a scratch MjData (the
-        # dynamics' own keeps its base at the origin)
-        scratch = mujoco.MjData(m)
-        scratch.qpos[:] = kin.qpos_ref
-        mujoco.mj_kinematics(m, scratch)
-        mujoco.mj_comPos(m, scratch)
-        kin.foot_frames(scratch, self._feet_pos, self.feet_rot)
-
-        def jacobian(i: int) -> np.ndarray:
-            kin.foot_jacobian(scratch, i, self._feet_pos[i], self._jacp, self._jacr)
-            return np.vstack([self._jacp, self._jacr])
-
-        self.chains = leg_chains(m, kin.root_body, tuple(kin.foot_body_ids), jacobian)
+        self.chains = leg_chains_of(kin)
         # each leg's own estimated DoFs, in Sample.joint_pos order
         self.leg_dofs = [np.array([d for d in self.joint_dofs.tolist() if d in set(own.tolist())],
                                   dtype=int) for own in self.chains.own]  # fmt: skip
+        # a leg with fewer than 6 own joints cannot see 6 - o wrench components; the
+        # others' rows barely do (a nearly null direction): a prior row per unseen
+        # component, "zero +- 10 sigma of the leg's efforts", keeps them from drifting
+        self._prior = []
+        rows = m.nv
+        col = {d: k for k, d in enumerate(self.joint_dofs.tolist())}
+        for dofs in self.leg_dofs:
+            k = max(0, 6 - len(dofs))
+            leg_sigma = float(np.mean(sig[[col[d] for d in dofs.tolist()]])) if len(dofs) else 1.0
+            self._prior.append((rows, k, 1.0 / (10.0 * leg_sigma)))
+            rows += k
+        self.g = np.zeros((2, rows, 6))
+        self.b = np.zeros(rows)
         for i, dofs in enumerate(self.leg_dofs):
             if dofs.size == 0:
                 raise ConfigError(
@@ -105,21 +104,27 @@ class EffortRows:
         """Rows for the current state and efforts ``joint_effort`` (n,) [N*m].
 
         Returns:
-            g (2, nv, 6): per foot the scaled columns on its foot-frame wrench;
-            b (nv,): the scaled right-hand side. Rows are divided by their noise.
+            g (2, m, 6): per foot the scaled columns on its foot-frame wrench (m = nv,
+            plus one prior row per wrench component a short leg cannot see);
+            b (m,): the scaled right-hand side. Rows are divided by their noise.
         """
-        d, kin = self.dyn.data, self.dyn.kin
+        d, kin, nv = self.dyn.data, self.dyn.kin, self.nv
         kin.foot_frames(d, self._feet_pos, self.feet_rot)
         for i in (0, 1):
             kin.foot_jacobian(d, i, self._feet_pos[i], self._jacp, self._jacr)
             r = self.feet_rot[i]
-            np.matmul(self._jacp.T, r, out=self.g[i, :, :3])
-            np.matmul(self._jacr.T, r, out=self.g[i, :, 3:])
-        self.g *= self.row_scale[None, :, None]
-        self.b[:] = d.qfrc_inverse
-        self.b[self.joint_dofs] -= joint_effort
-        self.b *= self.row_scale
-        return self.g, self.b
+            np.matmul(self._jacp.T, r, out=self.g[i, :nv, :3])
+            np.matmul(self._jacr.T, r, out=self.g[i, :nv, 3:])
+        self.g[:, :nv] *= self.row_scale[None, :, None]
+        b = self.b
+        b[:nv] = d.qfrc_inverse
+        b[self.joint_dofs] -= joint_effort
+        b[:nv] *= self.row_scale
+        for i, (r0, k, scale) in enumerate(self._prior):
+            if k:  # the leg's unseen wrench directions: right singular vectors of its rows
+                vt = np.linalg.svd(self.g[i, self.leg_dofs[i], :])[2]
+                self.g[i, r0 : r0 + k] = scale * vt[6 - k :]
+        return self.g, b
 
     def leg_wrenches(self) -> np.ndarray:
         """(2, 6) foot-frame wrench [F, M] each leg's joint rows alone imply (last build).
@@ -138,3 +143,23 @@ class EffortRows:
             # more or fewer than 6 own joints, or singular: least squares, minimum norm
             out[i] = np.linalg.lstsq(a, self.b[dofs], rcond=1e-9)[0]
         return out
+
+
+def leg_chains_of(kin):
+    """The `LegChains` of a `MujocoKinematics`; ranks at its reference pose with every
+    estimated joint at 0.3 rad (a generic pose: straight legs are singular)."""
+    m = kin.model
+    data = mujoco.MjData(m)
+    data.qpos[:] = kin.qpos_ref
+    data.qpos[kin.joint_qposadr] += 0.3
+    mujoco.mj_kinematics(m, data)
+    mujoco.mj_comPos(m, data)
+    pos, rot = np.zeros((2, 3)), np.zeros((2, 3, 3))
+    kin.foot_frames(data, pos, rot)
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+
+    def jacobian(i: int) -> np.ndarray:
+        kin.foot_jacobian(data, i, pos[i], jp, jr)
+        return np.vstack([jp, jr])
+
+    return leg_chains(m, kin.root_body, tuple(kin.foot_body_ids), jacobian)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from estimator_biped import JOINTS, biped_xml, load_model, simulate
+from estimator_biped import CORNERS, JOINTS, biped_xml, load_model, simulate
 
 from estimator import (
     ContactForceEstimator,
@@ -57,6 +57,9 @@ def test_cli_run_matches_the_library(tmp_path, biped_robot):
     save_samples(log, samples, joint_names=JOINTS)
     model.write_text(biped_xml())
     code = main(["run", str(log), "--model", str(model), "--out", str(out),
+                 "--imu-site", "imu", "--foot-sites", "right_sole,left_sole",
+                 "--contact-points=" + ";".join(f"{x},{y}" for x, y in CORNERS),
+                 "--friction", "0.8",
                  "--preset", "full-dynamics", "--set", "orientation_source=known"])  # fmt: skip
     assert code == 0
     got = load_estimates(out)

@@ -1,0 +1,149 @@
+"""The estimator on three synthetic bipeds unlike SURALP (issue 15), through the public
+API and the CLI with no code edit: 5-joint legs and an unnamed free joint; a waist with
+the IMU on the torso above it and arms fixed away from qpos0; different feet given as
+body + offset. Truth: corner spheres (``mj_contactForce``).
+
+Bounds from ``python tests/estimator/humanoid_table.py`` (docs/results/humanoids.md),
+noted at each assert.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import mujoco
+import numpy as np
+import pytest
+from estimator_humanoids import BIPEDS, simulate
+from humanoid_table import describe, evaluate, run
+
+from estimator import (
+    ConfigError,
+    EstimatorConfig,
+    EstimatorWarning,
+    RobotDescription,
+    Sample,
+    load_estimates,
+    save_samples,
+)
+from estimator.cli import main
+from estimator.dynamics import InverseDynamicsWrench
+
+
+def test_descriptions_find_what_the_models_hold():
+    light, waist, feet = (describe(f()) for f in BIPEDS.values())
+    assert light.kinematics.root_joint == "#0"  # unnamed, found
+    assert waist.kinematics.imu_chain == ("waist_yaw",) and not waist.kinematics.imu_on_root
+    text = light.describe()
+    assert "5 own joints" in text and "rank 5" in text
+    assert not np.allclose(feet.contact_points[0], feet.contact_points[1])
+    assert waist.kinematics.fixed_joints["right_shoulder"].tolist() == [0.3]
+
+
+def test_unlisted_joints_are_warned_and_bad_fixed_values_raise():
+    b = BIPEDS["waist-imu-torso"]()
+    kw = dict(joint_names=b.joint_names, imu_site=b.imu_site, foot_sites=b.foot_frames,
+              contact_points_in_foot=b.corners, friction=1.0)  # fmt: skip
+    with pytest.warns(EstimatorWarning, match="right_shoulder"):
+        RobotDescription.from_mujoco(b.model, **kw)
+    with pytest.raises(ConfigError, match="both estimated and fixed"):
+        RobotDescription.from_mujoco(b.model, fixed_joints={"waist_yaw": 0.0}, **kw)
+    with pytest.raises(ConfigError, match="needs 1 finite"):
+        RobotDescription.from_mujoco(b.model, fixed_joints={"right_shoulder": [0, 1]}, **kw)
+
+
+def test_still_robot_with_imu_above_a_waist_needs_its_weight():
+    """IMU on the torso, waist twisted, base tilted, at rest: inverse dynamics must give
+    exactly -m g through the CoM (checks the IMU-below-joints kinematics)."""
+    b = BIPEDS["waist-imu-torso"]()
+    robot = describe(b)
+    dyn = InverseDynamicsWrench(robot.kinematics)
+    rng = np.random.default_rng(1)
+    g = np.array([0.0, 0.0, -9.81])
+    for _ in range(4):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, q)
+        rot = rot.reshape(3, 3)
+        joints = rng.uniform(-0.4, 0.4, size=len(b.joint_names))
+        dyn.reset()
+        for _ in range(3):
+            d = dyn.target(q, rot, np.zeros(3), rot.T @ -g, joints, np.zeros_like(joints),
+                           1e-3, g)  # fmt: skip
+        np.testing.assert_allclose(d[:3], -robot.mass * g, atol=1e-8)
+        np.testing.assert_allclose(d[3:], 0.0, atol=1e-8)
+
+
+@pytest.fixture(scope="module", params=list(BIPEDS))
+def figures(request):
+    return request.param, evaluate(request.param)
+
+
+@pytest.mark.slow
+def test_estimates_on_each_synthetic_biped(figures):
+    name, r = figures
+    # measured (docs/results/humanoids.md): effort-aware 1.4-2.7% of mg, 3.6-14.5x the
+    # floor (0.18-0.39%): the 1.2x target is missed; paper 4.1-4.9%
+    ea = r["effort-aware"]["corner_rmse_pct_mg"]
+    assert ea < r["paper"]["corner_rmse_pct_mg"]
+    assert ea < 3.0
+    for v in ("paper", "full-dynamics", "effort-aware"):
+        assert r[v]["not_found"] == 0
+    # measured 97.8-98.4% (plan 99.2%): the 99% target is missed
+    assert r["effort-aware"]["contact_agreement"] >= 0.975
+
+
+def test_cli_runs_a_synthetic_biped_from_a_spec(tmp_path):
+    b = BIPEDS["different-feet"]()
+    robot = describe(b)
+    rec = simulate(b, 0.3, settle_s=0.2)
+    samples = [Sample(accelerometer=rec["accelerometer"][i], gyro=rec["gyro"][i],
+                      joint_pos=rec["joint_pos"][i], joint_vel=rec["joint_vel"][i],
+                      joint_effort=rec["joint_effort"][i], contact=rec["planned"][i],
+                      dt_s=1e-3) for i in range(len(rec["t_s"]))]  # fmt: skip
+    log, out, spec = tmp_path / "log.npz", tmp_path / "est.npz", tmp_path / "robot.toml"
+    save_samples(log, samples, joint_names=b.joint_names)
+    mujoco.mj_saveLastXML(str(tmp_path / "robot.xml"), b.model)
+    feet = "".join(
+        f'[feet.{s}]\nbody = "{f.body}"\npos = {list(f.pos)}\npoints = {b.corners[i].tolist()}\n'
+        for i, (s, f) in enumerate(zip(("right", "left"), b.foot_frames, strict=True))
+    )
+    joints = list(b.joint_names)
+    spec.write_text(f'model = "robot.xml"\nimu_site = "{b.imu_site}"\nfriction = 1.0\n'
+                    f"joints = {joints}\n{feet}")  # fmt: skip
+    assert main(["run", str(log), "--robot", str(spec), "--out", str(out),
+                 "--preset", "effort-aware"]) == 0  # fmt: skip
+    ref = run(robot, rec, EstimatorConfig.preset("effort-aware"))
+    got = load_estimates(out)["corner_forces_smoothed"].reshape(-1, 2, 4)
+    np.testing.assert_allclose(got, ref["corners"], atol=1e-6)
+    assert main(["describe", "--robot", str(spec)]) == 0
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('imu_site = "imu"\nfriction = 1.0\n', "missing 'model'"),
+        ('model = "robot.xml"\nimu_site = "imu"\nfriction = 1.0\nfeet = {}\n', "[feet.right]"),
+        ("model = ", "robot spec"),
+    ],
+)
+def test_cli_errors_are_one_line(tmp_path, capsys, text, message):
+    spec = tmp_path / "robot.toml"
+    spec.write_text(text)
+    log = tmp_path / "log.npz"
+    save_samples(log, [Sample(accelerometer=[0, 0, 9.81], gyro=[0, 0, 0], joint_pos=[0.0],
+                              contact=[True, True], dt_s=1e-3)])  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        code = main(["run", str(log), "--robot", str(spec), "--out", str(tmp_path / "e.npz")])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_without_a_spec_names_what_is_missing(tmp_path, capsys):
+    log = tmp_path / "log.npz"
+    save_samples(log, [Sample(accelerometer=[0, 0, 9.81], gyro=[0, 0, 0], joint_pos=[0.0],
+                              contact=[True, True], dt_s=1e-3)])  # fmt: skip
+    assert main(["run", str(log), "--model", "x.xml", "--out", str(tmp_path / "e.npz")]) == 2
+    assert "--imu-site" in capsys.readouterr().err
