@@ -44,7 +44,8 @@ class Sample:
         joint_vel: (n,) [rad/s] or None (then differentiated from ``joint_pos``).
         orientation: (4,) unit quaternion wxyz world <- IMU frame, or None; used when
             the config's ``orientation_source`` is "known" (or "auto").
-        joint_effort: (n,) [N*m] or None (recorded; unused by the presets here).
+        joint_effort: (n,) [N*m] or None (the joint efforts, e.g. from motor currents;
+            used by ``dynamics='effort-aware'`` and by estimated contacts).
 
     Raises:
         ShapeError: an array has the wrong shape (message names expected and actual).
