@@ -108,7 +108,8 @@ PRESETS = {
         select_episodes=60,
         test_episodes=600,
         chunk=20,
-        imu_grid=_imu_grid((0.02, 0.1), (0.5, 1.0, 2.0), (0.05, 0.1, 0.2)),
+        # rate leads up to 0.4 s: 0.2 s was the best of a first grid that ended there
+        imu_grid=_imu_grid((0.02, 0.1), (0.5, 1.0, 2.0), (0.05, 0.1, 0.2, 0.3, 0.4)),
         kz_grid=(-1.0, -0.5, -0.25, -0.1, 0.1),
     ),
     # a smoke run of every stage (tests): short episodes with an early push
