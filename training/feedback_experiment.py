@@ -96,7 +96,7 @@ class Preset:
     imu_grid: tuple[dict[str, float], ...]
     kz_grid: tuple[float, ...]
     task_overrides: tuple[tuple[str, Any], ...] = ()
-    gif_seconds: float = 3.5
+    gif_seconds: float = 3.0
 
 
 def _imu_grid(att, kp, kd) -> tuple[dict[str, float], ...]:
@@ -159,7 +159,7 @@ def run_episode(env, controller, seed: int, frames: list | None = None, window=N
     while True:
         obs, _, terminated, truncated, info = env.step(controller(obs))
         steps += 1
-        if frames is not None and window[0] <= inner.time_s <= window[1] and steps % 4 == 0:
+        if frames is not None and window[0] <= inner.time_s <= window[1] and steps % 8 == 0:
             frames.append(env.render())
         if terminated or truncated:
             break

@@ -194,8 +194,11 @@ def plot(summary: dict, path: Path) -> None:
 
 
 def write_media(out: Path, preset_name: str, chosen: dict, rows: dict[str, list[dict]]) -> list:
-    """One GIF per arm of the same pushed test episode (the first one the walker falls in)."""
+    """One GIF of the same pushed test episode (the first one the walker falls in), every
+    arm side by side (``media/all_arms.gif``, 12.5 frames/s, real time); one record per
+    arm (seed, fell)."""
     import imageio.v2 as imageio
+    from PIL import Image, ImageDraw
 
     from training.feedback_experiment import ARMS, PRESETS, make_arm_env, run_episode
 
@@ -205,20 +208,29 @@ def write_media(out: Path, preset_name: str, chosen: dict, rows: dict[str, list[
     window = (max(0.0, start - 0.5), start + PRESETS[preset_name].gif_seconds)
     media = out / "media"
     media.mkdir(parents=True, exist_ok=True)
-    written = []
+    written, tiles = [], []
     for arm in ARMS:
         env, ctrl = make_arm_env(
-            arm, PRESETS[preset_name], chosen[arm.name], render_mode="rgb_array", width=240,
-            height=180,
+            arm, PRESETS[preset_name], chosen[arm.name], render_mode="rgb_array", width=160,
+            height=120,
         )  # fmt: skip
         frames: list = []
         rec = run_episode(env, ctrl, pick["seed"], frames, window)
         env.close()
-        path = media / f"{arm.name}.gif"
-        # 4 control steps (40 ms) per frame: real time; imageio's duration is in s here
-        imageio.mimsave(path, frames, duration=0.04, loop=0)
+        tiles.append((arm.name + (" (fell)" if rec["fell"] else ""), frames))
         written.append({"arm": arm.name, "seed": pick["seed"], "fell": rec["fell"],
-                        "file": str(path.relative_to(out))})  # fmt: skip
+                        "file": "media/all_arms.gif"})  # fmt: skip
+    n = max(len(f) for _, f in tiles)
+    strip = []
+    for i in range(n):  # an arm that fell early holds its last frame
+        row = np.concatenate([f[min(i, len(f) - 1)] for _, f in tiles], axis=1)
+        img = Image.fromarray(row)
+        draw = ImageDraw.Draw(img)
+        for k, (label, _) in enumerate(tiles):
+            draw.text((4 + 160 * k, 2), label, fill=(255, 255, 255))
+        strip.append(np.asarray(img))
+    # one frame per 8 control steps: 80 ms (imageio's pillow writer takes ms)
+    imageio.mimsave(media / "all_arms.gif", strip, duration=80, loop=0)
     return written
 
 

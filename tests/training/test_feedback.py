@@ -143,7 +143,8 @@ def test_quick_experiment_writes_a_consistent_report(tmp_path):
         assert lo <= arm["fall_rate"] <= hi
     assert {p["episodes"] for p in summary["paired"]} == {3}
     assert (out / "results.md").exists() and (out / "fall_rates.png").exists()
-    assert len(list((out / "media").glob("*.gif"))) == 5
+    assert (out / "media" / "all_arms.gif").exists()
+    assert [m["arm"] for m in summary["media"]] == list(summary["arms"])
     # every arm met the same pushes: pairing reaches the episode records
     rows = {}
     for path in (out / "episodes").rglob("test-*.json"):
