@@ -90,6 +90,9 @@ def _root(name, mass):
     root.option.integrator = "Euler"
     root.default.joint.damping = 0.2
     root.default.joint.armature = 0.004 * mass  # kv dt / armature = 1: explicit damping stable
+    # joint damping integrated explicitly, as the estimator's inverse dynamics models it
+    # (Euler's default implicit damping makes qvel differences differ from qacc)
+    root.option.flag.eulerdamp = "disable"
     root.default.geom.friction = [1.0, 0.005, 0.0001]
     root.default.geom.contype = 0
     root.default.geom.conaffinity = 0
@@ -262,7 +265,9 @@ def simulate(b: Biped, duration_s: float = DURATION_S, settle_s: float = 0.5) ->
     ``accelerometer``, ``gyro`` (T,3) IMU frame, ``imu_quat`` (T,4), ``joint_pos``,
     ``joint_vel``, ``joint_effort`` (T,n) [rad, rad/s, N*m] in ``b.joint_names`` order,
     ``corners`` (T,2,4) true normal forces [N], ``true_contact`` and ``planned`` (T,2),
-    ``t_s`` (T,)."""
+    ``t_s`` (T,); and the simulator's ``qpos`` (T,nq), ``qvel`` (T,nv) and ``qacc``
+    (T,nv) for truth checks. Sample k is the state step k starts from with what the
+    step computed from it, so ``(qvel[k+1] - qvel[k]) / dt == qacc[k]`` (Euler)."""
     m = b.model
     d = mujoco.MjData(m)
     roll_l = roll_over_left_foot(b)
@@ -281,14 +286,20 @@ def simulate(b: Biped, duration_s: float = DURATION_S, settle_s: float = 0.5) ->
             for k in ("accelerometer", "gyro", "imu_quat")}  # fmt: skip
     n_settle, n = int(round(settle_s * 1e3)), int(round(duration_s * 1e3))
     out = {k: [] for k in ("accelerometer", "gyro", "imu_quat", "joint_pos", "joint_vel",
-                           "joint_effort", "corners", "planned", "t_s")}  # fmt: skip
+                           "joint_effort", "corners", "planned", "t_s", "qpos", "qvel",
+                           "qacc")}  # fmt: skip
     f6 = np.zeros(6)
     for k in range(n_settle + n):
         t = max(0.0, (k - n_settle) * 1e-3)
         q = _pose(b, t, roll_l)
         d.ctrl[:] = [q[j] for j in names]
+        # One sample = the state a step starts from and what that step computed from
+        # it (sensors, efforts, contacts, qacc: mj_step leaves them in MjData), as a
+        # robot measures it. Not an mj_forward after the step: that snapshot pairs the
+        # new state with the previous control, a qacc the motion never has, and the
+        # velocities differentiated across samples then disagree with it by ~100% RMS.
+        qpos, qvel = d.qpos.copy(), d.qvel.copy()
         mujoco.mj_step(m, d)
-        mujoco.mj_forward(m, d)
         if k < n_settle:
             continue
         corners = np.zeros((2, 4))
@@ -301,9 +312,12 @@ def simulate(b: Biped, duration_s: float = DURATION_S, settle_s: float = 0.5) ->
                         corners[i, kk] += f6[0]
         for key, (a, dim) in sens.items():
             out[key].append(np.array(d.sensordata[a : a + dim]))
-        out["joint_pos"].append(d.qpos[qa].copy())
-        out["joint_vel"].append(d.qvel[va].copy())
+        out["joint_pos"].append(qpos[qa])
+        out["joint_vel"].append(qvel[va])
         out["joint_effort"].append(d.qfrc_actuator[va].copy())
+        out["qpos"].append(qpos)
+        out["qvel"].append(qvel)
+        out["qacc"].append(d.qacc.copy())
         out["corners"].append(corners)
         out["planned"].append(planned_contact(t))
         out["t_s"].append(t)
