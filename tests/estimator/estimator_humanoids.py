@@ -8,6 +8,8 @@
 - ``different-feet``: 24 kg, 6-joint legs in another order (hip roll before yaw), a
   rectangular right foot and a trapezoidal, longer left foot, foot frames given as
   body + offset (no sole sites).
+- ``shared-waist``: 30 kg, the floating base and the IMU on the torso, a waist yaw
+  joint below it from which both legs hang: a DoF on both feet's chains.
 
 Each foot touches the floor only through four corner spheres whose lowest points lie
 on the sole plane of the foot frame, so ``mj_contactForce`` gives per-corner truth.
@@ -188,10 +190,39 @@ def different_feet_biped() -> Biped:
                  np.stack([right, left]))  # fmt: skip
 
 
+def shared_waist_biped() -> Biped:
+    """30 kg, the floating base (and the IMU) on the torso, a waist yaw joint below it
+    that both legs hang from: the waist is on both feet's chains (shared)."""
+    joints = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
+    corners = np.array([[-0.06, 0.045], [0.09, 0.045], [-0.06, -0.045], [0.09, -0.045]])
+    root = _root("shared_waist", 30.0)
+    torso = root.worldbody.add("body", name="torso", pos=[0, 0, 0.8])
+    torso.add("freejoint", name="float")
+    torso.add("geom", type="box", size=[0.08, 0.12, 0.13], pos=[0.0, 0, 0.15], mass=15.0)
+    torso.add("geom", type="sphere", size=[0.07], pos=[0.0, 0, 0.36], mass=2.0)  # head
+    torso.add("site", name="imu", pos=[0.02, 0.01, 0.1], quat=[0.9659258, 0.0, 0.0, 0.258819],
+              size=[0.01])  # fmt: skip
+    pelvis = torso.add("body", name="pelvis", pos=[0, 0, -0.02])
+    pelvis.add("joint", name="waist_yaw", axis="0 0 1")
+    pelvis.add("geom", type="box", size=[0.06, 0.1, 0.04], mass=4.0)
+    masses = {"hip_pitch": 1.8, "knee": 1.2, "foot": 0.6, "hip_yaw": 0.3, "hip_roll": 0.3,
+              "ankle_pitch": 0.2}  # fmt: skip
+    for side, y in (("right", -0.08), ("left", 0.08)):
+        _leg(pelvis, side, y, joints, 0.24, 0.24, 0.045, corners, masses, True)
+    legs = tuple(f"{s}_{j}" for s in SIDES for j in joints)
+    names = ("waist_yaw", *legs)
+    model = _finish(root, names, 30.0, "imu")
+    return Biped("shared-waist", model, names,
+                 {s: tuple(f"{s}_{j}" for j in joints) for s in SIDES}, "imu",
+                 ("right_sole", "left_sole"), np.stack([corners, corners]),
+                 waist="waist_yaw")  # fmt: skip
+
+
 BIPEDS: dict[str, Callable[[], Biped]] = {
     "light-5dof": light_biped,
     "waist-imu-torso": waist_biped,
     "different-feet": different_feet_biped,
+    "shared-waist": shared_waist_biped,
 }
 
 

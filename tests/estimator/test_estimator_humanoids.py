@@ -9,6 +9,7 @@ noted at each assert.
 
 from __future__ import annotations
 
+import copy
 import warnings
 
 import mujoco
@@ -28,16 +29,25 @@ from estimator import (
 )
 from estimator.cli import main
 from estimator.dynamics import InverseDynamicsWrench
+from estimator.effort import leg_chains_of
 
 
 def test_descriptions_find_what_the_models_hold():
-    light, waist, feet = (describe(f()) for f in BIPEDS.values())
+    light, waist, feet, shared = (describe(BIPEDS[n]()) for n in
+                                  ("light-5dof", "waist-imu-torso", "different-feet",
+                                   "shared-waist"))  # fmt: skip
     assert light.kinematics.root_joint == "#0"  # unnamed, found
     assert waist.kinematics.imu_chain == ("waist_yaw",) and not waist.kinematics.imu_on_root
     text = light.describe()
     assert "5 own joints" in text and "rank 5" in text
     assert not np.allclose(feet.contact_points[0], feet.contact_points[1])
     assert waist.kinematics.fixed_joints["right_shoulder"].tolist() == [0.3]
+    chains = leg_chains_of(shared.kinematics)  # the waist below the base: on both legs
+    waist_dof = shared.kinematics.model.joint("waist_yaw").dofadr[0]
+    assert chains.shared.tolist() == [waist_dof] and chains.rank == (6, 6)
+    assert shared.kinematics.imu_on_root and "shared by both legs: ['waist_yaw']" in (
+        shared.describe()
+    )
 
 
 def test_unlisted_joints_are_warned_and_bad_fixed_values_raise():
@@ -73,6 +83,31 @@ def test_still_robot_with_imu_above_a_waist_needs_its_weight():
                            1e-3, g)  # fmt: skip
         np.testing.assert_allclose(d[:3], -robot.mass * g, atol=1e-8)
         np.testing.assert_allclose(d[3:], 0.0, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", list(BIPEDS))
+def test_scenario_samples_agree_with_the_simulators_dynamics(name):
+    """Independent truth for the table: velocities differenced across samples are the
+    simulator's own qacc (Euler), and Newton on the whole robot holds in every sample:
+    the contact-free inverse dynamics of the recorded (qpos, qvel, qacc) needs a
+    vertical force equal to the sum of the corner spheres' normal forces (level floor).
+    A sample recorded as ``mj_forward`` after the step broke the first by ~100% RMS."""
+    b = BIPEDS[name]()
+    rec = simulate(b, 0.3, settle_s=0.2)
+    diff = np.diff(rec["qvel"], axis=0) / 1e-3
+    scale = np.abs(rec["qacc"]).max()
+    np.testing.assert_allclose(diff, rec["qacc"][:-1], rtol=0, atol=1e-8 * scale)
+    m = copy.deepcopy(b.model)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    d = mujoco.MjData(m)
+    free = next(j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE)
+    fz = np.empty(len(rec["t_s"]))
+    for k in range(len(fz)):
+        d.qpos[:], d.qvel[:], d.qacc[:] = rec["qpos"][k], rec["qvel"][k], rec["qacc"][k]
+        mujoco.mj_inverse(m, d)
+        fz[k] = d.qfrc_inverse[m.jnt_dofadr[free] + 2]
+    weight = b.model.body_subtreemass[1] * 9.81
+    np.testing.assert_allclose(fz, rec["corners"].sum(axis=(1, 2)), rtol=0, atol=1e-6 * weight)
 
 
 @pytest.fixture(scope="module", params=list(BIPEDS))
