@@ -1,4 +1,4 @@
-"""The estimator on the three synthetic bipeds of ``estimator_humanoids.py``: a table.
+"""The estimator on the synthetic bipeds of ``estimator_humanoids.py``: a table.
 
     python tests/estimator/humanoid_table.py [--out docs/results] [--duration 6.0]
 
@@ -45,9 +45,11 @@ def describe(b: Biped, friction: float = 1.0) -> RobotDescription:
     )  # fmt: skip
 
 
-def run(robot: RobotDescription, rec: dict, cfg: EstimatorConfig, contact=None) -> dict:
-    """Stacked outputs: ``corners`` (T,2,4) smoothed [N], ``contact`` (T,2), ``found`` (T,)."""
-    est = ContactForceEstimator(robot, cfg)
+def run(robot: RobotDescription, rec: dict, cfg: EstimatorConfig, contact=None,
+        estimator: ContactForceEstimator | None = None) -> dict:  # fmt: skip
+    """Stacked outputs: ``corners`` (T,2,4) smoothed [N], ``contact`` (T,2), ``found`` (T,);
+    ``estimator`` (built from ``robot`` and ``cfg``) if given, else a new one."""
+    est = estimator if estimator is not None else ContactForceEstimator(robot, cfg)
     contact = rec["planned"] if contact is None else contact
     n = len(rec["t_s"])
     out = {"corners": np.zeros((n, 2, robot.n_corners)), "contact": np.zeros((n, 2), bool),
@@ -109,7 +111,7 @@ def evaluate(name: str, duration_s: float = DURATION_S, variants=None) -> dict:
 
 
 def markdown(results: dict, command: str) -> str:
-    lines = ["# The estimator on three synthetic bipeds unlike SURALP", "",
+    lines = ["# The estimator on four synthetic bipeds unlike SURALP", "",
              f"Command: `{command}`", "",
              "Scenario at 1 kHz: standing, a lateral sway (and a waist twist), a weight shift "
              "onto the left foot, the right foot lifted for ~0.95 s and put back. Corner RMSE: "

@@ -1,7 +1,8 @@
-"""The estimator on three synthetic bipeds unlike SURALP (issue 15), through the public
+"""The estimator on four synthetic bipeds unlike SURALP (issue 15), through the public
 API and the CLI with no code edit: 5-joint legs and an unnamed free joint; a waist with
 the IMU on the torso above it and arms fixed away from qpos0; different feet given as
-body + offset. Truth: corner spheres (``mj_contactForce``).
+body + offset; a waist below the floating base, shared by both legs. Truth: corner
+spheres (``mj_contactForce``), and the simulator's own accelerations.
 
 Bounds from ``python tests/estimator/humanoid_table.py`` (docs/results/humanoids.md),
 noted at each assert.
@@ -115,18 +116,26 @@ def figures(request):
     return request.param, evaluate(request.param)
 
 
+# effort-aware / wrench floor: the issue's target is 1.2x. Measured 0.81-0.97x, and
+# 1.47x on different-feet, whose floor is the smallest (0.17% of m g): the 40 Hz
+# low-pass on the differentiated gyro lags the base's angular acceleration (with the
+# simulator's accelerations 1.14x; humanoid_isolation.py), so that bound is the measured
+# value, not the target.
+OVER_FLOOR = {"light-5dof": 1.2, "waist-imu-torso": 1.2, "different-feet": 1.6,
+              "shared-waist": 1.2}  # fmt: skip
+
+
 @pytest.mark.slow
 def test_estimates_on_each_synthetic_biped(figures):
     name, r = figures
-    # measured (docs/results/humanoids.md): effort-aware 1.4-2.7% of mg, 3.6-14.5x the
-    # floor (0.18-0.39%): the 1.2x target is missed; paper 4.1-4.9%
+    # measured (docs/results/humanoids.md): effort-aware 0.26-0.35% of m g, paper 4.1-4.6%
     ea = r["effort-aware"]["corner_rmse_pct_mg"]
-    assert ea < r["paper"]["corner_rmse_pct_mg"]
-    assert ea < 3.0
+    assert ea < 0.1 * r["paper"]["corner_rmse_pct_mg"]
+    assert r["effort_aware_over_floor"] <= OVER_FLOOR[name]
     for v in ("paper", "full-dynamics", "effort-aware"):
         assert r[v]["not_found"] == 0
-    # measured 97.8-98.4% (plan 99.2%): the 99% target is missed
-    assert r["effort-aware"]["contact_agreement"] >= 0.975
+    # measured 99.48-99.55% (the plan: 99.23-99.35%): the 99% target
+    assert r["effort-aware"]["contact_agreement"] >= 0.99
 
 
 def test_cli_runs_a_synthetic_biped_from_a_spec(tmp_path):
