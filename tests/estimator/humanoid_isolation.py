@@ -11,7 +11,9 @@ Per robot of ``estimator_humanoids.py``, the scenario of ``humanoid_table.py``, 
   velocities and gyro), then with no low-pass (cut-offs 0), then with the inverse
   dynamics fed the simulator's state and accelerations (``qpos``, ``qvel``, ``qacc``:
   base orientation, angular velocity and acceleration, joint accelerations) in place
-  of the differentiated ones, with estimated and with true contacts.
+  of the differentiated ones, with estimated and with true contacts (and those corners
+  before the Kalman smoother); and with only the base's accelerations from the
+  simulator (the differentiated gyro and the IMU lever arm's share).
 
 Corner RMSE in % of m g and as a multiple of the wrench floor (``humanoid_table``).
 Writes ``humanoids_isolation.md`` to ``--out``.
@@ -56,6 +58,34 @@ def with_true_accelerations(est: ContactForceEstimator, rec: dict) -> ContactFor
     return est
 
 
+def with_true_base_accelerations(est: ContactForceEstimator, rec: dict) -> ContactForceEstimator:
+    """``est`` whose inverse dynamics differentiates as usual but then takes the base's
+    angular and linear acceleration (``rec["qacc"]``'s free-joint entries) from the
+    simulator: what the gyro's differentiation and the IMU lever arm cost. The linear
+    one goes in as specific force in the base frame, then through the estimator's own
+    orientation (its world may differ in yaw and, slightly, in tilt)."""
+    dyn = est.dynamics
+    kin, d, v, own = dyn.kin, dyn.data, dyn.kin.root_dofadr, dyn.target
+    a, g = kin.root_qposadr, np.array(dyn.model.opt.gravity)
+    k = iter(range(len(rec["t_s"])))
+    r_true = np.empty(9)
+
+    def target(*args) -> np.ndarray:
+        i = next(k)
+        own(*args)
+        mujoco.mju_quat2Mat(r_true, rec["qpos"][i][a + 3 : a + 7])
+        r_est = d.xmat[kin.root_body].reshape(3, 3)
+        specific = r_true.reshape(3, 3).T @ (rec["qacc"][i][v : v + 3] - g)  # base axes
+        d.qacc[v : v + 3] = r_est @ specific + g
+        d.qacc[v + 3 : v + 6] = rec["qacc"][i][v + 3 : v + 6]  # base axes already
+        mujoco.mj_inverse(dyn.model, d)
+        r = d.xmat[kin.root_body].reshape(3, 3)
+        return free_joint_wrench(d.qfrc_inverse[v : v + 6], r, d.subtree_com[kin.root_body])
+
+    dyn.target = target
+    return est
+
+
 def isolate(name: str, duration_s: float = DURATION_S) -> dict:
     """Figures for biped ``name`` (see the module docstring)."""
     b = BIPEDS[name]()
@@ -67,23 +97,28 @@ def isolate(name: str, duration_s: float = DURATION_S) -> dict:
     res = {"floor": floor,
            "diff_vs_qacc": float(np.abs(diff - rec["qacc"][:-1]).max()
                                  / np.abs(rec["qacc"]).max())}  # fmt: skip
-    cases = {
-        "default": ({}, False, None),
-        "no low-pass": ({"joint_acc_cutoff_hz": 0.0, "angular_acc_cutoff_hz": 0.0}, False, None),
-        "true accelerations": ({}, True, None),
-        "true accelerations, true contacts": ({"contact_source": "plan"}, True,
-                                              rec["true_contact"]),
-    }  # fmt: skip
-    for case, (over, truth, contact) in cases.items():
-        cfg = EstimatorConfig.preset("effort-aware", **over)
+    plan, truth = {"contact_source": "plan"}, rec["true_contact"]
+    for case, (over, inject, contact) in CASES.items():
+        cfg = EstimatorConfig.preset("effort-aware", **(plan if contact else over))
         est = ContactForceEstimator(robot, cfg)
-        if truth:
-            with_true_accelerations(est, rec)
-        out = run(robot, rec, cfg, contact, estimator=est)
-        rmse = 100 * float(np.sqrt(np.mean((out["corners"] - true) ** 2))) / mg
-        agree = float(np.mean(np.all(out["contact"] == rec["true_contact"], axis=1)))
+        if inject is not None:
+            inject(est, rec)
+        out = run(robot, rec, cfg, truth if contact else None, estimator=est)
+        key = "raw" if case.startswith("unsmoothed") else "corners"
+        rmse = 100 * float(np.sqrt(np.mean((out[key] - true) ** 2))) / mg
+        agree = float(np.mean(np.all(out["contact"] == truth, axis=1)))
         res[case] = {"rmse": rmse, "over_floor": rmse / floor, "contacts": agree}
     return res
+
+
+CASES = {  # name: (config overrides, injection, true contacts)
+    "default": ({}, None, False),
+    "no low-pass": ({"joint_acc_cutoff_hz": 0.0, "angular_acc_cutoff_hz": 0.0}, None, False),
+    "true base accelerations": ({}, with_true_base_accelerations, False),
+    "true accelerations": ({}, with_true_accelerations, False),
+    "true accelerations, true contacts": ({}, with_true_accelerations, True),
+    "unsmoothed corners of the same": ({}, with_true_accelerations, True),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     cmd = "python tests/estimator/humanoid_isolation.py" + (
         f" --duration {args.duration}" if args.duration != DURATION_S else ""
     )
-    cases = ("default", "no low-pass", "true accelerations", "true accelerations, true contacts")
+    cases = tuple(CASES)
     lines = ["# Effort-aware on the synthetic bipeds: the error's sources", "",
              f"Command: `{cmd}`", "",
              "Corner RMSE in % of m g (x the wrench floor); contacts: agreement with the "

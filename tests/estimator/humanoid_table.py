@@ -47,13 +47,14 @@ def describe(b: Biped, friction: float = 1.0) -> RobotDescription:
 
 def run(robot: RobotDescription, rec: dict, cfg: EstimatorConfig, contact=None,
         estimator: ContactForceEstimator | None = None) -> dict:  # fmt: skip
-    """Stacked outputs: ``corners`` (T,2,4) smoothed [N], ``contact`` (T,2), ``found`` (T,);
+    """Stacked outputs: ``corners`` (T,2,4) smoothed and ``raw`` (T,2,4) unsmoothed [N],
+    ``contact`` (T,2), ``found`` (T,);
     ``estimator`` (built from ``robot`` and ``cfg``) if given, else a new one."""
     est = estimator if estimator is not None else ContactForceEstimator(robot, cfg)
     contact = rec["planned"] if contact is None else contact
     n = len(rec["t_s"])
     out = {"corners": np.zeros((n, 2, robot.n_corners)), "contact": np.zeros((n, 2), bool),
-           "found": np.zeros(n, bool)}  # fmt: skip
+           "found": np.zeros(n, bool), "raw": np.zeros((n, 2, robot.n_corners))}  # fmt: skip
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for i in range(n):
@@ -63,6 +64,7 @@ def run(robot: RobotDescription, rec: dict, cfg: EstimatorConfig, contact=None,
                 joint_effort=rec["joint_effort"][i], contact=contact[i], dt_s=1e-3,
             ))  # fmt: skip
             out["corners"][i] = e.corner_forces_smoothed.reshape(2, -1)
+            out["raw"][i] = e.corner_forces.reshape(2, -1)
             out["contact"][i] = e.contact
             out["found"][i] = e.found
     return out
