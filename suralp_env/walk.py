@@ -136,7 +136,8 @@ def write_gif(path: Path, seed: int = 0, fps: int = 10, size=(320, 240)) -> None
         if term or trunc:
             break
     env.close()
-    imageio.mimsave(path, frames, duration=1.0 / fps, loop=0)
+    # imageio's pillow writer takes the frame duration in ms (1 / fps gave 0: full speed)
+    imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -143,7 +143,11 @@ def test_quick_experiment_writes_a_consistent_report(tmp_path):
         assert lo <= arm["fall_rate"] <= hi
     assert {p["episodes"] for p in summary["paired"]} == {3}
     assert (out / "results.md").exists() and (out / "fall_rates.png").exists()
-    assert (out / "media" / "all_arms.gif").exists()
+    from PIL import Image
+
+    gif = Image.open(out / "media" / "all_arms.gif")
+    gif.seek(1)
+    assert gif.info["duration"] == 80  # ms: 8 control steps of 10 ms, real time
     assert [m["arm"] for m in summary["media"]] == list(summary["arms"])
     # every arm met the same pushes: pairing reaches the episode records
     rows = {}
