@@ -6,6 +6,7 @@ from dataclasses import dataclass, fields, replace
 
 from .contact import ContactThresholds
 from .errors import ConfigError
+from .sample import InputLimits
 
 _CHOICES = {
     "dynamics": ("com", "inverse-dynamics", "effort-aware"),
@@ -37,7 +38,12 @@ class EstimatorConfig:
             ``"estimated"`` (``contact.py``: effort-implied loads if the sample has
             efforts, foot heights, the schedule as a prior).
         contact_thresholds: a :class:`~estimator.contact.ContactThresholds` or None
-            (its defaults scaled to the robot's weight and foot length, ``scaling.py``).
+            (its defaults scaled to the robot's weight and foot length, ``scaling.py``);
+            its ``max_height_m`` also bounds how high above the other foot a foot
+            flagged in contact may be (higher: treated as unloaded), for every
+            contact source.
+        input_limits: a :class:`~estimator.sample.InputLimits` or None (its defaults):
+            a sample beyond them is held like a NaN one.
         orientation_source: ``"filter"`` (Mahony filter on gyro + accelerometer),
             ``"known"`` (``Sample.orientation``, required), ``"auto"`` (known if given).
         mahony_kp: [1/s], mahony_ki: [1/s^2] filter gains; mahony_accel_gate: relative
@@ -77,6 +83,7 @@ class EstimatorConfig:
     base_moment_sigma_nm: float | None = None
     contact_source: str = "plan"
     contact_thresholds: ContactThresholds | None = None
+    input_limits: InputLimits | None = None
     orientation_source: str = "filter"
     mahony_kp: float = 0.5
     mahony_ki: float = 0.01

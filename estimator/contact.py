@@ -15,6 +15,12 @@ the ``*_planned`` thresholds while the plan says the foot is down and the
 ``*_unplanned`` ones while it says the foot swings (hysteresis with a prior).
 Without efforts, kinematics alone decides: on below ``touch_height_m``, off above
 ``max_height_m``, the plan breaking ties while both feet are low.
+
+Flight: the ground force the dynamics need (``|m (c_ddot - g)|``, from the IMU or
+inverse dynamics) below ``flight_force_share`` of the robot's weight, with no foot's
+implied force above its ``on`` threshold, means nothing pushes on the robot: both
+feet are off. Otherwise some foot must carry the weight, and if every foot's
+evidence says "off" the more loaded (or lower) one is kept down.
 """
 
 from __future__ import annotations
@@ -39,6 +45,8 @@ class ContactThresholds:
         max_height_m: a foot whose lowest point is this far above the other foot's
             is in the air, whatever the forces say.
         touch_height_m: kinematics-only mode: a foot this low touches.
+        flight_force_share: below this share of the weight (m |g|), the ground force
+            the dynamics need says "flight" (free fall: the accelerometer reads ~0).
     """
 
     on_planned_n: float = 60.0
@@ -47,6 +55,7 @@ class ContactThresholds:
     off_unplanned_n: float = 40.0
     max_height_m: float = 0.02
     touch_height_m: float = 0.003
+    flight_force_share: float = 0.25
 
     def __post_init__(self) -> None:
         if not (self.off_planned_n < self.on_planned_n and
@@ -54,14 +63,31 @@ class ContactThresholds:
             raise ConfigError("contact thresholds: each 'off' must be below its 'on'")
         if not 0 < self.touch_height_m < self.max_height_m:
             raise ConfigError("contact thresholds: need 0 < touch_height_m < max_height_m")
+        if not 0 <= self.flight_force_share < 1:
+            raise ConfigError("contact thresholds: need 0 <= flight_force_share < 1")
 
 
 class ContactEstimator:
-    """Per-foot contact flags [right, left] from implied forces, kinematics and the plan."""
+    """Per-foot contact flags [right, left] from implied forces, kinematics and the plan.
 
-    def __init__(self, points: np.ndarray, thresholds: ContactThresholds | None = None) -> None:
+    Args:
+        points: (2, n, 2) [m] contact points of [right, left] in the foot frames.
+        thresholds: `ContactThresholds` (None: the defaults).
+        weight_n: m |g| of the robot [N], the scale of the flight test (None: no
+            flight detection, some foot always stays down).
+    """
+
+    def __init__(
+        self,
+        points: np.ndarray,
+        thresholds: ContactThresholds | None = None,
+        weight_n: float | None = None,
+    ) -> None:
         self.points = np.asarray(points, dtype=float)  # (2, n, 2) foot-frame points
         self.th = thresholds or ContactThresholds()
+        self.flight_force_n = (
+            None if weight_n is None else self.th.flight_force_share * float(weight_n)
+        )
         self.state = np.zeros(2, dtype=bool)
         self._fresh = True
 
@@ -84,7 +110,11 @@ class ContactEstimator:
         return z - z[::-1]
 
     def update(
-        self, leg_fz: np.ndarray | None, heights: np.ndarray, planned: np.ndarray
+        self,
+        leg_fz: np.ndarray | None,
+        heights: np.ndarray,
+        planned: np.ndarray,
+        ground_force_n: float | None = None,
     ) -> np.ndarray:
         """Contact flags (2,) bool for one sample.
 
@@ -92,6 +122,7 @@ class ContactEstimator:
             leg_fz: (2,) effort-implied normal force per foot [N], or None.
             heights: (2,) from `lowest_point_heights` [m].
             planned: (2,) bool planned contact.
+            ground_force_n: |ground force| the dynamics need [N], or None (no flight test).
         """
         th, s = self.th, self.state
         if self._fresh:
@@ -113,7 +144,15 @@ class ContactEstimator:
                 s[i] = False
             elif leg_fz[i] > on:
                 s[i] = True
-        if not s.any():  # walking: some foot is down; keep the more loaded / lower one
+        flight = (
+            ground_force_n is not None
+            and self.flight_force_n is not None
+            and ground_force_n < self.flight_force_n
+            and (leg_fz is None or max(leg_fz[0], leg_fz[1]) <= th.on_planned_n)
+        )
+        if flight:
+            s[:] = False
+        elif not s.any():  # the weight is carried: keep the more loaded / lower foot down
             i = int(np.argmax(leg_fz)) if leg_fz is not None else int(np.argmin(heights))
             s[i] = True
         return s.copy()

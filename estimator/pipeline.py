@@ -28,9 +28,11 @@ from .kalman import CornerKalman
 from .orientation import MahonyFilter
 from .qp import SIDE, CornerForceQP, FootWrenchQP
 from .robot import MujocoKinematics, RobotDescription
-from .sample import Estimate, Sample
+from .sample import Estimate, InputLimits, Sample
 from .solvers import make_solver
 from .views import RebindsViews
+
+_NAMES = ("right", "left")
 
 
 class ContactForceEstimator(RebindsViews):
@@ -44,13 +46,18 @@ class ContactForceEstimator(RebindsViews):
 
     Use :meth:`update` once per sample (in time order) and :meth:`reset` between runs.
     Bad shapes raise :class:`~estimator.errors.ShapeError`. A sample holding NaN or inf
-    returns the previous estimate with ``found=False`` and leaves every filter state as
-    if the sample had never come. A failed QP (warned, never raised) also returns the
-    previous estimate with ``found=False``; the Kalman smoother is not advanced, the
-    orientation and differentiation filters (which the valid sample fed) are.
-    A flight phase (no foot flagged) gives zero wrenches, ``found=True`` and
-    ``reason="no foot in contact"``; a flagged foot the QP leaves unloaded gives zeros
-    for that foot and says so in ``reason``.
+    in any field, or a value beyond the config's `InputLimits`, or missing a field the
+    config needs (``joint_effort``, a known ``orientation``), returns the previous
+    estimate with ``found=False`` and a reason naming the field, and leaves every filter
+    state as if the sample had never come. A failed QP or a non-finite result (warned,
+    never raised) also returns the previous estimate with ``found=False``; the Kalman
+    smoother is not advanced, the orientation, differentiation and contact filters
+    (which the valid sample fed) are.
+
+    A foot flagged in contact whose lowest contact point is more than
+    ``ContactThresholds.max_height_m`` above the other foot's is treated as unloaded
+    (``reason`` says so). Flight, no foot left flagged or every flagged foot unloaded
+    by QP 1, gives zero wrenches, ``found=True`` and ``reason="flight"``.
     """
 
     def __init__(self, robot: RobotDescription, config: EstimatorConfig | None = None) -> None:
@@ -95,9 +102,13 @@ class ContactForceEstimator(RebindsViews):
         elif cfg.dynamics != "com":
             raise ConfigError(f"dynamics={cfg.dynamics!r} needs MujocoKinematics")
         self.contact_estimator = ContactEstimator(
-            pts, cfg.contact_thresholds or scaling.contact_thresholds(robot.weight_n,
-                                                                      robot.foot_length_m)
-        )  # fmt: skip
+            pts,
+            cfg.contact_thresholds
+            or scaling.contact_thresholds(robot.weight_n, robot.foot_length_m),
+            weight_n=robot.weight_n,
+        )
+        self.max_flag_height_m = self.contact_estimator.th.max_height_m
+        self._limits = cfg.input_limits if cfg.input_limits is not None else InputLimits()
         self.n_joints = int(robot.kinematics.n_joints)
         self._rot9 = np.empty(9)
         self._quat = np.empty(4)
@@ -136,16 +147,16 @@ class ContactForceEstimator(RebindsViews):
         nj = self.n_joints
         if sample.joint_pos.shape != (nj,):
             raise ShapeError("joint_pos", (nj,), sample.joint_pos.shape)
-        if not _finite(sample):
-            bad = sample.first_non_finite() or "values (sum overflows)"
-            return self._hold(f"non-finite {bad} in sample", t0)
+        bad = sample.problem(self._limits)
+        if bad is not None:
+            return self._hold(bad, t0)
         cfg = self.config
-        quat = self._orientation(sample)
-        if quat is None:
-            return self._hold("no orientation in sample (orientation_source='known')", t0)
         efforts = sample.joint_effort
         if cfg.dynamics == "effort-aware" and efforts is None:
             return self._hold("dynamics='effort-aware' needs joint_effort in the sample", t0)
+        quat = self._orientation(sample)  # the first call that moves a filter state
+        if quat is None:
+            return self._hold("no orientation in sample (orientation_source='known')", t0)
         kin = self.robot.kinematics.forward(quat, sample.joint_pos)
         target = self._target
         if self.dynamics is not None:
@@ -164,13 +175,12 @@ class ContactForceEstimator(RebindsViews):
         if self.effort_rows is not None and efforts is not None:
             rows = self.effort_rows.build(efforts)
         c = sample.contact
+        heights = self.contact_estimator.lowest_point_heights(kin.feet_pos_rel_com, kin.feet_rot)
         if cfg.contact_source == "estimated":
             leg_fz = self.effort_rows.leg_wrenches()[:, 2] if rows is not None else None
-            heights = self.contact_estimator.lowest_point_heights(
-                kin.feet_pos_rel_com, kin.feet_rot
-            )
-            c = self.contact_estimator.update(leg_fz, heights, c)
-        contact = (bool(c[0]), bool(c[1]))
+            ground = math.sqrt(float(target[:3] @ target[:3]))
+            c = self.contact_estimator.update(leg_fz, heights, c, ground_force_n=ground)
+        contact, notes = self._check_flags(c, heights)
         n = self.n_corners
         wrench_f = np.zeros((2, 6))  # foot-frame [F, M] per foot
         cop = np.zeros(4)
@@ -178,9 +188,9 @@ class ContactForceEstimator(RebindsViews):
         active: list[str] = []
         violated: list[str] = []
         solve_us = 0.0
-        reason = "ok"
+        reason = "; ".join(notes) if notes else "ok"
         if not (contact[0] or contact[1]):
-            reason = "no foot in contact"
+            reason = "flight"
         else:
             if cfg.dynamics == "effort-aware":
                 prob, feet = self.qp1.build_from_rows(contact, *rows)
@@ -214,14 +224,19 @@ class ContactForceEstimator(RebindsViews):
                 if cfg.method == "pinv":
                     violated += self._violations(i, wrench_f[i])
                 if abs(fz) <= cfg.min_force_n:
-                    reason = f"{('right', 'left')[i]} foot flagged in contact but unloaded"
+                    notes.append(f"{_NAMES[i]} foot flagged in contact but unloaded")
+                    reason = "; ".join(notes)
                     continue
                 if cfg.paper_cop_sign:
                     cop[2 * i], cop[2 * i + 1] = w[4] / fz, -w[3] / fz
                 else:
                     cop[2 * i], cop[2 * i + 1] = -w[4] / fz, w[3] / fz
                 loaded.append(i)
-            if loaded and cfg.method == "pinv":
+            if not loaded:  # every flagged foot unloaded: nothing pushes on the robot
+                reason = "flight"
+                wrench_f[:] = 0.0
+                contact = (False, False)
+            elif cfg.method == "pinv":
                 for i in loaded:
                     f = self.qp2.pseudo_inverse(i, float(wrench_f[i, 2]), cop[2 * i : 2 * i + 2])
                     corners[n * i : n * i + n] = f
@@ -246,6 +261,8 @@ class ContactForceEstimator(RebindsViews):
                 else:
                     i = loaded[0]
                     corners[n * i : n * i + n] = f
+        if not math.isfinite(sum(corners.tolist()) + sum(target.tolist()) + sum(cop.tolist())):
+            return self._fail("non-finite result (corner forces, CoP or ground wrench)", t0)
         smoothed = self.kalman.update(corners)
         # rows (R_i F_i)^T and (R_i M_i)^T in one call
         world = np.matmul(wrench_f.reshape(2, 2, 3), kin.feet_rot.transpose(0, 2, 1))
@@ -262,6 +279,24 @@ class ContactForceEstimator(RebindsViews):
         return est
 
     # ----------------------------------------------------------------- helpers
+    def _check_flags(
+        self, flags: np.ndarray, heights: np.ndarray
+    ) -> tuple[tuple[bool, bool], list[str]]:
+        """Contact flags (2,) against the kinematics: a flagged foot whose lowest point
+        is more than ``max_flag_height_m`` above the other foot's (``heights`` (2,) m)
+        is unloaded. Returns the flags used and a note per foot unflagged."""
+        out = [bool(flags[0]), bool(flags[1])]
+        notes: list[str] = []
+        hmax = self.max_flag_height_m
+        for i in (0, 1):
+            if out[i] and heights[i] > hmax:
+                out[i] = False
+                notes.append(
+                    f"{_NAMES[i]} foot flagged in contact but {heights[i]:.3f} m above the "
+                    f"{_NAMES[1 - i]} foot (> {hmax} m): unloaded"
+                )
+        return (out[0], out[1]), notes
+
     def _orientation(self, sample: Sample) -> np.ndarray | None:
         src = self.config.orientation_source
         if src == "known" or (src == "auto" and sample.orientation is not None):
@@ -329,17 +364,6 @@ def _com_share_left(feet_pos_rel_com: np.ndarray) -> float:
     d = feet_pos_rel_com[1, :2] - r
     den = float(d @ d)
     return 0.5 if den < 1e-12 else min(max(float(-r @ d) / den, 0.0), 1.0)
-
-
-def _finite(sample: Sample) -> bool:
-    """True if no used field holds NaN or inf (a sum of finite floats stays finite)."""
-    total = sum(sample.accelerometer.tolist()) + sum(sample.gyro.tolist())
-    total += sum(sample.joint_pos.tolist()) + sample.dt_s
-    if sample.joint_vel is not None:
-        total += sum(sample.joint_vel.tolist())
-    if sample.orientation is not None:
-        total += sum(sample.orientation.tolist())
-    return math.isfinite(total)
 
 
 def _hull_vertices(normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:

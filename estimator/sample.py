@@ -7,6 +7,7 @@ over time (keys, shapes and units in ``docs/estimator.md`` and below).
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -45,7 +46,8 @@ class Sample:
         orientation: (4,) unit quaternion wxyz world <- IMU frame, or None; used when
             the config's ``orientation_source`` is "known" (or "auto").
         joint_effort: (n,) [N*m] or None (the joint efforts, e.g. from motor currents;
-            used by ``dynamics='effort-aware'`` and by estimated contacts).
+            used by ``dynamics='effort-aware'`` and by estimated contacts; validated
+            like every other field).
 
     Raises:
         ShapeError: an array has the wrong shape (message names expected and actual).
@@ -82,13 +84,81 @@ class Sample:
 
     def first_non_finite(self) -> str | None:
         """Name of the first field holding NaN or inf, or None if all are finite."""
-        for name in ("accelerometer", "gyro", "joint_pos", "joint_vel", "orientation"):
+        for name in _ARRAY_FIELDS:
             v = getattr(self, name)
             if v is not None and not np.isfinite(v).all():
                 return name
         if not np.isfinite(self.dt_s):
             return "dt_s"
         return None
+
+    def problem(self, limits: InputLimits) -> str | None:
+        """Why this sample cannot be used, or None: the first field (in `_ARRAY_FIELDS`
+        order, then ``dt_s``) holding NaN/inf or a value outside ``limits``."""
+        for name in _ARRAY_FIELDS:
+            v = getattr(self, name)
+            if v is None:
+                continue
+            vals = v.tolist()
+            if not math.isfinite(sum(vals)) and not np.isfinite(v).all():
+                return f"non-finite {name} in sample"  # (a finite sum that overflows: below)
+            if name == "orientation":
+                norm = math.sqrt(sum(x * x for x in vals))
+                if abs(norm - 1.0) > limits.orientation_norm_tol:
+                    return (f"implausible orientation in sample: |q| = {norm:.3g}, not within "
+                            f"{limits.orientation_norm_tol} of 1")  # fmt: skip
+                continue
+            lim = getattr(limits, name)
+            big = max(map(abs, vals)) if vals else 0.0
+            if big > lim:
+                return f"implausible {name} in sample: |value| {big:.3g} > limit {lim:.3g}"
+        if not math.isfinite(self.dt_s):
+            return "non-finite dt_s in sample"
+        if not limits.min_dt_s <= self.dt_s <= limits.max_dt_s:
+            return (f"implausible dt_s in sample: {self.dt_s:.3g} s outside "
+                    f"[{limits.min_dt_s:.3g}, {limits.max_dt_s:.3g}] s")  # fmt: skip
+        return None
+
+
+_ARRAY_FIELDS = ("accelerometer", "gyro", "joint_pos", "joint_vel", "joint_effort", "orientation")
+"""Every array field of a `Sample` that can hold a bad number (``contact`` is bool)."""
+
+
+@dataclass(frozen=True)
+class InputLimits:
+    """What a sample may hold: beyond these a reading is a glitch, not a measurement.
+
+    A sample outside them is treated like one holding NaN: the previous estimate is
+    returned with ``found=False`` and a reason naming the field, and no filter state
+    moves. The defaults are far beyond any real IMU, encoder or motor (a MEMS IMU
+    saturates at ~16 g and ~35 rad/s) yet keep every product inside the estimator
+    finite (a 1e-5 s step into 1e3 rad/s of joint-velocity change is 1e8 rad/s^2).
+
+    Attributes:
+        accelerometer: largest |component| [m/s^2] (1e3: ~100 g).
+        gyro: largest |component| [rad/s].
+        joint_pos: largest |angle| [rad] (or [m] for slide joints).
+        joint_vel: largest |velocity| [rad/s].
+        joint_effort: largest |effort| [N*m].
+        orientation_norm_tol: a known orientation's |q| must be within this of 1.
+        min_dt_s, max_dt_s: the range of ``dt_s`` [s].
+    """
+
+    accelerometer: float = 1e3
+    gyro: float = 1e2
+    joint_pos: float = 1e2
+    joint_vel: float = 1e3
+    joint_effort: float = 1e5
+    orientation_norm_tol: float = 0.1
+    min_dt_s: float = 1e-5
+    max_dt_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name, v in self.__dict__.items():
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"InputLimits.{name} must be finite and > 0, got {v}")
+        if self.min_dt_s >= self.max_dt_s:
+            raise ValueError("InputLimits: need min_dt_s < max_dt_s")
 
 
 @dataclass

@@ -140,7 +140,8 @@ def simulate(model: mujoco.MjModel, steps: int, settle: int = 800, targets=None)
 
     Returns:
         list of dicts with ``accelerometer``, ``gyro``, ``imu_quat``, ``joint_pos``,
-        ``joint_vel``, ``corners`` (8,) true normal forces, ``force``/``moment`` true
+        ``joint_vel``, ``joint_effort`` (12,) actuator torques [N*m], ``corners`` (8,)
+        true normal forces, ``force``/``moment`` true
         ground wrench about the CoM (world), ``com`` (3,).
     """
     data = mujoco.MjData(model)
@@ -160,6 +161,7 @@ def simulate(model: mujoco.MjModel, steps: int, settle: int = 800, targets=None)
         out.append(dict(
             accelerometer=sensor(model, data, "accelerometer"), gyro=sensor(model, data, "gyro"),
             imu_quat=sensor(model, data, "imu_quat"), joint_pos=q, joint_vel=qd,
+            joint_effort=np.array(data.actuator_force),
             corners=corner_normal_forces(model, data), force=force, moment=moment, com=com,
         ))  # fmt: skip
     return out

@@ -99,7 +99,7 @@ def test_defined_results_for_impossible_contact_input(paper_walk, robot):
     )
     # a flight phase: no foot in contact -> zero wrench, a reason, no NaN
     e = est.update(Sample(contact=[False, False], **base))
-    assert e.found and e.reason == "no foot in contact"
+    assert e.found and e.reason == "flight"
     assert np.all(e.corner_forces == 0) and np.isfinite(e.force_in_world).all()
     # efforts required but missing -> held, with the reason
     eff = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))

@@ -38,8 +38,9 @@ def test_com_above_one_corner_loads_that_corner_alone(corner):
 
 
 def test_single_support_gives_exactly_zero_on_swing_foot():
-    feet = np.array([[0.02, -0.1, H], [0.0, 0.1, H - 0.05]])
     for contact, swing in (([True, False], 1), ([False, True], 0)):
+        feet = np.array([[0.02, -0.1, H], [0.0, 0.1, H]])
+        feet[swing, 2] += 0.05  # the swing foot 5 cm up
         e = run_static(feet, contact, acc_world=(0.5, -0.3, 0.2))
         assert e.found
         assert np.all(e.force_in_world[swing] == 0.0)
@@ -114,13 +115,14 @@ def test_weighted_qp2_biases_the_cop_and_exact_does_not():
 
 def test_flight_phase_is_defined():
     e = run_static(SYM, [False, False], acc_world=(0, 0, -G))
-    assert e.found and e.reason == "no foot in contact"
+    assert e.found and e.reason == "flight"
     assert np.all(e.corner_forces == 0.0) and np.all(e.force_in_world == 0.0)
 
 
-def test_contact_flagged_in_free_fall_gives_a_defined_zero():
-    e = run_static(SYM, [True, True], acc_world=(0, 0, -G))  # accelerometer reads 0
-    assert e.found and "unloaded" in e.reason
+def test_contact_flagged_in_free_fall_is_flight():
+    """Both feet flagged, the accelerometer reads 0: QP 1 leaves both unloaded: flight."""
+    e = run_static(SYM, [True, True], acc_world=(0, 0, -G))
+    assert e.found and e.reason == "flight"
     assert np.all(np.abs(e.force_in_world) < 1e-6) and np.all(np.abs(e.corner_forces) < 1e-6)
     assert np.all(np.isfinite(e.cop_in_foot))
 
