@@ -111,6 +111,10 @@ class SuralpWalkEnv(gym.Env):
         push_duration_s (float): length of each push of the shorthand [s].
         push_interval_s (tuple): time between push starts of the shorthand [s].
         render_mode ("rgb_array" | "depth_array" | "human" | None), width, height.
+
+    Once a step returns ``terminated=True`` (a fall or a diverged simulation), every
+    further `step` raises ``gymnasium.error.ResetNeeded`` until `reset` (so does a
+    step before the first reset). A ``truncated`` episode can be stepped on.
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
@@ -233,6 +237,7 @@ class SuralpWalkEnv(gym.Env):
         self._pushes = PushSchedule()
         self._streams = EpisodeStreams(0)
         self._last_obs = np.zeros(start, dtype=np.float32)
+        self._needs_reset = True  # step() before the first reset() is an error too
 
     # ------------------------------------------------------------------ episode
     @property
@@ -252,6 +257,11 @@ class SuralpWalkEnv(gym.Env):
     def push_schedule(self) -> PushSchedule:
         """This episode's pushes (drawn at reset, or set by `schedule_pushes`)."""
         return self._pushes
+
+    @property
+    def payload_kg(self) -> float:
+        """This episode's extra trunk mass [kg] (0 without ``payload_mass_range_kg``)."""
+        return float(self.model.body_mass[self.physics.trunk_body] - self._nominal_trunk_mass)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode. ``options={"pushes": ...}`` sets its pushes: a
@@ -281,6 +291,7 @@ class SuralpWalkEnv(gym.Env):
         self.sensor_model.reset()
         self.effort_sensor.reset(self.episode_rng("effort"))
         self._step = 0
+        self._needs_reset = False
         self._prev_action = np.zeros(12)
         pushes = opts.get("pushes", self.push_distribution)
         if isinstance(pushes, PushDistribution):
@@ -295,6 +306,11 @@ class SuralpWalkEnv(gym.Env):
         return obs, info
 
     def step(self, action):
+        if self._needs_reset:
+            raise gym.error.ResetNeeded(
+                "SuralpWalkEnv.step: the episode has terminated (fell or diverged) or was "
+                "never reset; call reset() first"
+            )
         action = self._validate_action(action)
         m, d = self.model, self.data
         n = self.n_substeps
@@ -335,6 +351,7 @@ class SuralpWalkEnv(gym.Env):
         ).mean()
         reward, terms = self._reward(truth, action, float(power))
         terminated = self._fallen(truth)
+        self._needs_reset = terminated
         # a continuous walk ends where its plan does (a "paper" walk rests in place)
         truncated = self.gait.mode == "continuous" and self._step >= len(self.plan) - 1
         self._prev_action = action
@@ -433,6 +450,7 @@ class SuralpWalkEnv(gym.Env):
     def _diverged_step(self, action):
         """The simulation blew up: end the episode, flag it, keep the process alive."""
         self._prev_action = action
+        self._needs_reset = True
         info = {"time_s": self.time_s, "diverged": True, "fell": False}
         info.update({f"reward_{k}": 0.0 for k in REWARD_TERMS})
         return self._last_obs.copy(), 0.0, True, False, info

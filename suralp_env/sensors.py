@@ -27,6 +27,16 @@ class SensorNoise:
         gyro_bias_walk_std: gyro bias random-walk step per sample, rad/s.
         encoder_resolution_rad: joint-position quantum (0: none).
         joint_vel_noise_std: joint-velocity white noise, rad/s.
+        accel_bias_mps2: constant accelerometer bias (3,), m/s^2, IMU frame, the same
+            in every episode (a calibration offset).
+        gyro_bias_radps: constant gyro bias (3,), rad/s, IMU frame, every episode.
+        accel_bias_std: std of a constant accelerometer bias drawn per episode, per
+            axis (m/s^2), added to ``accel_bias_mps2`` (turn-on bias repeatability).
+        gyro_bias_std: the same for the gyro, rad/s.
+
+    The constant biases hold for a whole episode, drawn with the env's rng at the
+    first reading after `SensorModel.reset` (so an episode's seed fixes them); the
+    random-walk bias starts at 0 on top of them.
     """
 
     accel_noise_std: float = 0.0
@@ -35,9 +45,20 @@ class SensorNoise:
     gyro_bias_walk_std: float = 0.0
     encoder_resolution_rad: float = 0.0
     joint_vel_noise_std: float = 0.0
+    accel_bias_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_bias_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    accel_bias_std: float = 0.0
+    gyro_bias_std: float = 0.0
 
     def __post_init__(self) -> None:
+        for name in _BIAS_VECTORS:
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (3,) or not np.isfinite(v).all():
+                raise ValueError(f"SensorNoise.{name} must be 3 finite values, got {v}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
         for name, value in self.__dict__.items():
+            if name in _BIAS_VECTORS:
+                continue
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"SensorNoise.{name} must be finite and >= 0, got {value}")
 
@@ -55,20 +76,44 @@ class SensorNoise:
 
     @property
     def is_ideal(self) -> bool:
-        return not any(self.__dict__.values())
+        return not any(any(v) if k in _BIAS_VECTORS else v for k, v in self.__dict__.items())
+
+
+_BIAS_VECTORS = ("accel_bias_mps2", "gyro_bias_radps")
 
 
 class SensorModel:
-    """Applies a `SensorNoise` to raw samples; keeps the IMU bias state."""
+    """Applies a `SensorNoise` to raw samples; keeps the IMU bias state.
+
+    Attributes:
+        accel_bias, gyro_bias: (3,) random-walk bias now (m/s^2, rad/s).
+        accel_const_bias, gyro_const_bias: (3,) this episode's constant bias.
+    """
 
     def __init__(self, noise: SensorNoise) -> None:
         self.noise = noise
         self.accel_bias = np.zeros(3)
         self.gyro_bias = np.zeros(3)
+        self.accel_const_bias = np.zeros(3)
+        self.gyro_const_bias = np.zeros(3)
+        self._draw = True
 
     def reset(self) -> None:
+        """A new episode: random-walk bias to 0, constant bias drawn at the next reading."""
         self.accel_bias[:] = 0.0
         self.gyro_bias[:] = 0.0
+        self._draw = True
+
+    def _draw_constant_bias(self, rng: np.random.Generator) -> None:
+        nz = self.noise
+        for out, fixed, std in (
+            (self.accel_const_bias, nz.accel_bias_mps2, nz.accel_bias_std),
+            (self.gyro_const_bias, nz.gyro_bias_radps, nz.gyro_bias_std),
+        ):
+            out[:] = fixed
+            if std > 0:
+                out += rng.normal(0.0, std, 3)
+        self._draw = False
 
     def apply(
         self,
@@ -82,16 +127,21 @@ class SensorModel:
         rng = imu_rng
         if nz.is_ideal:
             return
+        if self._draw:
+            self._draw_constant_bias(rng)
         n = raw["accelerometer"].shape[0]
-        for key, bias, walk, white in (
-            ("accelerometer", self.accel_bias, nz.accel_bias_walk_std, nz.accel_noise_std),
-            ("gyro", self.gyro_bias, nz.gyro_bias_walk_std, nz.gyro_noise_std),
-        ):
+        for key, bias, const, walk, white in (
+            ("accelerometer", self.accel_bias, self.accel_const_bias, nz.accel_bias_walk_std,
+             nz.accel_noise_std),
+            ("gyro", self.gyro_bias, self.gyro_const_bias, nz.gyro_bias_walk_std,
+             nz.gyro_noise_std),
+        ):  # fmt: skip
             if walk > 0:
                 path = bias + np.cumsum(rng.normal(0.0, walk, (n, 3)), axis=0)
                 bias[:] = path[-1]
             else:
                 path = bias
+            path = path + const
             raw[key] = raw[key] + path + (rng.normal(0.0, white, (n, 3)) if white > 0 else 0.0)
         if nz.encoder_resolution_rad > 0:
             res = nz.encoder_resolution_rad

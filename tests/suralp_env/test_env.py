@@ -184,3 +184,89 @@ def test_scheduled_pushes_enter_the_truth():
     assert np.flatnonzero(p[:, 1])[0] == 50  # starts at t = 0.05 s
     with pytest.raises(ValueError, match="finite"):
         env.unwrapped.schedule_pushes([(0.0, (np.nan, 0, 0), 0.1)])
+
+
+def _fall(env) -> None:
+    """Step ``env`` with full absolute actions until it terminates (a fall)."""
+    for _ in range(300):
+        *_, terminated, _, info = env.step(np.ones(env.action_space.shape, dtype=np.float32))
+        if terminated:
+            return info
+    raise AssertionError("no fall")
+
+
+def test_stepping_after_termination_needs_a_reset():
+    env = make(action_mode="absolute")  # TimeLimit, OrderEnforcing, PassiveEnvChecker
+    env.reset(seed=0)
+    assert _fall(env)["fell"]
+    for _ in range(2):  # until reset, every step raises
+        with pytest.raises(gym.error.ResetNeeded, match="reset"):
+            env.step(np.zeros(12, dtype=np.float32))
+    env.reset(seed=1)
+    _, _, terminated, _, _ = env.step(np.zeros(12, dtype=np.float32))
+    assert not terminated
+    raw = suralp_env.SuralpWalkEnv()  # the bare env: before its first reset too
+    with pytest.raises(gym.error.ResetNeeded):
+        raw.step(np.zeros(12))
+    raw.reset(seed=0)
+    raw.data.qvel[:] = 1e12  # diverged: terminated as well
+    assert raw.step(np.zeros(12))[2]
+    with pytest.raises(gym.error.ResetNeeded):
+        raw.step(np.zeros(12))
+
+
+def test_training_task_and_monitor_reset_after_a_fall():
+    """SB3's Monitor and the training task: terminated -> reset -> stepping again works."""
+    from stable_baselines3.common.monitor import Monitor
+
+    from training.actions import FootstepAnkleTask
+
+    task = FootstepAnkleTask(make(action_mode="residual", action_scale_rad=0.5))
+    env = Monitor(task)
+    env.reset(seed=0)
+    for rep in range(2):
+        done = False
+        for _ in range(400):
+            *_, terminated, truncated, _ = env.step(np.ones(4, dtype=np.float32))
+            if terminated or truncated:
+                done = terminated
+                break
+        assert done
+        with pytest.raises(RuntimeError, match="reset"):  # Monitor's own check
+            env.step(np.zeros(4, dtype=np.float32))
+        if rep == 0:  # the task underneath raises the env's ResetNeeded
+            with pytest.raises(gym.error.ResetNeeded):
+                task.step(np.zeros(4, dtype=np.float32))
+        env.reset()
+
+
+def test_constant_imu_bias_fixed_and_drawn_per_episode():
+    from suralp_env import SensorNoise
+
+    def reading(noise, seed):
+        env = make(sensor_noise=noise)
+        obs, _ = env.reset(seed=seed)
+        s = env.unwrapped.observation_structure
+        return np.concatenate([obs[s["accelerometer"]], obs[s["gyro"]]]).astype(float)
+
+    ideal = reading(SensorNoise(), 0)
+    fixed = SensorNoise(accel_bias_mps2=(0.1, -0.2, 0.3), gyro_bias_radps=(0.01, 0.0, -0.02))
+    np.testing.assert_allclose(reading(fixed, 0) - ideal, [0.1, -0.2, 0.3, 0.01, 0, -0.02],
+                               atol=1e-6)  # fmt: skip
+    drawn = SensorNoise(accel_bias_std=0.05, gyro_bias_std=0.004)
+    env = make(sensor_noise=drawn)
+    biases = []
+    for seed in range(60):
+        env.reset(seed=seed)
+        first = env.unwrapped.sensor_model.accel_const_bias.copy()
+        _, _, _, _, info = env.step(np.zeros(12, dtype=np.float32))
+        np.testing.assert_array_equal(env.unwrapped.sensor_model.accel_const_bias, first)
+        biases.append(np.concatenate([first, env.unwrapped.sensor_model.gyro_const_bias]))
+    b = np.array(biases)
+    assert b[:, :3].std() == pytest.approx(0.05, rel=0.2)
+    assert b[:, 3:].std() == pytest.approx(0.004, rel=0.2)
+    np.testing.assert_array_equal(reading(drawn, 7), reading(drawn, 7))  # the seed fixes it
+    assert not np.allclose(reading(drawn, 7), reading(drawn, 8))
+    with pytest.raises(ValueError, match="accel_bias_mps2"):
+        SensorNoise(accel_bias_mps2=(0.0, np.nan, 0.0))
+    assert SensorNoise().is_ideal and not fixed.is_ideal
