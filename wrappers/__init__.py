@@ -9,8 +9,11 @@ Importing this package registers the three feedback conditions:
 | ``SuralpWalkSensedForces-v0`` | + the same from simulated corner force sensors |
 
 The two force conditions have identical layouts and bounds. Keyword arguments
-of `gymnasium.make` go to the env, except ``estimator_config`` (estimated) and
-``sensor_model`` (sensed), and ``include_contact`` (both).
+of `gymnasium.make` go to the env, except ``estimator_config``,
+``estimator_robot``, ``estimator_mass_kg``, ``estimator_friction`` and
+``estimator_knows_payload`` (estimated: what the estimator runs and knows, see
+`EstimatedForceObservation`), ``sensor_model`` (sensed), and ``include_contact``
+(both).
 """
 
 from __future__ import annotations
@@ -39,6 +42,10 @@ def make_estimated(
     include_contact: bool = False,
     smoothed=True,
     track_accuracy: bool = True,
+    estimator_robot=None,
+    estimator_mass_kg: float | None = None,
+    estimator_friction: float | None = None,
+    estimator_knows_payload: bool = False,
     **env_kwargs,
 ) -> gym.Env:
     """SuralpWalk-v0 with `EstimatedForceObservation` (entry point of its id), and
@@ -46,11 +53,17 @@ def make_estimated(
 
     The default estimator is ``"effort-aware"``: the best one that needs no force
     sensor (IMU, encoders and motor currents, contacts estimated); ``"paper"`` is
-    the paper's method (IMU and encoders alone, contacts from the gait plan)."""
+    the paper's method (IMU and encoders alone, contacts from the gait plan).
+    ``estimator_robot``, ``estimator_mass_kg``, ``estimator_friction`` and
+    ``estimator_knows_payload`` are the wrapper's ``robot``, ``mass_kg``,
+    ``friction`` and ``known_payload`` (what the estimator knows; default the
+    nominal model)."""
     env = suralp_env.SuralpWalkEnv(**env_kwargs)
     env = EstimatedForceObservation(
-        env, estimator_config, include_contact=include_contact, smoothed=smoothed
-    )
+        env, estimator_config, include_contact=include_contact, smoothed=smoothed,
+        robot=estimator_robot, mass_kg=estimator_mass_kg, friction=estimator_friction,
+        known_payload=estimator_knows_payload,
+    )  # fmt: skip
     return EstimationAccuracy(env) if track_accuracy else env
 
 

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import copy
 import warnings
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 
 from estimator import ContactForceEstimator, EstimatorConfig, RobotDescription, Sample
@@ -13,9 +15,56 @@ from wrappers.base import ForceFeatureWrapper
 from wrappers.features import cop_from_corner_forces
 
 
-def suralp_robot_description(env: gym.Env) -> RobotDescription:
-    """The estimator's description of a SuralpWalk env's robot (from its MuJoCo model)."""
-    return suralp_robot(env.unwrapped)
+def suralp_robot_description(
+    env: gym.Env,
+    *,
+    mass_kg: float | None = None,
+    friction: float | None = None,
+    payload_kg: float = 0.0,
+) -> RobotDescription:
+    """The estimator's description of a SuralpWalk env's robot: its nominal model.
+
+    Built on a copy of the env's MuJoCo model with the trunk at its nominal mass
+    (whatever payload the env drew this episode), so the description stays what a
+    real robot's estimator has: the model it was given, not the simulator's state.
+
+    Args:
+        env: a SuralpWalk env (possibly wrapped).
+        mass_kg: total mass the estimator assumes [kg] (None: nominal, 114 kg); the
+            difference from nominal goes on the trunk, where the env puts a payload,
+            so the mass, the kinematics' CoM and the inverse dynamics agree.
+        friction: friction coefficient the estimator assumes (None: ``RobotParams.friction``).
+        payload_kg: a known payload on the trunk [kg], added after ``mass_kg``.
+
+    Raises:
+        ValueError: the trunk would have a mass <= 0, or friction <= 0.
+    """
+    inner = env.unwrapped
+    model = copy.deepcopy(inner.model)
+    trunk = inner.physics.trunk_body
+    nominal_trunk = float(model.body_mass[trunk]) - inner.payload_kg
+    nominal_total = float(model.body_subtreemass[trunk]) - inner.payload_kg
+    extra = (0.0 if mass_kg is None else float(mass_kg) - nominal_total) + float(payload_kg)
+    if not nominal_trunk + extra > 0:
+        raise ValueError(
+            f"estimator mass {mass_kg} kg with payload {payload_kg} kg leaves the trunk "
+            f"{nominal_trunk + extra:.3g} kg"
+        )
+    model.body_mass[trunk] = nominal_trunk + extra
+    mujoco.mj_setConst(model, mujoco.MjData(model))
+    robot = suralp_robot(_ModelView(model, inner.robot))
+    if friction is not None:
+        if not friction > 0:
+            raise ValueError(f"estimator friction must be > 0, got {friction}")
+        robot.friction = float(friction)
+    return robot
+
+
+class _ModelView:
+    """What `estimator.evaluate.suralp_robot` reads from an env: a model and its params."""
+
+    def __init__(self, model: mujoco.MjModel, robot) -> None:
+        self.model, self.robot = model, robot
 
 
 class EstimatedForceObservation(ForceFeatureWrapper):
@@ -24,6 +73,10 @@ class EstimatedForceObservation(ForceFeatureWrapper):
     The estimator runs on every 1 kHz substep sample of ``info["sensors"]`` (IMU,
     encoders and the motor-current effort reading) with the env's planned contact
     flags as its prior; the last substep's estimate is appended.
+
+    What the estimator knows about the robot is the user's choice; by default the
+    nominal model (114 kg, ``RobotParams.friction``), as a real robot's estimator has,
+    whatever mass or friction the env draws per episode.
 
     Args:
         env: a ``SuralpWalk-v0`` env (possibly wrapped).
@@ -34,6 +87,13 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         smoothed: append the Kalman-smoothed corner forces (the paper's output)
             rather than QP 2's raw ones.
         include_contact: also append the contact flags the estimator used.
+        robot: a whole `RobotDescription` for the estimator (then ``mass_kg``,
+            ``friction`` and ``known_payload`` must be left unset).
+        mass_kg: total mass the estimator assumes [kg] (see `suralp_robot_description`).
+        friction: friction coefficient the estimator assumes.
+        known_payload: at every reset, give the estimator the payload the env drew
+            (``payload_mass_range_kg``): its mass, CoM and inverse-dynamics model are
+            rebuilt with it. Default False: the payload is unknown to the estimator.
 
     Info keys added (last substep unless said): ``estimated_corner_forces`` (8,) N,
     ``estimated_cop`` (4,) m, ``estimation_error_corner_forces`` (8,) N (estimate
@@ -50,16 +110,42 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         *,
         smoothed: bool = True,
         include_contact: bool = False,
+        robot: RobotDescription | None = None,
+        mass_kg: float | None = None,
+        friction: float | None = None,
+        known_payload: bool = False,
     ) -> None:
         super().__init__(env, include_contact=include_contact)
+        if robot is not None and (mass_kg is not None or friction is not None or known_payload):
+            raise ValueError(
+                "robot= is a whole RobotDescription: leave mass_kg, friction and "
+                "known_payload unset (change the description instead)"
+            )
         cfg = EstimatorConfig.preset(config) if isinstance(config, str) else config
         self.config = cfg
         self.smoothed = smoothed
-        self.estimator = ContactForceEstimator(suralp_robot_description(env), cfg)
+        self.known_payload = bool(known_payload)
+        self._mass_kg, self._friction = mass_kg, friction
+        self._payload_kg = 0.0  # the payload the estimator's model holds
+        if robot is None:
+            robot = suralp_robot_description(env, mass_kg=mass_kg, friction=friction)
+        self.estimator = ContactForceEstimator(robot, cfg)
         self.dt_s = env.unwrapped.robot.timestep_s
         self.total_failures = 0
 
+    @property
+    def robot(self) -> RobotDescription:
+        """The description the estimator uses now."""
+        return self.estimator.robot
+
     def _reset_source(self) -> None:
+        payload = self.env.unwrapped.payload_kg
+        if self.known_payload and payload != self._payload_kg:
+            robot = suralp_robot_description(
+                self.env, mass_kg=self._mass_kg, friction=self._friction, payload_kg=payload
+            )
+            self.estimator = ContactForceEstimator(robot, self.config)
+            self._payload_kg = payload
         self.estimator.reset()
         self.total_failures = 0
 

@@ -1,7 +1,7 @@
 """The estimator's accuracy inside rollouts, over seeded episodes.
 
     python -m wrappers.evaluate --episodes 10 --preset paper --pushes 250 500 \
-        --payload 0 10 --friction 0.7 1.0 [--policy runs/x/model.zip]
+        --payload 0 10 --friction 0.7 1.0 [--known-payload] [--policy runs/x/model.zip]
 
 Runs the estimated-force env (`SuralpWalkEstimatedForces-v0` with
 `EstimationAccuracy`) for episodes seeded 0..N-1 with the given randomisation,
@@ -113,6 +113,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--payload", type=float, nargs=2, metavar=("LO", "HI"), default=None)
     ap.add_argument("--friction", type=float, nargs=2, metavar=("LO", "HI"), default=None)
     ap.add_argument("--noisy-sensors", action="store_true", help="SensorNoise.realistic()")
+    ap.add_argument(
+        "--known-payload",
+        action="store_true",
+        help="the estimator is given each episode's payload (default: nominal)",
+    )
     ap.add_argument("--policy", default=None, help="stable-baselines3 model .zip")
     ap.add_argument("--vecnormalize", default=None, help="VecNormalize statistics .pkl")
     ap.add_argument("--max-steps", type=int, default=None, help="episode length cap")
@@ -131,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         kw["sensor_noise"] = suralp_env.SensorNoise.realistic()
     if args.max_steps:
         kw["max_episode_steps"] = args.max_steps
+    if args.known_payload:
+        kw["estimator_knows_payload"] = True
     policy = sb3_policy(args.policy, args.vecnormalize) if args.policy else None
     rows = evaluate(args.episodes, args.preset, policy, args.seed, **kw)
     print(format_table(rows))

@@ -125,6 +125,8 @@ class ForceSensorArray:
             else (np.zeros(self.n))
         )
         self.lagged = None
+        self.last_input: np.ndarray | None = None
+        self.glitches = 0  # non-finite inputs replaced, this episode
         self.frozen_value = np.full(self.n, np.nan)
         faults = list(m.faults)
         if m.random_fault_rate_per_min > 0:
@@ -150,9 +152,22 @@ class ForceSensorArray:
         self.faults = tuple(faults)
 
     def read(self, true_forces: np.ndarray, t_s: np.ndarray, rng: np.random.Generator):
-        """Readings (k, n) in N for true forces (k, n) at times t_s (k,)."""
+        """Readings (k, n) in N for true forces (k, n) at times t_s (k,).
+
+        A non-finite input (a glitch upstream) holds that sensor's previous input
+        (0 at the start) and is counted in ``self.glitches``; it never reaches the
+        lag filter's state."""
         m = self.model
         x = np.asarray(true_forces, dtype=float)
+        bad = ~np.isfinite(x)
+        if bad.any():
+            x = x.copy()
+            last = np.zeros(self.n) if self.last_input is None else self.last_input
+            for i in np.flatnonzero(bad.any(axis=1)).tolist():
+                prev = last if i == 0 else x[i - 1]
+                x[i, bad[i]] = prev[bad[i]]  # rows in order: x[i - 1] is already finite
+            self.glitches += int(bad.sum())
+        self.last_input = x[-1].copy()
         if m.lag_s > 0:
             alpha = self.dt_s / (m.lag_s + self.dt_s)
             y = np.empty_like(x)
@@ -197,7 +212,8 @@ class SensorForceObservation(ForceFeatureWrapper):
             sensed total exceeds `features.MIN_FOOT_FORCE_N`).
 
     Info keys added: ``sensed_corner_forces`` (k, 8) N every substep of the step,
-    ``sensed_cop`` (4,) m at the last substep, ``sensor_faults_active`` (8,) bool.
+    ``sensed_cop`` (4,) m at the last substep, ``sensor_faults_active`` (8,) bool,
+    ``sensor_glitches`` (int, non-finite inputs held this episode).
     """
 
     def __init__(
@@ -228,6 +244,7 @@ class SensorForceObservation(ForceFeatureWrapper):
         contact = reading[-1].reshape(2, -1).sum(axis=1) > MIN_FOOT_FORCE_N
         info["sensed_corner_forces"] = reading
         info["sensed_cop"] = cop
+        info["sensor_glitches"] = self.sensors.glitches
         info["sensor_faults_active"] = np.array(
             [
                 any(f.corner == c and t[-1] >= f.start_s for f in self.sensors.faults)
