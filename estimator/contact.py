@@ -47,6 +47,14 @@ class ContactThresholds:
         touch_height_m: kinematics-only mode: a foot this low touches.
         flight_force_share: below this share of the weight (m |g|), the ground force
             the dynamics need says "flight" (free fall: the accelerometer reads ~0).
+        off_qp_n: a foot in contact switches off when the normal force the previous
+            sample's QP 1 gave it falls below this (when the caller passes it:
+            ``effort-aware``, whose QP 1 fuses every row and follows a foot unloading
+            far better than that leg's rows alone).
+        off_leg_samples: with ``off_qp_n`` in use, a foot in contact also switches off
+            once its leg's own implied force has stayed below ``off`` for this many
+            samples in a row (a push on the trunk is an external force QP 1 can only
+            spread over the flagged feet; a leg's rows do not see it).
     """
 
     on_planned_n: float = 60.0
@@ -56,6 +64,8 @@ class ContactThresholds:
     max_height_m: float = 0.02
     touch_height_m: float = 0.003
     flight_force_share: float = 0.25
+    off_qp_n: float = 15.0
+    off_leg_samples: int = 15
 
     def __post_init__(self) -> None:
         if not (self.off_planned_n < self.on_planned_n and
@@ -89,11 +99,13 @@ class ContactEstimator:
             None if weight_n is None else self.th.flight_force_share * float(weight_n)
         )
         self.state = np.zeros(2, dtype=bool)
+        self._low = [0, 0]  # samples in a row with the leg's implied force below "off"
         self._fresh = True
 
     def reset(self) -> None:
         self._fresh = True
         self.state[:] = False
+        self._low = [0, 0]
 
     def lowest_point_heights(self, feet_pos: np.ndarray, feet_rot: np.ndarray) -> np.ndarray:
         """(2,) height of each foot's lowest contact point above the other foot's [m].
@@ -115,6 +127,7 @@ class ContactEstimator:
         heights: np.ndarray,
         planned: np.ndarray,
         ground_force_n: float | None = None,
+        loaded_fz: np.ndarray | None = None,
     ) -> np.ndarray:
         """Contact flags (2,) bool for one sample.
 
@@ -123,6 +136,8 @@ class ContactEstimator:
             heights: (2,) from `lowest_point_heights` [m].
             planned: (2,) bool planned contact.
             ground_force_n: |ground force| the dynamics need [N], or None (no flight test).
+            loaded_fz: (2,) [N] normal force of each foot in the previous estimate (0 for
+                a foot not in contact), or None: the off test of a foot in contact.
         """
         th, s = self.th, self.state
         if self._fresh:
@@ -140,7 +155,12 @@ class ContactEstimator:
                 continue
             on, off = ((th.on_planned_n, th.off_planned_n) if planned[i]
                        else (th.on_unplanned_n, th.off_unplanned_n))  # fmt: skip
-            if high or leg_fz[i] < off:
+            self._low[i] = self._low[i] + 1 if leg_fz[i] < off else 0
+            if high:
+                s[i] = False
+            elif s[i] and loaded_fz is not None:
+                s[i] = loaded_fz[i] >= th.off_qp_n and self._low[i] < th.off_leg_samples
+            elif leg_fz[i] < off:
                 s[i] = False
             elif leg_fz[i] > on:
                 s[i] = True

@@ -179,7 +179,10 @@ class ContactForceEstimator(RebindsViews):
         if cfg.contact_source == "estimated":
             leg_fz = self.effort_rows.leg_wrenches()[:, 2] if rows is not None else None
             ground = math.sqrt(float(target[:3] @ target[:3]))
-            c = self.contact_estimator.update(leg_fz, heights, c, ground_force_n=ground)
+            loaded = self.last.force_in_foot[:, 2] if cfg.dynamics == "effort-aware" else None
+            c = self.contact_estimator.update(
+                leg_fz, heights, c, ground_force_n=ground, loaded_fz=loaded
+            )
         contact, notes = self._check_flags(c, heights)
         n = self.n_corners
         wrench_f = np.zeros((2, 6))  # foot-frame [F, M] per foot

@@ -75,18 +75,22 @@ class WalkRecord:
         return sorted(zip((rows + 1).tolist(), feet.tolist(), strict=True))
 
 
-def record_walk(seed: int = 0, policy=None, **env_kwargs) -> WalkRecord:
+def record_walk(seed: int = 0, policy=None, pushes=None, **env_kwargs) -> WalkRecord:
     """Run one episode of ``SuralpWalk-v0`` and stack every substep's info.
 
     Args:
         seed: reset seed.
         policy: callable obs -> action; None walks with zero action.
+        pushes: explicit pushes for the episode, as for `SuralpWalkEnv.schedule_pushes`
+            ((start_s, force (3,) N, duration_s), ...), or None.
         **env_kwargs: passed to `gymnasium.make`.
     """
     import suralp_env  # noqa: F401  (registers the id)
 
     env = gym.make("SuralpWalk-v0", **env_kwargs)
     obs, _ = env.reset(seed=seed)
+    if pushes is not None:
+        env.unwrapped.schedule_pushes(pushes)
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     sensors, truth, pc, pp, rewards = [], [], [], [], []
     fell = diverged = False
