@@ -34,6 +34,11 @@ class EstimatorConfig:
             effort-aware least squares; None (default) scales them to the robot
             (``scaling.py``: 1/300 of each actuator's force limit; 0.45% of m g,
             0.18% of m g x 1 m).
+        external_force_sigma_n: effort-aware only: prior std [N] per world axis of an
+            unknown external force at the root body's CoM (a push on the trunk),
+            eliminated from the least squares in closed form (``effort.py``); 0: none
+            (the default), None: scaled to the robot (10 N at SURALP's 1118 N weight,
+            ``scaling.py``; the ``effort-aware`` preset).
         contact_source: ``"plan"`` (``Sample.contact``, the gait schedule) or
             ``"estimated"`` (``contact.py``: effort-implied loads if the sample has
             efforts, foot heights, the schedule as a prior).
@@ -81,6 +86,7 @@ class EstimatorConfig:
     effort_sigma_nm: float | tuple[float, ...] | None = None
     base_force_sigma_n: float | None = None
     base_moment_sigma_nm: float | None = None
+    external_force_sigma_n: float | None = 0.0
     contact_source: str = "plan"
     contact_thresholds: ContactThresholds | None = None
     input_limits: InputLimits | None = None
@@ -130,7 +136,8 @@ class EstimatorConfig:
                 W = 1e-4 I in QP 1, exact (unbiased) QP 2.
             ``"effort-aware"``: full dynamics plus the joint-effort rows (beyond the
                 paper: resolves double support), estimated contacts, a lighter
-                Kalman smoothing (Q = 100 N^2).
+                Kalman smoothing (Q = 100 N^2), an unknown push on the trunk allowed
+                for (``external_force_sigma_n`` = 10 N).
         """
         if name not in PRESETS:
             raise ConfigError(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}")
@@ -152,5 +159,6 @@ PRESETS: dict[str, EstimatorConfig] = {
         qp2_weight=0.01,
         contact_source="estimated",
         kalman_q=100.0,
+        external_force_sigma_n=None,
     ),  # fmt: skip
 }

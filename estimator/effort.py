@@ -47,6 +47,10 @@ class EffortRows:
         base_moment_sigma_nm: noise of the free-joint moment rows [N*m].
         effort_sigma_nm: noise of a joint-effort row [N*m] (reading error): one value,
             or (n_joints,) per joint in ``Sample.joint_effort`` order.
+        external_force_sigma_n: prior std [N] of an unknown external force on the
+            root body at its CoM (a push on the trunk), per world axis; 0: none. It is
+            eliminated in closed form: the rows are projected so that the part of the
+            free-joint residual such a force explains costs only its prior.
     """
 
     def __init__(
@@ -55,6 +59,7 @@ class EffortRows:
         base_force_sigma_n: float,
         base_moment_sigma_nm: float,
         effort_sigma_nm: float | np.ndarray,
+        external_force_sigma_n: float = 0.0,
     ) -> None:
         kin = dynamics.kin
         sig = np.broadcast_to(np.asarray(effort_sigma_nm, dtype=float), (kin.n_joints,))
@@ -63,6 +68,9 @@ class EffortRows:
                         ("effort_sigma_nm", float(sig.min()) if sig.size else 1.0)):  # fmt: skip
             if not v > 0:
                 raise ConfigError(f"{name} must be > 0, got {v}")
+        if not external_force_sigma_n >= 0:
+            raise ConfigError(f"external_force_sigma_n must be >= 0, got {external_force_sigma_n}")
+        self.ext_sigma = float(external_force_sigma_n)
         self.dyn = dynamics
         m = dynamics.model
         self.nv = m.nv
@@ -124,7 +132,29 @@ class EffortRows:
             if k:  # the leg's unseen wrench directions: right singular vectors of its rows
                 vt = np.linalg.svd(self.g[i, self.leg_dofs[i], :])[2]
                 self.g[i, r0 : r0 + k] = scale * vt[6 - k :]
+        if self.ext_sigma > 0:
+            self._eliminate_external_force()
         return self.g, b
+
+    def _eliminate_external_force(self) -> None:
+        """Minimise over an external force f at the root body's CoM in closed form.
+
+        With H (6, 3) its scaled free-joint columns, ``min_f ||r + H f||^2 +
+        ||f / s||^2 = r^T M r``, ``M = I - H (H^T H + I / s^2)^-1 H^T``; with
+        H = U S V^T, ``M^(1/2) = I - U diag(1 - sqrt(mu)) U^T``, ``mu = 1 / (1 + s^2 S^2)``.
+        Only the six free-joint rows change.
+        """
+        m, d = self.dyn.model, self.dyn.data
+        body = self.dyn.kin.root_body
+        mujoco.mj_jac(m, d, self._jacp, self._jacr, d.xipos[body], body)
+        v = self.dyn.kin.root_dofadr
+        h = self._jacp[:, v : v + 6].T * self.row_scale[v : v + 6, None]  # (6, 3)
+        u, sv, _ = np.linalg.svd(h, full_matrices=False)
+        shrink = 1.0 - 1.0 / np.sqrt(1.0 + (self.ext_sigma * sv) ** 2)  # 1 - sqrt(mu)
+        base_g = self.g[:, v : v + 6, :]  # (2, 6, 6), a view
+        base_g -= u @ (shrink[:, None] * np.einsum("ka,fkc->fac", u, base_g))
+        base_b = self.b[v : v + 6]
+        base_b -= u @ (shrink * (u.T @ base_b))
 
     def leg_wrenches(self) -> np.ndarray:
         """(2, 6) foot-frame wrench [F, M] each leg's joint rows alone imply (last build).

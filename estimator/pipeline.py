@@ -98,7 +98,10 @@ class ContactForceEstimator(RebindsViews):
             self.dynamics = InverseDynamicsWrench(
                 robot.kinematics, cfg.joint_acc_cutoff_hz, cfg.angular_acc_cutoff_hz
             )
-            self.effort_rows = EffortRows(self.dynamics, *scaling.effort_row_sigmas(robot, cfg))
+            self.effort_rows = EffortRows(
+                self.dynamics, *scaling.effort_row_sigmas(robot, cfg),
+                scaling.external_force_sigma(robot.weight_n, cfg.external_force_sigma_n),
+            )  # fmt: skip
         elif cfg.dynamics != "com":
             raise ConfigError(f"dynamics={cfg.dynamics!r} needs MujocoKinematics")
         self.contact_estimator = ContactEstimator(

@@ -13,6 +13,7 @@ The reference robot gets exactly the tuned numbers back.
   ``forcerange``, the joint's ``actuatorfrcrange``, or a motor's ``ctrlrange * gear``),
   else 2 N*m scaled by the weight; or given (one value, or one per joint).
 - Free-joint row noise: 5 N and 2 N*m at 1118.34 N (0.45% of m g, 0.18% of m g x 1 m).
+- Prior of an unknown push force (``external_force_sigma_n`` None): 10 N at 1118.34 N.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ EFFORT_SIGMA_PER_LIMIT = 1.0 / 300.0
 _REF_EFFORT_SIGMA_NM = 2.0
 _REF_BASE_FORCE_SIGMA_N = 5.0
 _REF_BASE_MOMENT_SIGMA_NM = 2.0
+_REF_EXTERNAL_FORCE_SIGMA_N = 10.0
 
 
 def contact_thresholds(weight_n: float, foot_length_m: float) -> ContactThresholds:
@@ -47,6 +49,14 @@ def contact_thresholds(weight_n: float, foot_length_m: float) -> ContactThreshol
         on_unplanned_n=ref.on_unplanned_n * f, off_unplanned_n=ref.off_unplanned_n * f,
         max_height_m=ref.max_height_m * h, touch_height_m=ref.touch_height_m * h,
     )  # fmt: skip
+
+
+def external_force_sigma(weight_n: float, value: float | None) -> float:
+    """Prior std [N] of the external (push) force of the effort-aware rows: ``value``,
+    or for None 10 N scaled by the weight (0.89% of m g)."""
+    if value is not None:
+        return float(value)
+    return _REF_EXTERNAL_FORCE_SIGMA_N * weight_n / REFERENCE_WEIGHT_N
 
 
 def base_sigmas(weight_n: float) -> tuple[float, float]:
