@@ -7,7 +7,8 @@ so a 30 kg humanoid gets thresholds a quarter as large instead of SURALP's newto
 The reference robot gets exactly the tuned numbers back.
 
 - Contact force thresholds (``ContactThresholds``): 60 / 30 N (planned down) and
-  80 / 40 N (planned swing) at 1118.34 N, i.e. 5.37 / 2.68 / 7.15 / 3.58% of m g;
+  80 / 40 N (planned swing) at 1118.34 N, i.e. 5.37 / 2.68 / 7.15 / 3.58% of m g, and
+  the 15 N QP-1 "off" threshold (1.34%);
   height thresholds 20 mm and 3 mm at a 0.232 m foot, i.e. 8.6% and 1.3% of its length.
 - Effort-row noise: 1/300 of the joint's actuator force limit (2 N*m for 600 N*m;
   ``forcerange``, the joint's ``actuatorfrcrange``, or a motor's ``ctrlrange * gear``),
@@ -48,6 +49,7 @@ def contact_thresholds(weight_n: float, foot_length_m: float) -> ContactThreshol
         on_planned_n=ref.on_planned_n * f, off_planned_n=ref.off_planned_n * f,
         on_unplanned_n=ref.on_unplanned_n * f, off_unplanned_n=ref.off_unplanned_n * f,
         max_height_m=ref.max_height_m * h, touch_height_m=ref.touch_height_m * h,
+        off_qp_n=ref.off_qp_n * f,
     )  # fmt: skip
 
 
