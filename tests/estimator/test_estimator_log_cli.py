@@ -71,3 +71,40 @@ def test_cli_run_matches_the_library(tmp_path, biped_robot):
     )
     ref = np.array([est.update(s).corner_forces_smoothed for s in samples])
     np.testing.assert_allclose(got["corner_forces_smoothed"], ref, rtol=1e-12, atol=1e-9)
+
+
+def test_cli_holds_a_glitched_sample_and_recovers(tmp_path):
+    """The batch entry point: a log with NaN in one sample's joint_effort and a 1e30 in
+    another's gyro; those rows are held with the field's name, the others equal a run
+    over the log without them."""
+    rec = simulate(load_model(), 40, settle=300)
+    good = [Sample(accelerometer=r["accelerometer"], gyro=r["gyro"], joint_pos=r["joint_pos"],
+                   joint_vel=r["joint_vel"], joint_effort=r["joint_effort"], contact=[True, True],
+                   dt_s=1e-3) for r in rec]  # fmt: skip
+    bad = [Sample(**{**vars(s)}) for s in good]
+    bad[10].joint_effort = bad[10].joint_effort.copy()
+    bad[10].joint_effort[2] = np.nan
+    bad[25].gyro = np.array([0.0, 1e30, 0.0])
+    model = tmp_path / "robot.xml"
+    model.write_text(biped_xml())
+    outs = {}
+    skipped = [s for k, s in enumerate(good) if k not in (10, 25)]
+    for name, samples in (("skipped", skipped), ("bad", bad)):
+        log, out = tmp_path / f"{name}.npz", tmp_path / f"{name}_est.npz"
+        save_samples(log, samples, joint_names=JOINTS)
+        args = ["run", str(log), "--model", str(model), "--out", str(out), "--imu-site", "imu",
+                "--foot-sites", "right_sole,left_sole",
+                "--contact-points=" + ";".join(f"{x},{y}" for x, y in CORNERS),
+                "--friction", "0.8", "--preset", "effort-aware"]  # fmt: skip
+        assert main(args) == 0
+        outs[name] = load_estimates(out)
+    b, g = outs["bad"], outs["skipped"]
+    assert not b["found"][10] and "joint_effort" in str(b["reason"][10])
+    assert not b["found"][25] and "gyro" in str(b["reason"][25])
+    assert np.isfinite(b["corner_forces_smoothed"]).all()
+    np.testing.assert_array_equal(b["corner_forces_smoothed"][10], b["corner_forces_smoothed"][9])
+    keep = np.ones(40, dtype=bool)
+    keep[[10, 25]] = False
+    assert b["found"][keep].all() and g["found"].all()
+    for key in ("corner_forces", "corner_forces_smoothed", "force_in_world", "contact"):
+        np.testing.assert_array_equal(b[key][keep], g[key])
