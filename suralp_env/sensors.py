@@ -34,9 +34,9 @@ class SensorNoise:
             axis (m/s^2), added to ``accel_bias_mps2`` (turn-on bias repeatability).
         gyro_bias_std: the same for the gyro, rad/s.
 
-    The constant biases hold for a whole episode, drawn with the env's rng at the
-    first reading after `SensorModel.reset` (so an episode's seed fixes them); the
-    random-walk bias starts at 0 on top of them.
+    The constant biases hold for a whole episode, drawn from the IMU's generator
+    (the episode's ``"imu"`` stream) at the first reading after `SensorModel.reset`,
+    so an episode's seed fixes them; the random-walk bias starts at 0 on top of them.
     """
 
     accel_noise_std: float = 0.0
