@@ -1,7 +1,7 @@
 """Estimation through trunk pushes: contact agreement and corner error, seeded walks.
 
     python -m estimator.evaluate_pushes [--seeds 20] [--magnitudes 0,100,200,300,400]
-        [--out docs/results]
+        [--external-force-sigma N] [--out docs/results]
 
 For each push magnitude and seed: the scripted walk with three pushes of that
 magnitude (0.1 s each, one in each of the windows 1.5-3.3 s, 4.0-5.8 s and
@@ -17,7 +17,9 @@ the nominal model. Per walk, up to the fall (a walk that falls loses its last
   0.2 s after each ("quiet");
 - the same agreement and RMSE over the whole episode, fall included.
 
-Writes ``push_estimation.md`` / ``.json`` to ``--out``.
+Writes ``push_estimation.md`` / ``.json`` to ``--out``. ``--external-force-sigma``
+overrides the preset's push-force prior (0: none), written as
+``push_estimation_sigma<N>.md``.
 """
 
 from __future__ import annotations
@@ -51,7 +53,9 @@ def pushes_for(seed: int, magnitude_n: float) -> list[tuple[float, np.ndarray, f
     return out
 
 
-def evaluate_walk(seed: int, magnitude_n: float, preset: str = "effort-aware") -> dict:
+def evaluate_walk(
+    seed: int, magnitude_n: float, preset: str = "effort-aware", **overrides
+) -> dict:
     """Figures of one pushed walk (see the module docstring)."""
     from suralp_env.rollout import record_walk
 
@@ -59,7 +63,7 @@ def evaluate_walk(seed: int, magnitude_n: float, preset: str = "effort-aware") -
     robot = suralp_robot(rec.env)
     mg = rec.env.physics.total_mass * float(np.linalg.norm(rec.env.physics.gravity))
     dt = float(rec.t_s[1] - rec.t_s[0])
-    out = run_variant(robot, EstimatorConfig.preset(preset), rec)
+    out = run_variant(robot, EstimatorConfig.preset(preset, **overrides), rec)
     n = len(rec.t_s)
     end = n - int(round(FALL_MARGIN_S / dt)) if rec.fell else n
     end = max(end, 1)
@@ -140,26 +144,35 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--magnitudes", default="0,100,200,300,400", help="push magnitudes, N")
+    ap.add_argument("--external-force-sigma", type=float, default=None,
+                    help="push-force prior [N] instead of the preset's (0: none)")  # fmt: skip
     ap.add_argument("--out", default=None, help="folder for push_estimation.md / .json")
     args = ap.parse_args(argv)
     mags = [float(m) for m in args.magnitudes.split(",")]
+    over = {}
+    if args.external_force_sigma is not None:
+        over["external_force_sigma_n"] = args.external_force_sigma
     rows = []
     for mag in mags:
         for seed in range(args.seeds):
-            rows.append(evaluate_walk(seed, mag))
+            rows.append(evaluate_walk(seed, mag, **over))
             r = rows[-1]
             print(f"{mag:.0f} N seed {seed}: fell {r['fell']}, agreement "
                   f"{100 * r['agreement_to_fall']:.2f}%, corner "
                   f"{r['corner_pct_mg_to_fall']:.2f}% m g", flush=True)  # fmt: skip
     summary = summarize(rows)
     cmd = f"python -m estimator.evaluate_pushes --seeds {args.seeds} --magnitudes {args.magnitudes}"
+    name = "push_estimation"
+    if over:
+        cmd += f" --external-force-sigma {args.external_force_sigma:g}"
+        name += f"_sigma{args.external_force_sigma:g}"
     text = table(summary, cmd)
     print(text)
     if args.out:
         folder = Path(args.out)
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "push_estimation.md").write_text(text)
-        (folder / "push_estimation.json").write_text(
+        (folder / f"{name}.md").write_text(text)
+        (folder / f"{name}.json").write_text(
             json.dumps({"summary": summary, "walks": rows}, indent=1)
         )
     return 0
