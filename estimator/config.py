@@ -15,6 +15,7 @@ _CHOICES = {
     "qp1_constraints": ("pyramid-cop", "cwc"),
     "qp2_mode": ("weighted", "scaled", "exact"),
     "method": ("qp", "pinv"),
+    "core": ("auto", "compiled", "python"),
 }
 
 
@@ -80,6 +81,10 @@ class EstimatorConfig:
             differentiated encoder velocities and gyro (inverse dynamics only).
         min_force_n: [N] below this a foot counts as unloaded (CoP and corners 0).
         violation_tol: tolerance for reporting violated constraints [N, N*m].
+        core: ``"auto"`` (default: the numba-compiled core, ``compiled.py``, where it
+            supports the configuration, else the Python pipeline), ``"compiled"``
+            (required: ConfigError if unsupported) or ``"python"`` (the readable
+            reference implementation, ``pipeline.py``).
     """
 
     dynamics: str = "com"
@@ -115,6 +120,7 @@ class EstimatorConfig:
     angular_acc_cutoff_hz: float = 40.0
     min_force_n: float = 1e-6
     violation_tol: float = 1e-6
+    core: str = "auto"
 
     def __post_init__(self) -> None:
         for name, allowed in _CHOICES.items():

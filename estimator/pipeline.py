@@ -28,6 +28,7 @@ from .kalman import CornerKalman
 from .orientation import MahonyFilter
 from .qp import SIDE, CornerForceQP, FootWrenchQP
 from .robot import MujocoKinematics, RobotDescription
+from .batch import EstimateBatch
 from .sample import Estimate, InputLimits, Sample
 from .solvers import make_solver
 from .views import RebindsViews
@@ -117,6 +118,7 @@ class ContactForceEstimator(RebindsViews):
         self._quat = np.empty(4)
         self._target = np.zeros(6)
         self._bind_views()
+        self.core = _compiled_core(self)
         self.reset()
 
     _VIEWS = ("_force3",)
@@ -131,7 +133,54 @@ class ContactForceEstimator(RebindsViews):
         self.contact_estimator.reset()
         if self.dynamics is not None:
             self.dynamics.reset()
+        if self.core is not None:
+            self.core.reset()
         self.last = Estimate.zeros(self.n_corners)
+
+    # --------------------------------------------------------------- compiled
+    @property
+    def last(self) -> Estimate:
+        """The last successful estimate (what a held sample returns)."""
+        if self._last_batch is not None:
+            batch, i = self._last_batch
+            self._last, self._last_batch = batch.estimate(i), None
+        return self._last
+
+    @last.setter
+    def last(self, est: Estimate) -> None:
+        self._last, self._last_batch = est, None
+
+    def update_arrays(
+        self, accelerometer, gyro, joint_pos, contact, dt_s, joint_vel=None,
+        orientation=None, joint_effort=None,
+    ) -> EstimateBatch:  # fmt: skip
+        """Estimate k samples in one compiled call (a control step's substeps).
+
+        The same estimates as k calls of :meth:`update` with the matching `Sample` s,
+        without building a `Sample` or an `Estimate` per sample.
+
+        Args:
+            accelerometer, gyro: (k, 3) [m/s^2], [rad/s] IMU frame.
+            joint_pos: (k, n_joints) [rad]. contact: (k, 2) bool [right, left].
+            dt_s: [s] one value or (k,). joint_vel, joint_effort: (k, n_joints) or None.
+            orientation: (k, 4) wxyz or None.
+
+        Returns:
+            an `EstimateBatch` (arrays with a leading sample axis).
+
+        Raises:
+            ConfigError: the configuration runs on the Python path (``core``).
+            ShapeError: an array of the wrong shape.
+        """
+        if self.core is None:
+            raise ConfigError("update_arrays needs the compiled core (config core='python' "
+                              f"or unsupported: {self.core_unsupported})")  # fmt: skip
+        batch = self.core.update_arrays(accelerometer, gyro, joint_pos, contact, dt_s,
+                                        joint_vel, orientation, joint_effort)  # fmt: skip
+        ok = np.flatnonzero(batch.found)
+        if ok.size:
+            self._last_batch = (batch, int(ok[-1]))
+        return batch
 
     # ------------------------------------------------------------------ update
     def update(self, sample: Sample) -> Estimate:
@@ -153,6 +202,11 @@ class ContactForceEstimator(RebindsViews):
         bad = sample.problem(self._limits)
         if bad is not None:
             return self._hold(bad, t0)
+        if self.core is not None:
+            est = self.core.update(sample)
+            if est.found:
+                self.last = est
+            return est
         cfg = self.config
         efforts = sample.joint_effort
         if cfg.dynamics == "effort-aware" and efforts is None:
@@ -354,6 +408,24 @@ class ContactForceEstimator(RebindsViews):
         warnings.warn(f"estimator: {reason}; holding the previous estimate", EstimatorWarning,
                       stacklevel=3)  # fmt: skip
         return self._hold(reason, t0)
+
+
+def _compiled_core(est: ContactForceEstimator):
+    """The `CompiledCore` of ``est`` if its config's ``core`` asks for one and it can run
+    the configuration; else None (``est.core_unsupported`` says why)."""
+    est._last_batch = None
+    est.core_unsupported = "core='python'"
+    if est.config.core == "python":
+        return None
+    from .compiled import CompiledCore, supported
+
+    why = supported(est)
+    est.core_unsupported = why
+    if why is None:
+        return CompiledCore(est)
+    if est.config.core == "compiled":
+        raise ConfigError(f"core='compiled' cannot run this configuration: {why}")
+    return None
 
 
 def _add_active(active: list[str], res, prob) -> None:

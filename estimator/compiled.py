@@ -1,0 +1,317 @@
+"""`CompiledCore`: the estimator's per-sample pipeline compiled with numba.
+
+Built from a `ContactForceEstimator` (the readable reference, ``pipeline.py``): the
+constant arrays come from its builders (QP rows and bounds, QP 2's Hessian and
+equality map, contact hulls, effort-row scales, leg DoF chains), the ``MjData``
+buffers are those of its `MujocoKinematics` and `InverseDynamicsWrench`, so both paths
+share one model description. Filter state (orientation, differentiation, contacts,
+Kalman, last estimate) lives in the core's arrays while the core runs.
+
+Supported: every preset (``paper``, ``full-dynamics``, ``effort-aware``), centroidal and
+effort rows, the pyramid-CoP and the contact-wrench-cone rows, estimated or planned
+contacts, any number of contact points, any chain length, IMU on any body, feet as sites
+or bodies, the ``known``/``auto`` orientation sources, the paper's literal options.
+Not supported (the Python path runs): ``method="pinv"``, a solver other than
+``"daqp"``, kinematics other than `MujocoKinematics`. `supported` says why not.
+
+The compiled code is cached on disk by numba (``cache=True``, in ``__pycache__`` next
+to these modules or ``NUMBA_CACHE_DIR``): the first process compiles (tens of seconds),
+every later one, spawned workers included, loads it.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+from . import core_layout as L
+from .batch import EstimateBatch
+from .errors import EstimatorWarning, ShapeError
+from .sample import Estimate
+
+REASONS = {
+    0: "ok", 1: "no foot in contact", 2: "right foot flagged in contact but unloaded",
+    3: "left foot flagged in contact but unloaded",
+    4: "no orientation in sample (orientation_source='known')",
+    8: "dynamics='effort-aware' needs joint_effort in the sample",
+}  # fmt: skip
+_PATTERNS1 = ((True, False), (False, True), (True, True))
+_PATTERNS2 = ((0,), (1,), (0, 1))
+
+
+def supported(est) -> str | None:
+    """None if `CompiledCore` can run ``est``'s configuration, else why not."""
+    from . import native
+    from .robot import MujocoKinematics
+
+    cfg = est.config
+    if cfg.method != "qp":
+        return f"method={cfg.method!r}"
+    if cfg.solver != "daqp":
+        return f"solver={cfg.solver!r}"
+    if not isinstance(est.robot.kinematics, MujocoKinematics):
+        return "kinematics other than MujocoKinematics"
+    if not native.available():
+        return "numba or the MuJoCo/DAQP libraries are not loadable"
+    if not native.daqp_layout_ok():
+        return "DAQP's C structs differ from the layout the core writes"
+    return None
+
+
+def _f(*shape):
+    return np.zeros(shape, dtype=np.float64)
+
+
+def _i(*shape):
+    return np.zeros(shape, dtype=np.int64)
+
+
+class CompiledCore:
+    """The compiled twin of one `ContactForceEstimator` (built by it, ``core="compiled"``).
+
+    Use `update_arrays` (a control step's k samples at once) or `update` (one `Sample`);
+    `reset` forgets all state.
+    """
+
+    def __init__(self, est) -> None:
+        self.est = est
+        self.n = est.n_corners
+        self._build_constants()
+        self._state = self._new_state()
+        self._bind()
+        self.reset()
+
+    # ----------------------------------------------------------------- set-up
+    def _build_constants(self) -> None:
+        est, cfg, n = self.est, self.est.config, self.est.n_corners
+        q1, q2 = est.qp1, est.qp2
+        probs1 = [q1._cache.get(c) or q1._make(c) for c in _PATTERNS1]
+        self.names1 = [p[0].names for p in probs1]
+        self.m1 = m1 = max(len(p[0].lower) for p in probs1)
+        a1, lo1, up1 = _f(3, m1 * 12), _f(3, m1), _f(3, m1)
+        se1, feet1 = np.zeros((3, m1), dtype=np.int32), -np.ones((3, 2), dtype=np.int64)
+        for j, (prob, feet, _, _) in enumerate(probs1):
+            m = len(prob.lower)
+            a1[j, : prob.A.size] = prob.A.ravel()
+            lo1[j, :m], up1[j, :m], se1[j, :m] = prob.lower, prob.upper, prob.sense
+            feet1[j, : len(feet)] = feet
+        nfeet1 = np.array([len(p[1]) for p in probs1], dtype=np.int64)
+        m1s = np.array([len(p[0].lower) for p in probs1], dtype=np.int64)
+        rows_e = est.effort_rows.g.shape[1] if est.effort_rows is not None else 1
+        self._qp1 = (nfeet1, feet1, m1s, a1, lo1, up1, se1, _f(144), _f(12), _f(12), _f(m1),
+                     np.zeros(m1, dtype=np.int32), _f(6, 12), _f(rows_e, 12), _i(32))  # fmt: skip
+        probs2 = [q2._cache.get(f) or q2._make(f) for f in _PATTERNS2]
+        self.names2 = [p[0].names for p in probs2]
+        self.m2 = m2 = max(len(p[0].lower) for p in probs2)
+        nv2 = np.array([p[0].nb for p in probs2], dtype=np.int64)
+        m2s = np.array([len(p[0].lower) for p in probs2], dtype=np.int64)
+        rmax = max(p[4].shape[1] for p in probs2)
+        p2, a2 = _f(3, (2 * n) ** 2), _f(3, max(p[0].A.size for p in probs2))
+        lo2, up2, se2 = _f(3, m2), _f(3, m2), np.zeros((3, m2), dtype=np.int32)
+        ct2, sc2, lin2 = _f(3, 2 * n * 4), _f(3, 4), _f(3, 2 * n * rmax)
+        rlen = np.zeros(3, dtype=np.int64)
+        for j, (prob, ct, scale, _, lin, _) in enumerate(probs2):
+            m = len(prob.lower)
+            p2[j, : prob.P.size] = prob.P.ravel()
+            a2[j, : prob.A.size] = prob.A.ravel()
+            lo2[j, :m], up2[j, :m], se2[j, :m] = prob.lower, prob.upper, prob.sense
+            ct2[j, : ct.size] = ct.ravel()
+            sc2[j, : scale.size] = scale
+            lin2[j, : lin.size] = lin.ravel()
+            rlen[j] = lin.shape[1]
+        self._qp2 = (nv2, m2s, p2, a2, lo2, up2, se2, ct2, sc2, lin2, rlen, _f(m2), _f(m2),
+                     _f(rmax), _f(2 * n), _f(2 * n), _f(m2), np.zeros(m2, dtype=np.int32),
+                     _i(32))  # fmt: skip
+        kmax = max(len(h[1]) for h in est._hulls)
+        hk, hn, ho, hv = _i(2), _f(2, kmax, 2), _f(2, kmax), _f(2, kmax, 2)
+        for i, (normals, offsets, verts) in enumerate(est._hulls):
+            kk = len(offsets)
+            hk[i], hn[i, :kk], ho[i, :kk], hv[i, :kk] = kk, normals, offsets, verts
+        self._hull = L.Hull(hk, hn, ho, hv)
+        th = est.contact_estimator.th
+        self._contact_const = (
+            np.ascontiguousarray(est.contact_estimator.points, dtype=np.float64),
+            np.array([th.on_planned_n, th.off_planned_n, th.on_unplanned_n,
+                      th.off_unplanned_n, th.max_height_m, th.touch_height_m]),
+        )  # fmt: skip
+        dyn_mode = {"com": 0, "inverse-dynamics": 1, "effort-aware": 2}[cfg.dynamics]
+        self._cfg = L.Cfg(
+            dyn_mode, int(cfg.contact_source == "estimated"),
+            {"filter": 0, "known": 1, "auto": 2}[cfg.orientation_source],
+            int(est.dynamics is not None), int(est.effort_rows is not None), n,
+            int(cfg.qp2_mode == "exact"), int(cfg.project_cop_into_hull),
+            int(cfg.qp2_fast_path), int(cfg.paper_cop_sign), float(est.robot.mass),
+            est.orientation.kp, est.orientation.ki, est.orientation.gravity_norm,
+            est.orientation.accel_gate, q1.linear_factor, q1.weight, cfg.ds_com_share_weight,
+            cfg.min_force_n, est.kalman.q, est.kalman.r,
+            np.ascontiguousarray(est.robot.gravity, dtype=np.float64),
+        )  # fmt: skip
+
+    def _new_state(self) -> dict:
+        n, est = self.n, self.est
+        nj = est.n_joints
+        return dict(
+            dyn=L.DynState(_f(nj), _f(nj), _f(3), _f(nj), _f(3)),
+            contact=_i(2),
+            state=L.State(_f(16), _f(2 * n), _f(2 * n), _f(2 * n), _f(2, 6), _f(4), _i(2),
+                          _f(6), np.tile(np.eye(3), (2, 1, 1)), _i(self.m1), _i(self.m2),
+                          -np.ones(2, dtype=np.int64)),  # fmt: skip
+        )
+
+    def _bind(self) -> None:
+        """The table of every array, the ``MjData`` buffers read afresh (after a copy
+        the estimator's objects hold new ones)."""
+        est = self.est
+        kin = est.robot.kinematics
+        d = kin.data
+        kt = L.Kin(
+            kin.model._address, d._address, d.qpos, d.xpos, d.xmat, d.site_xpos, d.site_xmat,
+            d.subtree_com, kin.root_qposadr, _ints(kin.joint_qposadr), kin.imu_site_id,
+            int(kin.imu_on_root), kin._root_from_imu_conj, _ints(kin.foot_site_ids),
+            _ints(kin.foot_body_ids), _c(kin.foot_pos_in_body), _c(kin.foot_rot_in_body),
+            kin.root_body,
+        )  # fmt: skip
+        dy = est.dynamics
+        if dy is not None:
+            dd = dy.data
+            dt = L.Dyn(
+                dy.model._address, dd._address, dd.qpos, dd.qvel, dd.qacc, dd.qfrc_inverse,
+                dd.xmat, dd.xpos, dd.site_xpos, dd.site_xmat, dd.subtree_com,
+                kin.root_qposadr, kin.root_dofadr, _ints(kin.joint_qposadr),
+                _ints(kin.joint_dofadr), _c(dy._r_root_imu), _c(kin.imu_pos_in_root),
+                dy._qdd.cutoff_hz, dy._alpha.cutoff_hz, _f(3, dy.model.nv),
+                _f(3, dy.model.nv), _f(6),
+            )  # fmt: skip
+        else:  # never read (has_dyn = 0); same types as a real one
+            dt = L.Dyn(0, 0, _f(1), _f(1), _f(1), _f(1), _f(1, 9), _f(1, 3), _f(1, 3),
+                       _f(1, 9), _f(1, 3), 0, 0, _i(1), _i(1), _f(3, 3), _f(3), 0.0, 0.0,
+                       _f(3, 1), _f(3, 1), _f(6))  # fmt: skip
+        er = est.effort_rows
+        if er is not None:
+            legs = er.leg_dofs
+            ld = -np.ones((2, max(1, max(len(x) for x in legs))), dtype=np.int64)
+            for i, x in enumerate(legs):
+                ld[i, : len(x)] = x
+            pr = er._prior
+            et = L.Effort(
+                er.nv, _c(er.row_scale), _ints(er.joint_dofs), er.g, er.b,
+                _ints([p[0] for p in pr]), _ints([p[1] for p in pr]),
+                np.array([p[2] for p in pr], dtype=np.float64), ld,
+                _ints([len(x) for x in legs]), _f(2, 3), _f(2, 3, 3), _f(3, er.nv),
+                _f(3, er.nv),
+            )  # fmt: skip
+        else:
+            et = L.Effort(1, _f(1), _i(1), _f(2, 1, 6), _f(1), _i(2), _i(2), _f(2), _i(2, 1),
+                          _i(2), _f(2, 3), _f(2, 3, 3), _f(3, 1), _f(3, 1))  # fmt: skip
+        st = self._state
+        groups = (
+            self._cfg, kt, dt, st["dyn"], et, L.Contact(*self._contact_const, st["contact"]),
+            L.QP1(*self._qp1), L.QP2(*self._qp2), self._hull, st["state"],
+        )  # fmt: skip
+        self._groups = groups  # keeps every array of the table alive
+        self._table, self._ftab = L.pack(groups)
+        self._flags = np.zeros(3, dtype=np.int64)
+        self._wf, self._wi = _out_widths(self.n, self.m1, self.m2)
+
+    def __getstate__(self) -> dict:
+        s = self.__dict__.copy()
+        for k in ("_groups", "_table", "_ftab"):
+            s.pop(k, None)
+        return s
+
+    def __setstate__(self, s: dict) -> None:
+        self.__dict__.update(s)
+        self._bind()
+
+    def reset(self) -> None:
+        """Forget all filter state and the last estimate."""
+        st = self._state
+        s = st["state"]
+        for a in s:
+            a[...] = 0
+        s.feet_rot[:] = np.eye(3)
+        s.pattern[:] = -1
+        s.sc[0] = 1.0  # quaternion (1, 0, 0, 0)
+        s.sc[8] = self.est.kalman.p0
+        s.sc[9] = s.sc[10] = 1.0  # differentiation and contact histories empty
+        for a in st["dyn"]:
+            a[:] = 0.0
+        st["contact"][:] = 0
+
+    # ------------------------------------------------------------------ running
+    def update_arrays(
+        self, accelerometer, gyro, joint_pos, contact, dt_s, joint_vel=None,
+        orientation=None, joint_effort=None,
+    ) -> EstimateBatch:  # fmt: skip
+        """Estimate k samples in one compiled call (see
+        ``ContactForceEstimator.update_arrays`` for the arguments)."""
+        t0 = time.perf_counter()
+        nj = self.est.n_joints
+        acc = _rows("accelerometer", accelerometer, 3)
+        k = acc.shape[0]
+        gyr = _rows("gyro", gyro, 3, k)
+        jp = _rows("joint_pos", joint_pos, nj, k)
+        flags = self._flags
+        flags[0], flags[1], flags[2] = joint_vel is not None, joint_effort is not None, (
+            orientation is not None)  # fmt: skip
+        jv = _rows("joint_vel", joint_vel, nj, k) if flags[0] else jp
+        eff = _rows("joint_effort", joint_effort, nj, k) if flags[1] else jp
+        ori = _rows("orientation", orientation, 4, k) if flags[2] else acc
+        con = np.asarray(contact)
+        if con.shape != (k, 2):
+            raise ShapeError("contact", (k, 2), con.shape)
+        con = con.astype(np.int64)
+        dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt_s, dtype=np.float64), (k,)))
+        if (dt <= 0).any():
+            raise ValueError(f"dt_s must be > 0 s, got {dt[dt <= 0][0]}")
+        out_f, out_i = np.empty(k * self._wf), np.empty(k * self._wi, dtype=np.int64)
+        _run()(self._table, self._ftab, acc, gyr, jp, jv, eff, ori, con, dt, flags, out_f,
+               out_i, self.m1, self.m2)  # fmt: skip
+        batch = EstimateBatch(self, out_f, out_i, k, (time.perf_counter() - t0) * 1e6)
+        if batch.failures:
+            for i in np.flatnonzero(batch.code >= 5).tolist():
+                if batch.code[i] in (5, 6):
+                    warnings.warn(f"estimator: {batch.reason(i)}; holding the previous estimate",
+                                  EstimatorWarning, stacklevel=3)  # fmt: skip
+        return batch
+
+    def update(self, sample) -> Estimate:
+        """One `Sample` through the compiled core; the same `Estimate` as the reference."""
+        b = self.update_arrays(
+            sample.accelerometer[None], sample.gyro[None], sample.joint_pos[None],
+            sample.contact[None], sample.dt_s,
+            None if sample.joint_vel is None else sample.joint_vel[None],
+            None if sample.orientation is None else sample.orientation[None],
+            None if sample.joint_effort is None else sample.joint_effort[None],
+        )  # fmt: skip
+        return b.estimate(0)
+
+
+def _ints(x) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(x, dtype=np.int64).reshape(-1))
+
+
+def _c(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
+def _rows(name: str, value, width: int, k: int | None = None) -> np.ndarray:
+    """``value`` as a C-contiguous float (k, width) array, else ShapeError naming it."""
+    a = np.asarray(value, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != width or (k is not None and a.shape[0] != k):
+        raise ShapeError(name, ("k" if k is None else k, width), a.shape)
+    return a if a.flags.c_contiguous else np.ascontiguousarray(a)
+
+
+def _out_widths(n: int, m1: int, m2: int) -> tuple[int, int]:
+    from .core_step import out_widths
+
+    return out_widths(n, m1, m2)
+
+
+def _run():
+    from .core_step import run
+
+    return run

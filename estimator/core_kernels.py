@@ -1,0 +1,375 @@
+"""Compiled (numba) per-sample kernels of the estimator's stages.
+
+Each function here is the compiled twin of one stage of the Python reference, line
+for line: `mahony` of ``orientation.MahonyFilter.update``, `forward_kinematics` of
+``kinematics.MujocoKinematics.forward``, `dynamics_target` of
+``dynamics.InverseDynamicsWrench.target``, `effort_rows` and `leg_wrenches` of
+``effort.EffortRows``, `contact_flags` of ``contact.ContactEstimator``. They work on
+plain arrays (the parameter and state tuples built by ``compiled.py``) and call
+MuJoCo's C functions on the Python objects' ``MjData`` (``native.py``), so the
+reference objects' ``MjData`` hold the same kinematics after a compiled sample.
+Legs are chains of any length: every DoF list is an index array.
+
+Scalars of the filters' state live in one float array ``sc`` (indices below).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .native import (
+    mj_comPos, mj_comVel, mj_inverse, mj_jac, mj_jacSite, mj_kinematics,
+    mj_objectAcceleration, mj_rnePostConstraint, mju_mat2Quat, mju_mulQuat, mju_negQuat,
+)  # fmt: skip
+
+# indices into the scalar state array
+SC_Q = 0  # 4: Mahony quaternion
+SC_BIAS = 4  # 3: Mahony gyro bias
+SC_INIT = 7  # Mahony initialised
+SC_KAL_P = 8  # Kalman variance
+SC_DYN_FRESH = 9  # differentiation history empty
+SC_CON_FRESH = 10  # contact estimator not started
+N_SC = 11
+_OBJ_SITE = 6  # mjOBJ_SITE
+
+
+@njit(cache=True)
+def mahony(sc, kp, ki, g_norm, gate, gyro, accel, dt, quat):
+    """Mahony filter step on ``sc``; writes ``quat`` (4,) world <- IMU."""
+    ax, ay, az = accel[0], accel[1], accel[2]
+    an = math.sqrt(ax * ax + ay * ay + az * az)
+    if sc[SC_INIT] == 0.0:
+        sc[SC_INIT] = 1.0
+        _tilt(ax, ay, az, an, sc)
+        for j in range(4):
+            quat[j] = sc[SC_Q + j]
+        return
+    w, x, y, z = sc[0], sc[1], sc[2], sc[3]
+    gx, gy, gz = gyro[0], gyro[1], gyro[2]
+    if an > 0 and abs(an / g_norm - 1.0) < gate:
+        ax, ay, az = ax / an, ay / an, az / an
+        vx = 2 * (x * z - w * y)
+        vy = 2 * (y * z + w * x)
+        vz = 1 - 2 * (x * x + y * y)
+        ex, ey, ez = ay * vz - az * vy, az * vx - ax * vz, ax * vy - ay * vx
+        sc[4] += ki * ex * dt
+        sc[5] += ki * ey * dt
+        sc[6] += ki * ez * dt
+        gx += kp * ex + sc[4]
+        gy += kp * ey + sc[5]
+        gz += kp * ez + sc[6]
+    else:
+        gx, gy, gz = gx + sc[4], gy + sc[5], gz + sc[6]
+    th = math.sqrt(gx * gx + gy * gy + gz * gz) * dt
+    if th > 1e-12:
+        s = math.sin(th / 2) / (th / dt)
+        c = math.cos(th / 2)
+        dx, dy, dz = gx * s, gy * s, gz * s
+    else:
+        c, dx, dy, dz = 1.0, 0.5 * gx * dt, 0.5 * gy * dt, 0.5 * gz * dt
+    qw = w * c - x * dx - y * dy - z * dz
+    qx = w * dx + x * c + y * dz - z * dy
+    qy = w * dy - x * dz + y * c + z * dx
+    qz = w * dz + x * dy - y * dx + z * c
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    sc[0], sc[1], sc[2], sc[3] = qw / n, qx / n, qy / n, qz / n
+    for j in range(4):
+        quat[j] = sc[j]
+
+
+@njit(cache=True)
+def _tilt(ax, ay, az, an, sc):
+    sc[0], sc[1], sc[2], sc[3] = 1.0, 0.0, 0.0, 0.0
+    if an <= 0:
+        return
+    ux, uy, uz = ax / an, ay / an, az / an
+    kx, ky = uy, -ux
+    s = math.sqrt(kx * kx + ky * ky)
+    if s < 1e-12:
+        if uz <= 0:
+            sc[0], sc[1] = 0.0, 1.0
+        return
+    ang = math.atan2(s, uz)
+    h = math.sin(ang / 2) / s
+    sc[0], sc[1], sc[2], sc[3] = math.cos(ang / 2), kx * h, ky * h, 0.0
+
+
+@njit(cache=True)
+def lowpass(y, x, cutoff, dt):
+    """``y += a (x - y)``, ``a = 1 - exp(-2 pi f_c dt)`` (``y = x`` for f_c <= 0)."""
+    if cutoff <= 0:
+        y[:] = x
+    else:
+        a = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
+        for j in range(y.shape[0]):
+            y[j] += a * (x[j] - y[j])
+
+
+@njit(cache=True)
+def root_quat(k, imu_quat, joint_pos, out):
+    """World <- root quaternion from the IMU's (kinematics of the IMU chain if needed)."""
+    if k.imu_on_root:
+        mju_mulQuat(out.ctypes.data, imu_quat.ctypes.data, k.root_from_imu_conj.ctypes.data)
+        return
+    a = k.root_qposadr
+    k.qpos[a + 3], k.qpos[a + 4], k.qpos[a + 5], k.qpos[a + 6] = 1.0, 0.0, 0.0, 0.0
+    for j in range(joint_pos.shape[0]):
+        k.qpos[k.joint_qposadr[j]] = joint_pos[j]
+    mj_kinematics(k.m, k.d)
+    rel = np.empty(4)
+    mju_mat2Quat(rel.ctypes.data, k.site_xmat[k.imu_site].ctypes.data)
+    mju_negQuat(rel.ctypes.data, rel.ctypes.data)
+    mju_mulQuat(out.ctypes.data, imu_quat.ctypes.data, rel.ctypes.data)
+
+
+@njit(cache=True)
+def foot_frames(xpos, xmat, site_xpos, site_xmat, k, pos, rot):
+    """Foot-frame origins ``pos`` (2,3) and rotations ``rot`` (2,3,3) of an MjData."""
+    for i in range(2):
+        s = k.foot_site_ids[i]
+        if s >= 0:
+            for r in range(3):
+                pos[i, r] = site_xpos[s, r]
+                for c in range(3):
+                    rot[i, r, c] = site_xmat[s, 3 * r + c]
+        else:
+            b = k.foot_body_ids[i]
+            for r in range(3):
+                acc = xpos[b, r]
+                for c in range(3):
+                    acc += xmat[b, 3 * r + c] * k.foot_pos_in_body[i, c]
+                pos[i, r] = acc
+                for c in range(3):
+                    v = 0.0
+                    for j in range(3):
+                        v += xmat[b, 3 * r + j] * k.foot_rot_in_body[i, j, c]
+                    rot[i, r, c] = v
+
+
+@njit(cache=True)
+def forward_kinematics(k, imu_quat, joint_pos, root_q, feet_pos_rel_com, feet_rot):
+    """Foot poses relative to the CoM (world axes); ``root_q`` (4,) receives the root
+    quaternion."""
+    root_quat(k, imu_quat, joint_pos, root_q)
+    a = k.root_qposadr
+    for j in range(4):
+        k.qpos[a + 3 + j] = root_q[j]
+    for j in range(joint_pos.shape[0]):
+        k.qpos[k.joint_qposadr[j]] = joint_pos[j]
+    mj_kinematics(k.m, k.d)
+    mj_comPos(k.m, k.d)
+    foot_frames(k.xpos, k.xmat, k.site_xpos, k.site_xmat, k, feet_pos_rel_com, feet_rot)
+    for i in range(2):
+        for r in range(3):
+            feet_pos_rel_com[i, r] -= k.subtree_com[k.root_body, r]
+
+
+@njit(cache=True)
+def _free_joint_wrench(qfrc, v, r_root, com, out):
+    fx, fy, fz = qfrc[v], qfrc[v + 1], qfrc[v + 2]
+    m = np.zeros(3)
+    for r in range(3):
+        m[r] = r_root[r, 0] * qfrc[v + 3] + r_root[r, 1] * qfrc[v + 4] + r_root[r, 2] * qfrc[v + 5]
+    cx, cy, cz = com[0], com[1], com[2]
+    out[0], out[1], out[2] = fx, fy, fz
+    out[3] = m[0] - (cy * fz - cz * fy)
+    out[4] = m[1] - (cz * fx - cx * fz)
+    out[5] = m[2] - (cx * fy - cy * fx)
+
+
+@njit(cache=True)
+def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, joint_vel,
+                    has_vel, dt, gravity, out):  # fmt: skip
+    """Inverse-dynamics ground wrench ``out`` (6,) (force world, moment about the CoM);
+    ``root_q``: this sample's world <- root quaternion (from `forward_kinematics`)."""
+    n = joint_pos.shape[0]
+    qd = np.empty(n)
+    fresh = sc[SC_DYN_FRESH] != 0.0
+    for j in range(n):
+        if has_vel:
+            qd[j] = joint_vel[j]
+        elif fresh:
+            qd[j] = 0.0
+        else:
+            qd[j] = (joint_pos[j] - st.prev_q[j]) / dt
+    v = dy.root_dofadr
+    w_body = np.zeros(3)
+    if k.imu_on_root:
+        w_body[:] = dy.r_root_imu @ gyro
+    else:  # pose of the sample into the dynamics' MjData, then the IMU chain's share
+        a = dy.root_qposadr
+        for j in range(4):
+            dy.qpos[a + 3 + j] = root_q[j]
+        for j in range(n):
+            dy.qpos[dy.joint_qposadr[j]] = joint_pos[j]
+        mj_kinematics(dy.m, dy.d)
+        mj_comPos(dy.m, dy.d)
+        mj_jacSite(dy.m, dy.d, dy.jacp.ctypes.data, dy.jacr.ctypes.data, k.imu_site)
+        w_world = imu_rot @ gyro
+        for r in range(3):
+            for j in range(n):
+                w_world[r] -= dy.jacr[r, dy.joint_dofadr[j]] * qd[j]
+        xm = dy.xmat[k.root_body]
+        for c in range(3):
+            w_body[c] = xm[c] * w_world[0] + xm[3 + c] * w_world[1] + xm[6 + c] * w_world[2]
+    if fresh:
+        sc[SC_DYN_FRESH] = 0.0
+    else:
+        lowpass(st.qdd, (qd - st.prev_qd) / dt, dy.qdd_cutoff, dt)
+        lowpass(st.alpha, (w_body - st.prev_w) / dt, dy.alpha_cutoff, dt)
+    st.prev_q[:] = joint_pos
+    st.prev_qd[:] = qd
+    st.prev_w[:] = w_body
+    qvel, qacc, jd = dy.qvel, dy.qacc, dy.joint_dofadr
+    if not k.imu_on_root:
+        for j in range(3):
+            qvel[v + j] = 0.0
+            qvel[v + 3 + j] = w_body[j]
+            qacc[v + j] = 0.0
+            qacc[v + 3 + j] = st.alpha[j]
+        for j in range(n):
+            qvel[jd[j]] = qd[j]
+            qacc[jd[j]] = st.qdd[j]
+        mj_comVel(dy.m, dy.d)
+        mj_rnePostConstraint(dy.m, dy.d)
+        mj_objectAcceleration(dy.m, dy.d, _OBJ_SITE, k.imu_site, dy.acc6.ctypes.data, 0)
+        ia = imu_rot @ accel
+        for j in range(3):
+            qacc[v + j] = ia[j] - dy.acc6[3 + j]
+        mj_inverse(dy.m, dy.d)
+        r_root = dy.xmat[k.root_body].reshape(3, 3)
+        _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out)
+        return
+    a = dy.root_qposadr
+    for j in range(4):  # root_q = imu_quat * conj(root <- IMU), as the reference
+        dy.qpos[a + 3 + j] = root_q[j]
+    for j in range(n):
+        dy.qpos[dy.joint_qposadr[j]] = joint_pos[j]
+    for j in range(3):
+        qvel[v + 3 + j] = w_body[j]
+    for j in range(n):
+        qvel[jd[j]] = qd[j]
+    r_root = imu_rot @ dy.r_root_imu.T
+    wx, wy, wz = r_root @ w_body
+    ax, ay, az = r_root @ st.alpha
+    rx, ry, rz = r_root @ dy.imu_pos_in_root
+    ux, uy, uz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx
+    gx, gy, gz = imu_rot @ accel + gravity
+    qacc[v] = gx - (ay * rz - az * ry) - (wy * uz - wz * uy)
+    qacc[v + 1] = gy - (az * rx - ax * rz) - (wz * ux - wx * uz)
+    qacc[v + 2] = gz - (ax * ry - ay * rx) - (wx * uy - wy * ux)
+    for j in range(3):
+        qacc[v + 3 + j] = st.alpha[j]
+    for j in range(n):
+        qacc[jd[j]] = st.qdd[j]
+    mj_inverse(dy.m, dy.d)
+    _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out)
+
+
+@njit(cache=True)
+def effort_rows(e, dy, k, effort, g, b):
+    """Weighted rows ``g`` (2, m, 6), ``b`` (m,) of ``effort.EffortRows.build``."""
+    nv = e.nv
+    foot_frames(dy.xpos, dy.xmat, dy.site_xpos, dy.site_xmat, k, e.feet_pos, e.feet_rot)
+    for i in range(2):
+        s = k.foot_site_ids[i]
+        if s >= 0:
+            mj_jacSite(dy.m, dy.d, e.jacp.ctypes.data, e.jacr.ctypes.data, s)
+        else:
+            mj_jac(dy.m, dy.d, e.jacp.ctypes.data, e.jacr.ctypes.data,
+                   e.feet_pos[i].ctypes.data, k.foot_body_ids[i])  # fmt: skip
+        for d in range(nv):
+            sd = e.row_scale[d]
+            for c in range(3):
+                vp, vr = 0.0, 0.0
+                for r in range(3):
+                    vp += e.jacp[r, d] * e.feet_rot[i, r, c]
+                    vr += e.jacr[r, d] * e.feet_rot[i, r, c]
+                g[i, d, c] = vp * sd
+                g[i, d, 3 + c] = vr * sd
+    for d in range(nv):
+        b[d] = dy.qfrc[d]
+    for j in range(e.joint_dofs.shape[0]):
+        b[e.joint_dofs[j]] -= effort[j]
+    for d in range(nv):
+        b[d] *= e.row_scale[d]
+    for i in range(2):
+        kk = e.prior_k[i]
+        if kk:
+            nl = e.leg_n[i]
+            a = np.empty((nl, 6))
+            for r in range(nl):
+                a[r] = g[i, e.leg_dofs[i, r]]
+            vt = np.linalg.svd(a)[2]
+            r0 = e.prior_r0[i]
+            for r in range(kk):
+                for c in range(6):
+                    g[i, r0 + r, c] = e.prior_scale[i] * vt[6 - kk + r, c]
+
+
+@njit(cache=True)
+def leg_wrenches(e, g, b, out):
+    """(2, 6) foot-frame wrench each leg's own joint rows imply (``leg_wrenches``)."""
+    for i in range(2):
+        nl = e.leg_n[i]
+        a = np.empty((nl, 6))
+        rhs = np.empty(nl)
+        for r in range(nl):
+            a[r] = g[i, e.leg_dofs[i, r]]
+            rhs[r] = b[e.leg_dofs[i, r]]
+        done = False
+        if nl == 6:
+            try:
+                out[i] = np.linalg.solve(a, rhs)
+                done = True
+            except Exception:  # noqa: BLE001 - a stretched (singular) leg
+                done = False
+        if not done:
+            out[i] = np.linalg.lstsq(a, rhs, rcond=1e-9)[0]
+
+
+@njit(cache=True)
+def contact_flags(c, sc, leg_fz, has_fz, feet_pos, feet_rot, planned, out):
+    """Contact flags ``out`` (2,) of ``contact.ContactEstimator`` (state in ``c.state``)."""
+    z = np.empty(2)
+    for i in range(2):
+        best = np.inf
+        for j in range(c.points.shape[1]):
+            zz = feet_pos[i, 2] + (c.points[i, j, 0] * feet_rot[i, 2, 0]
+                                   + c.points[i, j, 1] * feet_rot[i, 2, 1])  # fmt: skip
+            best = min(best, zz)
+        z[i] = best
+    h0, h1 = z[0] - z[1], z[1] - z[0]
+    heights = (h0, h1)
+    th, s = c.th, c.state
+    if sc[SC_CON_FRESH] != 0.0:
+        s[0], s[1] = planned[0], planned[1]
+        sc[SC_CON_FRESH] = 0.0
+    for i in range(2):
+        high = heights[i] > th[4]
+        if not has_fz:
+            if high:
+                s[i] = False
+            elif heights[i] < th[5]:
+                s[i] = True
+            else:
+                s[i] = s[i] if heights[1 - i] > th[5] else planned[i]
+            continue
+        if planned[i]:
+            on, off = th[0], th[1]
+        else:
+            on, off = th[2], th[3]
+        if high or leg_fz[i] < off:
+            s[i] = False
+        elif leg_fz[i] > on:
+            s[i] = True
+    if not (s[0] or s[1]):
+        if has_fz:
+            i = 0 if leg_fz[0] >= leg_fz[1] else 1
+        else:
+            i = 0 if heights[0] <= heights[1] else 1
+        s[i] = True
+    out[0], out[1] = s[0], s[1]

@@ -1,0 +1,202 @@
+"""How the compiled core's parameters and state reach compiled code in one argument.
+
+Passing ~140 arrays to a numba function costs ~20 us per call in argument unboxing
+alone (measured here), more than the whole compiled sample. So every array the core
+keeps (parameters, filter state, the ``MjData`` buffers of the reference objects) is
+described once in a *table*: an (N, 5) int64 array of rows ``[address, kind, s0, s1,
+s2]`` (scalars: ``s0`` holds an int, or the index of a float in ``ftab``). Compiled code
+rebuilds the named tuples below from the table, field by field in declaration order
+(`unpack`); each row's kind is checked, so a packing mistake raises instead of
+reading the wrong memory. The Python objects owning the arrays must stay alive as long
+as the table is used (``compiled.CompiledCore`` keeps them).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+from numba import carray, njit, types
+from numba.extending import intrinsic
+
+Cfg = namedtuple("Cfg", [
+    "dyn_mode", "contact_est", "orient_src", "has_dyn", "has_effort", "n", "qp2_exact",
+    "project", "fast_path", "paper_cop_sign", "mass", "kp", "ki", "g_norm", "gate",
+    "linear_factor", "qp1_weight", "share_weight", "min_force", "kal_q", "kal_r", "gravity",
+])  # fmt: skip
+Kin = namedtuple("Kin", [
+    "m", "d", "qpos", "xpos", "xmat", "site_xpos", "site_xmat", "subtree_com",
+    "root_qposadr", "joint_qposadr", "imu_site", "imu_on_root", "root_from_imu_conj",
+    "foot_site_ids", "foot_body_ids", "foot_pos_in_body", "foot_rot_in_body", "root_body",
+])  # fmt: skip
+Dyn = namedtuple("Dyn", [
+    "m", "d", "qpos", "qvel", "qacc", "qfrc", "xmat", "xpos", "site_xpos", "site_xmat",
+    "subtree_com", "root_qposadr", "root_dofadr", "joint_qposadr", "joint_dofadr",
+    "r_root_imu", "imu_pos_in_root", "qdd_cutoff", "alpha_cutoff", "jacp", "jacr", "acc6",
+])  # fmt: skip
+DynState = namedtuple("DynState", ["prev_q", "prev_qd", "prev_w", "qdd", "alpha"])
+Effort = namedtuple("Effort", [
+    "nv", "row_scale", "joint_dofs", "g", "b", "prior_r0", "prior_k", "prior_scale",
+    "leg_dofs", "leg_n", "feet_pos", "feet_rot", "jacp", "jacr",
+])  # fmt: skip
+Contact = namedtuple("Contact", ["points", "th", "state"])
+QP1 = namedtuple("QP1", [
+    "nfeet", "feet", "m", "a", "lower", "upper", "sense", "p", "q", "x", "lam", "ws", "c",
+    "ce", "buf",
+])  # fmt: skip
+QP2 = namedtuple("QP2", [
+    "nv", "m", "p", "a", "lower", "upper", "sense", "ct", "scale", "lin", "rlen", "lo", "up",
+    "rhs", "q", "x", "lam", "ws", "buf",
+])  # fmt: skip
+Hull = namedtuple("Hull", ["k", "normals", "offsets", "verts"])
+State = namedtuple("State", [
+    "sc", "kal_x", "corners", "smoothed", "wrench", "cop", "contact", "target", "feet_rot",
+    "act1", "act2", "pattern",
+])  # fmt: skip
+GROUPS = (Cfg, Kin, Dyn, DynState, Effort, Contact, QP1, QP2, Hull, State)
+
+K_INT, K_FLOAT, K_F1, K_F2, K_F3, K_I1, K_I2, K_J1, K_J2 = range(9)  # J: int32
+_KINDS = {
+    (np.dtype(np.float64), 1): K_F1, (np.dtype(np.float64), 2): K_F2,
+    (np.dtype(np.float64), 3): K_F3, (np.dtype(np.int64), 1): K_I1,
+    (np.dtype(np.int64), 2): K_I2, (np.dtype(np.int32), 1): K_J1,
+    (np.dtype(np.int32), 2): K_J2,
+}  # fmt: skip
+
+
+def pack(groups: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The (table, ftab) of ``groups`` (one instance of each of `GROUPS`, in order)."""
+    rows, floats = [], []
+    for group, cls in zip(groups, GROUPS, strict=True):
+        if type(group) is not cls:
+            raise TypeError(f"expected a {cls.__name__}, got {type(group).__name__}")
+        for name, v in zip(group._fields, group, strict=True):
+            if isinstance(v, np.ndarray):
+                kind = _KINDS.get((v.dtype, v.ndim))
+                if kind is None or not v.flags.c_contiguous:
+                    raise TypeError(f"{cls.__name__}.{name}: {v.dtype} {v.shape} not packable")
+                s = list(v.shape) + [0] * (3 - v.ndim)
+                rows.append([v.ctypes.data, kind, *s])
+            elif isinstance(v, (bool, int, np.integer)):
+                rows.append([0, K_INT, int(v), 0, 0])
+            else:
+                rows.append([0, K_FLOAT, len(floats), 0, 0])
+                floats.append(float(v))
+    return np.array(rows, dtype=np.int64), np.array(floats + [0.0], dtype=np.float64)
+
+
+def _ptr_intrinsic(dtype):
+    @intrinsic
+    def ptr(typingctx, addr):
+        sig = types.CPointer(dtype)(types.intp)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+        return sig, codegen
+
+    return ptr
+
+
+_fptr = _ptr_intrinsic(types.float64)
+_iptr = _ptr_intrinsic(types.int64)
+_jptr = _ptr_intrinsic(types.int32)
+
+
+@njit(cache=True)
+def _row(t, c, kind):
+    j = c[0]
+    if t[j, 1] != kind:
+        raise ValueError("compiled core: parameter table out of step with its layout")
+    c[0] = j + 1
+    return j
+
+
+@njit(cache=True)
+def _i(t, f, c):
+    return t[_row(t, c, K_INT), 2]
+
+
+@njit(cache=True)
+def _f(t, f, c):
+    return f[t[_row(t, c, K_FLOAT), 2]]
+
+
+@njit(cache=True)
+def _f1(t, f, c):
+    j = _row(t, c, K_F1)
+    return carray(_fptr(t[j, 0]), (t[j, 2],))
+
+
+@njit(cache=True)
+def _f2(t, f, c):
+    j = _row(t, c, K_F2)
+    return carray(_fptr(t[j, 0]), (t[j, 2], t[j, 3]))
+
+
+@njit(cache=True)
+def _f3(t, f, c):
+    j = _row(t, c, K_F3)
+    return carray(_fptr(t[j, 0]), (t[j, 2], t[j, 3], t[j, 4]))
+
+
+@njit(cache=True)
+def _i1(t, f, c):
+    j = _row(t, c, K_I1)
+    return carray(_iptr(t[j, 0]), (t[j, 2],))
+
+
+@njit(cache=True)
+def _i2(t, f, c):
+    j = _row(t, c, K_I2)
+    return carray(_iptr(t[j, 0]), (t[j, 2], t[j, 3]))
+
+
+@njit(cache=True)
+def _j1(t, f, c):
+    j = _row(t, c, K_J1)
+    return carray(_jptr(t[j, 0]), (t[j, 2],))
+
+
+@njit(cache=True)
+def _j2(t, f, c):
+    j = _row(t, c, K_J2)
+    return carray(_jptr(t[j, 0]), (t[j, 2], t[j, 3]))
+
+
+@njit(cache=True)
+def unpack(t, f):
+    """The groups of `GROUPS` rebuilt from a table (compiled code only)."""
+    c = np.zeros(1, dtype=np.int64)
+    cf = Cfg(_i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c),
+             _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _f(t, f, c), _f(t, f, c),
+             _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c),
+             _f(t, f, c), _f(t, f, c), _f(t, f, c), _f1(t, f, c))  # fmt: skip
+    k = Kin(_i(t, f, c), _i(t, f, c), _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
+            _f2(t, f, c), _f2(t, f, c), _i(t, f, c), _i1(t, f, c), _i(t, f, c), _i(t, f, c),
+            _f1(t, f, c), _i1(t, f, c), _i1(t, f, c), _f2(t, f, c), _f3(t, f, c),
+            _i(t, f, c))  # fmt: skip
+    dy = Dyn(_i(t, f, c), _i(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
+             _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
+             _f2(t, f, c), _i(t, f, c), _i(t, f, c), _i1(t, f, c), _i1(t, f, c),
+             _f2(t, f, c), _f1(t, f, c), _f(t, f, c), _f(t, f, c), _f2(t, f, c),
+             _f2(t, f, c), _f1(t, f, c))  # fmt: skip
+    dst = DynState(_f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c))
+    e = Effort(_i(t, f, c), _f1(t, f, c), _i1(t, f, c), _f3(t, f, c), _f1(t, f, c),
+               _i1(t, f, c), _i1(t, f, c), _f1(t, f, c), _i2(t, f, c), _i1(t, f, c),
+               _f2(t, f, c), _f3(t, f, c), _f2(t, f, c), _f2(t, f, c))  # fmt: skip
+    con = Contact(_f3(t, f, c), _f1(t, f, c), _i1(t, f, c))
+    q1 = QP1(_i1(t, f, c), _i2(t, f, c), _i1(t, f, c), _f2(t, f, c), _f2(t, f, c),
+             _f2(t, f, c), _j2(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
+             _f1(t, f, c), _j1(t, f, c), _f2(t, f, c), _f2(t, f, c), _i1(t, f, c))  # fmt: skip
+    q2 = QP2(_i1(t, f, c), _i1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
+             _f2(t, f, c), _j2(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
+             _i1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
+             _f1(t, f, c), _f1(t, f, c), _j1(t, f, c), _i1(t, f, c))  # fmt: skip
+    h = Hull(_i1(t, f, c), _f3(t, f, c), _f2(t, f, c), _f3(t, f, c))
+    s = State(_f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f2(t, f, c),
+              _f1(t, f, c), _i1(t, f, c), _f1(t, f, c), _f3(t, f, c), _i1(t, f, c),
+              _i1(t, f, c), _i1(t, f, c))  # fmt: skip
+    if c[0] != t.shape[0]:
+        raise ValueError("compiled core: parameter table longer than its layout")
+    return cf, k, dy, dst, e, con, q1, q2, h, s

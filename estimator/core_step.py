@@ -1,0 +1,430 @@
+"""The compiled estimator sample: orientation -> wrench target -> kinematics -> (effort
+rows, contact estimation) -> QP 1 -> CoP -> QP 2 -> Kalman, over a batch of samples.
+
+The compiled twin of ``ContactForceEstimator.update`` (``pipeline.py``, the readable
+reference): the same stages in the same order, the same holds and failure rules, DAQP's
+C solver on both QPs (``native.daqp_solve``). Each problem's constant arrays (constraint
+rows, bounds, QP 2's Hessian and equality map) come from the reference builders
+(``qp.py``), packed per contact pattern by ``compiled.py``; only P, q and the
+equality right-hand sides are computed here.
+
+Reason codes written per sample (``compiled.REASONS`` holds the texts).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from .core_kernels import (
+    SC_KAL_P, contact_flags, dynamics_target, effort_rows, forward_kinematics, leg_wrenches,
+    mahony,
+)  # fmt: skip
+from .core_layout import unpack
+from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
+
+OK, NO_FOOT, R_UNLOADED, L_UNLOADED, NO_ORIENTATION, QP1_FAILED, QP2_FAILED = range(7)
+NON_FINITE, NO_EFFORT = 7, 8
+# fields a non-finite check names (``Sample.first_non_finite`` order); index in ``flag``
+FINITE_FIELDS = ("accelerometer", "gyro", "joint_pos", "joint_vel", "orientation", "dt_s")
+EQ = 5
+
+Inp = namedtuple("Inp", [
+    "accel", "gyro", "joint_pos", "joint_vel", "effort", "orient", "contact", "dt",
+    "has_vel", "has_eff", "has_ori",
+])  # fmt: skip
+Out = namedtuple("Out", [
+    "corners", "smoothed", "wrench", "cop", "target", "feet_rot", "solve_s", "contact",
+    "found", "code", "flag", "pattern", "act1", "act2",
+])  # fmt: skip
+
+
+def out_widths(n_corners: int, m1: int, m2: int) -> tuple[int, int]:
+    """Floats and ints per sample of the flat output buffers (see `outputs`)."""
+    return 4 * n_corners + 12 + 4 + 6 + 18 + 1, 2 + 1 + 1 + 1 + 2 + m1 + m2
+
+
+@njit(cache=True)
+def outputs(out_f, out_i, k, nc, m1, m2):
+    """Field views of the flat output buffers, each field one contiguous segment."""
+    sizes_f = (2 * nc, 2 * nc, 12, 4, 6, 18, 1)
+    a = np.zeros(8, dtype=np.int64)
+    for j in range(7):
+        a[j + 1] = a[j] + k * sizes_f[j]
+    sizes_i = (2, 1, 1, 1, 2, m1, m2)
+    b = np.zeros(8, dtype=np.int64)
+    for j in range(7):
+        b[j + 1] = b[j] + k * sizes_i[j]
+    return Out(
+        out_f[a[0] : a[1]].reshape(k, 2 * nc), out_f[a[1] : a[2]].reshape(k, 2 * nc),
+        out_f[a[2] : a[3]].reshape(k, 2, 6), out_f[a[3] : a[4]].reshape(k, 4),
+        out_f[a[4] : a[5]].reshape(k, 6), out_f[a[5] : a[6]].reshape(k, 2, 3, 3),
+        out_f[a[6] : a[7]], out_i[b[0] : b[1]].reshape(k, 2), out_i[b[1] : b[2]],
+        out_i[b[2] : b[3]], out_i[b[3] : b[4]], out_i[b[4] : b[5]].reshape(k, 2),
+        out_i[b[5] : b[6]].reshape(k, m1), out_i[b[6] : b[7]].reshape(k, m2),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _non_finite(inp, i):
+    """Index in `FINITE_FIELDS` of the first non-finite used field of sample ``i``, 6
+    for a sum that overflows, -1 if the sample is finite (``pipeline._finite``)."""
+    total = 0.0
+    for j in range(3):
+        total += inp.accel[i, j]
+    for j in range(3):
+        total += inp.gyro[i, j]
+    for j in range(inp.joint_pos.shape[1]):
+        total += inp.joint_pos[i, j]
+    total += inp.dt[i]
+    if inp.has_vel:
+        for j in range(inp.joint_vel.shape[1]):
+            total += inp.joint_vel[i, j]
+    if inp.has_ori:
+        for j in range(4):
+            total += inp.orient[i, j]
+    if math.isfinite(total):
+        return -1
+    fields = (inp.accel[i], inp.gyro[i], inp.joint_pos[i], inp.joint_vel[i], inp.orient[i])
+    used = (True, True, True, inp.has_vel, inp.has_ori)
+    for j in range(5):
+        if used[j]:
+            for v in fields[j]:
+                if not math.isfinite(v):
+                    return j
+    return 5 if not math.isfinite(inp.dt[i]) else 6
+
+
+@njit(cache=True)
+def _hold(s, o, i, code):
+    """Row ``i`` of the outputs: the last estimate, ``found=False``, reason ``code``."""
+    o.corners[i] = s.corners
+    o.smoothed[i] = s.smoothed
+    o.wrench[i] = s.wrench
+    o.cop[i] = s.cop
+    o.contact[i] = s.contact
+    o.target[i] = s.target
+    o.feet_rot[i] = s.feet_rot
+    o.act1[i] = s.act1
+    o.act2[i] = s.act2
+    o.pattern[i] = s.pattern
+    o.found[i] = 0
+    o.code[i] = code
+    o.solve_s[i] = 0.0
+
+
+@njit(cache=True)
+def _keep(s, o, i):
+    """Row ``i`` becomes the last estimate (what a later hold returns)."""
+    s.corners[:] = o.corners[i]
+    s.smoothed[:] = o.smoothed[i]
+    s.wrench[:] = o.wrench[i]
+    s.cop[:] = o.cop[i]
+    s.contact[:] = o.contact[i]
+    s.target[:] = o.target[i]
+    s.feet_rot[:] = o.feet_rot[i]
+    s.act1[:] = o.act1[i]
+    s.act2[:] = o.act2[i]
+    s.pattern[:] = o.pattern[i]
+
+
+@njit(cache=True)
+def _qp1_centroidal(cf, q1, p, fp, fr, target, contact):
+    """P and q of QP 1 (``FootWrenchQP.build``) for pattern ``p``; returns nv."""
+    nf = q1.nfeet[p]
+    nv = 6 * nf
+    c = q1.c
+    c[:, :] = 0.0
+    for k in range(nf):
+        i = q1.feet[p, k]
+        r = fr[i]
+        x, y, z = fp[i, 0], fp[i, 1], fp[i, 2]
+        o = 6 * k
+        for col in range(3):
+            c[0, o + col] = r[0, col]
+            c[1, o + col] = r[1, col]
+            c[2, o + col] = r[2, col]
+            c[3, o + col] = y * r[2, col] - z * r[1, col]
+            c[4, o + col] = z * r[0, col] - x * r[2, col]
+            c[5, o + col] = x * r[1, col] - y * r[0, col]
+            c[3, o + 3 + col] = r[0, col]
+            c[4, o + 3 + col] = r[1, col]
+            c[5, o + 3 + col] = r[2, col]
+    share = -1.0
+    if cf.share_weight > 0 and contact[0] and contact[1] and nf == 2:
+        rx, ry = fp[0, 0], fp[0, 1]
+        dx, dy = fp[1, 0] - rx, fp[1, 1] - ry
+        den = dx * dx + dy * dy
+        share = 0.5 if den < 1e-12 else min(max((-rx * dx - ry * dy) / den, 0.0), 1.0)
+    _normal_equations(cf, q1, c, 6, nv, target)
+    if share >= 0.0:
+        a = np.zeros(12)
+        for col in range(3):
+            a[col] = share * fr[0, 2, col]
+            a[6 + col] = -(1.0 - share) * fr[1, 2, col]
+        for r in range(12):
+            for col in range(12):
+                q1.p[r * 12 + col] += 2.0 * cf.share_weight * a[r] * a[col]
+    return nv
+
+
+@njit(cache=True)
+def _normal_equations(cf, q1, c, rows, nv, rhs):
+    """``P = 2 (C'C + w I)``, ``q = -lf C' rhs`` into ``q1.p`` (nv, nv) and ``q1.q``."""
+    for r in range(nv):
+        for col in range(nv):
+            acc = 0.0
+            for j in range(rows):
+                acc += c[j, r] * c[j, col]
+            if r == col:
+                acc += cf.qp1_weight
+            q1.p[r * nv + col] = 2.0 * acc
+        acc = 0.0
+        for j in range(rows):
+            acc += rhs[j] * c[j, r]
+        q1.q[r] = -cf.linear_factor * acc
+
+
+@njit(cache=True)
+def _qp1_effort(cf, q1, p, g, b):
+    """P and q of QP 1 from the effort rows (``FootWrenchQP.build_from_rows``)."""
+    nf = q1.nfeet[p]
+    nv = 6 * nf
+    rows = g.shape[1]
+    c = q1.ce
+    for k in range(nf):
+        i = q1.feet[p, k]
+        for j in range(rows):
+            for col in range(6):
+                c[j, 6 * k + col] = g[i, j, col]
+    _normal_equations(cf, q1, c, rows, nv, b)
+    return nv
+
+
+@njit(cache=True)
+def _project(h, i, x, y):
+    """``(x, y)`` moved onto foot ``i``'s contact hull if outside (``project_into_hull``)."""
+    k = h.k[i]
+    inside = True
+    for j in range(k):
+        if h.normals[i, j, 0] * x + h.normals[i, j, 1] * y > h.offsets[i, j]:
+            inside = False
+    if inside:
+        return x, y
+    bx, by, best = x, y, np.inf
+    for j in range(k):
+        ax_, ay_ = h.verts[i, j, 0], h.verts[i, j, 1]
+        jn = (j + 1) % k
+        ex, ey = h.verts[i, jn, 0] - ax_, h.verts[i, jn, 1] - ay_
+        t = min(1.0, max(0.0, ((x - ax_) * ex + (y - ay_) * ey) / (ex * ex + ey * ey)))
+        cx, cy = ax_ + t * ex, ay_ + t * ey
+        d = (x - cx) * (x - cx) + (y - cy) * (y - cy)
+        if d < best:
+            bx, by, best = cx, cy, d
+    return bx, by
+
+
+@njit(cache=True)
+def _qp2(cf, q2, h, s, o, i, wrench, cop, loaded0, loaded1):
+    """QP 2 (``CornerForceQP``) of the loaded feet into ``o.corners[i]``; returns the
+    DAQP exit flag (1 if the equality solution served) and the solve time [s]."""
+    n = cf.n
+    p = 2 if (loaded0 and loaded1) else (0 if loaded0 else 1)
+    nf = 2 if p == 2 else 1
+    nv, m = q2.nv[p], q2.m[p]
+    cp = np.empty(4)
+    cp[:] = cop
+    for ft in range(2):
+        if (ft == 0 and loaded0) or (ft == 1 and loaded1):
+            if cf.project:
+                cp[2 * ft], cp[2 * ft + 1] = _project(h, ft, cop[2 * ft], cop[2 * ft + 1])
+    lo, up, rhs, q = q2.lo, q2.up, q2.rhs, q2.q
+    lo[:m] = q2.lower[p, :m]
+    up[:m] = q2.upper[p, :m]
+    for k in range(nf):
+        ft = k if p == 2 else p
+        f = wrench[ft, 2]
+        if cf.qp2_exact:
+            rhs[3 * k], rhs[3 * k + 1], rhs[3 * k + 2] = f, f * cp[2 * ft], f * cp[2 * ft + 1]
+            for j in range(3):
+                lo[nv + 3 * k + j] = rhs[3 * k + j]
+                up[nv + 3 * k + j] = rhs[3 * k + j]
+        else:
+            rhs[2 * k] = f * cp[2 * ft] * q2.scale[p, 2 * k]
+            rhs[2 * k + 1] = f * cp[2 * ft + 1] * q2.scale[p, 2 * k + 1]
+            rhs[2 * nf + k] = f
+            lo[nv + k] = f
+            up[nv + k] = f
+    if cf.qp2_exact:
+        q[:nv] = 0.0
+    else:
+        for r in range(nv):
+            acc = 0.0
+            for j in range(2 * nf):
+                acc += q2.ct[p, r * 2 * nf + j] * rhs[j]
+            q[r] = -2.0 * acc
+    x = q2.x
+    rl = q2.rlen[p]
+    solve = not cf.fast_path
+    if cf.fast_path:
+        for r in range(nv):
+            acc = 0.0
+            for j in range(rl):
+                acc += q2.lin[p, r * rl + j] * rhs[j]
+            x[r] = acc
+            if acc < 0.0:
+                solve = True
+    flag, t = 1, 0.0
+    o.act2[i, :] = 0
+    if solve:
+        flag, t = daqp_solve(q2.buf, q2.p[p], q, q2.a[p], up, lo, q2.sense[p], q2.ws, x,
+                             q2.lam, nv, m, nv)  # fmt: skip
+        if flag <= 0:
+            return flag, t
+        for j in range(m):
+            o.act2[i, j] = q2.lam[j] != 0.0 and q2.sense[p, j] != EQ
+    o.pattern[i, 1] = p
+    if p == 2:
+        o.corners[i, : 2 * n] = x[: 2 * n]
+    else:
+        o.corners[i, n * p : n * p + n] = x[:n]
+    return flag, t
+
+
+@njit(cache=True)
+def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags,
+        out_f, out_i, m1, m2):  # fmt: skip
+    """Estimate every sample of the batch (leading axis: samples) into the flat output
+    buffers (`outputs`); the core's parameters and state come from the table ``t``."""
+    cf, k, dy, dst, e, con, q1, q2, h, s = unpack(t, ftab)
+    n_s = dt.shape[0]
+    inp = Inp(accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
+              flags[0] != 0, flags[1] != 0, flags[2] != 0)  # fmt: skip
+    o = outputs(out_f, out_i, n_s, cf.n, m1, m2)
+    quat = np.empty(4)
+    root_q = np.empty(4)
+    rot9 = np.empty(9)
+    id_target = np.zeros(6)
+    fp, fr = np.zeros((2, 3)), np.zeros((2, 3, 3))
+    leg = np.zeros((2, 6))
+    cflag = np.zeros(2, dtype=np.int64)
+    nc = cf.n
+    for i in range(n_s):
+        o.flag[i] = 0
+        bad = _non_finite(inp, i)
+        if bad >= 0:
+            _hold(s, o, i, NON_FINITE)
+            o.flag[i] = bad
+            continue
+        dt = inp.dt[i]
+        known = cf.orient_src == 1 or (cf.orient_src == 2 and inp.has_ori)
+        if known:
+            if not inp.has_ori:
+                _hold(s, o, i, NO_ORIENTATION)
+                continue
+            nrm = 0.0
+            for j in range(4):
+                nrm += inp.orient[i, j] * inp.orient[i, j]
+            nrm = math.sqrt(nrm)
+            if nrm < 1e-9:
+                _hold(s, o, i, NO_ORIENTATION)
+                continue
+            for j in range(4):
+                quat[j] = inp.orient[i, j] / nrm
+        else:
+            mahony(s.sc, cf.kp, cf.ki, cf.g_norm, cf.gate, inp.gyro[i], inp.accel[i], dt, quat)
+        if cf.dyn_mode == 2 and not inp.has_eff:
+            _hold(s, o, i, NO_EFFORT)
+            continue
+        jp = inp.joint_pos[i]
+        forward_kinematics(k, quat, jp, root_q, fp, fr)
+        if cf.has_dyn:
+            mju_quat2Mat(rot9.ctypes.data, quat.ctypes.data)
+            dynamics_target(dy, k, s.sc, dst, root_q, rot9.reshape(3, 3), inp.gyro[i],
+                            inp.accel[i], jp, inp.joint_vel[i], inp.has_vel, dt, cf.gravity,
+                            id_target)  # fmt: skip
+        tgt = o.target[i]
+        if cf.dyn_mode == 0:
+            mju_rotVecQuat(tgt.ctypes.data, inp.accel[i].ctypes.data, quat.ctypes.data)
+            for j in range(3):
+                tgt[j] *= cf.mass
+                tgt[3 + j] = 0.0
+        else:
+            tgt[:] = id_target
+        rows = cf.has_effort != 0 and inp.has_eff
+        if rows:
+            effort_rows(e, dy, k, inp.effort[i], e.g, e.b)
+        c0, c1 = inp.contact[i, 0], inp.contact[i, 1]
+        if cf.contact_est:
+            if rows:
+                leg_wrenches(e, e.g, e.b, leg)
+            lfz = np.array([leg[0, 2], leg[1, 2]])
+            contact_flags(con, s.sc, lfz, rows, fp, fr, inp.contact[i], cflag)
+            c0, c1 = cflag[0], cflag[1]
+        o.contact[i, 0], o.contact[i, 1] = c0, c1
+        o.feet_rot[i] = fr
+        wr, cop, cor = o.wrench[i], o.cop[i], o.corners[i]
+        wr[:, :] = 0.0
+        cop[:] = 0.0
+        cor[:] = 0.0
+        o.act1[i, :] = 0
+        o.act2[i, :] = 0
+        o.pattern[i, 0], o.pattern[i, 1] = -1, -1
+        code, solve_s = OK, 0.0
+        if not (c0 or c1):
+            code = NO_FOOT
+        else:
+            p = 2 if (c0 and c1) else (0 if c0 else 1)
+            if cf.dyn_mode == 2:
+                nv = _qp1_effort(cf, q1, p, e.g, e.b)
+            else:
+                nv = _qp1_centroidal(cf, q1, p, fp, fr, tgt, (c0, c1))
+            m = q1.m[p]
+            flag, t = daqp_solve(q1.buf, q1.p, q1.q, q1.a[p], q1.upper[p], q1.lower[p],
+                                 q1.sense[p], q1.ws, q1.x, q1.lam, nv, m, 0)  # fmt: skip
+            solve_s += t
+            if flag <= 0:
+                _hold(s, o, i, QP1_FAILED)
+                o.flag[i] = flag
+                continue
+            for j in range(m):
+                o.act1[i, j] = q1.lam[j] != 0.0 and q1.sense[p, j] != EQ
+            o.pattern[i, 0] = p
+            loaded = (False, False)
+            for kk in range(q1.nfeet[p]):
+                ft = q1.feet[p, kk]
+                if not (c0 if ft == 0 else c1):
+                    continue
+                for j in range(6):
+                    wr[ft, j] = q1.x[6 * kk + j]
+                fz = wr[ft, 2]
+                if abs(fz) <= cf.min_force:
+                    code = R_UNLOADED if ft == 0 else L_UNLOADED
+                    continue
+                if cf.paper_cop_sign:
+                    cop[2 * ft], cop[2 * ft + 1] = wr[ft, 4] / fz, -wr[ft, 3] / fz
+                else:
+                    cop[2 * ft], cop[2 * ft + 1] = -wr[ft, 4] / fz, wr[ft, 3] / fz
+                loaded = (True, loaded[1]) if ft == 0 else (loaded[0], True)
+            if loaded[0] or loaded[1]:
+                flag, t = _qp2(cf, q2, h, s, o, i, wr, cop, loaded[0], loaded[1])
+                solve_s += t
+                if flag <= 0:
+                    _hold(s, o, i, QP2_FAILED)
+                    o.flag[i] = flag
+                    continue
+        # Kalman smoother (``kalman.CornerKalman``): one variance for every corner
+        pm = s.sc[SC_KAL_P] + cf.kal_q
+        kg = pm / (pm + cf.kal_r)
+        for j in range(2 * nc):
+            s.kal_x[j] += kg * (cor[j] - s.kal_x[j])
+        s.sc[SC_KAL_P] = (1.0 - kg) * pm
+        o.smoothed[i] = s.kal_x
+        o.found[i] = 1
+        o.code[i] = code
+        o.flag[i] = 1
+        o.solve_s[i] = solve_s
+        _keep(s, o, i)
