@@ -1,9 +1,9 @@
 """`EstimateBatch`: the compiled core's estimates of k samples, as arrays.
 
 Field arrays have a leading sample axis (shapes, frames and units as the matching
-`Estimate` fields). What costs time and is seldom needed, world-frame wrenches and
-constraint names, is computed on request (`force_in_world`, `active_constraints`);
-`estimate` builds one `Estimate` (the single-sample API's result).
+`Estimate` fields). Constraint names, seldom needed and the costliest to produce, are
+built on request (`active_constraints`); `estimate` builds one `Estimate` (the
+single-sample API's result).
 """
 
 from __future__ import annotations
@@ -12,13 +12,29 @@ import numpy as np
 
 from .sample import Estimate
 
+_F_SIZES = ("corners", "smoothed", 12, 4, 6, 18, 12, 1)
+_I_SIZES = (2, 1, 1, 1, 2, "m1", "m2")
+
+
+def segments(k: int, n_corners: int, m1: int, m2: int) -> tuple[list[int], list[int]]:
+    """Offsets of the fields in the flat float and int output buffers of k samples
+    (the order of ``core_step.outputs``)."""
+    sub = {"corners": 2 * n_corners, "smoothed": 2 * n_corners, "m1": m1, "m2": m2}
+    f, i = [0], [0]
+    for s in _F_SIZES:
+        f.append(f[-1] + k * sub.get(s, s))
+    for s in _I_SIZES:
+        i.append(i[-1] + k * sub.get(s, s))
+    return f, i
+
 
 class EstimateBatch:
-    """Estimates of k samples (views into the core's flat output buffers).
+    """Estimates of k samples (views into one flat float and one flat int buffer).
 
     Attributes:
         corner_forces, corner_forces_smoothed: (k, 2n) [N].
         force_in_foot, moment_in_foot: (k, 2, 3) [N], [N*m], foot frames.
+        force_in_world, moment_in_world: (k, 2, 3) [N], [N*m], world axes.
         cop_in_foot: (k, 4) [m]. target_wrench: (k, 6) [N, N*m] world.
         feet_rot: (k, 2, 3, 3) world <- foot rotations of each sample.
         contact: (k, 2) bool flags used. found: (k,) bool.
@@ -32,66 +48,41 @@ class EstimateBatch:
         nc = 2 * core.n
         self._core = core
         self.k = k
-        sizes = (nc, nc, 12, 4, 6, 18, 1)
-        f = np.split(out_f, np.cumsum([k * s for s in sizes])[:-1])
-        self.corner_forces = f[0].reshape(k, nc)
-        self.corner_forces_smoothed = f[1].reshape(k, nc)
-        wrench = f[2].reshape(k, 2, 2, 3)
+        f, i = segments(k, core.n, core.m1, core.m2)
+        self.corner_forces = out_f[f[0] : f[1]].reshape(k, nc)
+        self.corner_forces_smoothed = out_f[f[1] : f[2]].reshape(k, nc)
+        wrench = out_f[f[2] : f[3]].reshape(k, 2, 2, 3)
         self.force_in_foot, self.moment_in_foot = wrench[:, :, 0], wrench[:, :, 1]
-        self.cop_in_foot = f[3].reshape(k, 4)
-        self.target_wrench = f[4].reshape(k, 6)
-        self.feet_rot = f[5].reshape(k, 2, 3, 3)
-        self.solve_time_us = f[6] * 1e6
-        isz = (2, 1, 1, 1, 2, core.m1, core.m2)
-        g = np.split(out_i, np.cumsum([k * s for s in isz])[:-1])
-        self.contact = g[0].reshape(k, 2).astype(bool)
-        self.found = g[1].astype(bool)
-        self.code, self._flag = g[2], g[3]
-        self._pattern = g[4].reshape(k, 2)
-        self._act1, self._act2 = g[5].reshape(k, core.m1), g[6].reshape(k, core.m2)
+        self.cop_in_foot = out_f[f[3] : f[4]].reshape(k, 4)
+        self.target_wrench = out_f[f[4] : f[5]].reshape(k, 6)
+        self.feet_rot = out_f[f[5] : f[6]].reshape(k, 2, 3, 3)
+        world = out_f[f[6] : f[7]].reshape(k, 2, 2, 3)
+        self.force_in_world, self.moment_in_world = world[:, 0], world[:, 1]
+        self.solve_time_us = out_f[f[7] : f[8]] * 1e6
+        self.contact = out_i[i[0] : i[1]].reshape(k, 2).astype(bool)
+        self.found = out_i[i[1] : i[2]].astype(bool)
+        self.code, self._flag = out_i[i[2] : i[3]], out_i[i[3] : i[4]]
+        self._pattern = out_i[i[4] : i[5]].reshape(k, 2)
+        self._act1 = out_i[i[5] : i[6]].reshape(k, core.m1)
+        self._act2 = out_i[i[6] : i[7]].reshape(k, core.m2)
         self.update_time_us = update_time_us
         self.failures = int(k - np.count_nonzero(self.found))
 
     def reason(self, i: int) -> str:
         """The ``reason`` text of sample ``i``."""
-        from .compiled import REASONS
-        from .core_step import FINITE_FIELDS, NON_FINITE, QP1_FAILED, QP2_FAILED
-
-        c = int(self.code[i])
-        if c == NON_FINITE:
-            j = int(self._flag[i])
-            bad = FINITE_FIELDS[j] if j < len(FINITE_FIELDS) else "values (sum overflows)"
-            return f"non-finite {bad} in sample"
-        if c in (QP1_FAILED, QP2_FAILED):
-            return f"QP {1 if c == QP1_FAILED else 2} failed: daqp exitflag {int(self._flag[i])}"
-        return REASONS[c]
-
-    def force_in_world(self) -> np.ndarray:
-        """(k, 2, 3) [N] ground reaction force on each foot, world axes."""
-        return np.einsum("kirc,kic->kir", self.feet_rot, self.force_in_foot)
-
-    def moment_in_world(self) -> np.ndarray:
-        """(k, 2, 3) [N*m] its moment about the foot-frame origin, world axes."""
-        return np.einsum("kirc,kic->kir", self.feet_rot, self.moment_in_foot)
+        return reason_text(int(self.code[i]), int(self._flag[i]))
 
     def active_constraints(self, i: int) -> tuple[str, ...]:
         """Names of the rows active at sample ``i``'s QP solutions (QP 1, then QP 2)."""
-        core, (p1, p2) = self._core, self._pattern[i].tolist()
-        out: list[str] = []
-        if p1 >= 0:
-            out += [core.names1[p1][j] for j in np.flatnonzero(self._act1[i]).tolist()]
-        if p2 >= 0:
-            out += [core.names2[p2][j] for j in np.flatnonzero(self._act2[i]).tolist()]
-        return tuple(out)
+        p1, p2 = self._pattern[i].tolist()
+        return active_names(self._core, p1, p2, self._act1[i], self._act2[i])
 
     def estimate(self, i: int) -> Estimate:
         """Sample ``i`` as an `Estimate` (fresh arrays)."""
-        w = self.feet_rot[i]
-        fw = np.matmul(w, self.force_in_foot[i][..., None])[..., 0]
-        mw = np.matmul(w, self.moment_in_foot[i][..., None])[..., 0]
         found = bool(self.found[i])
         return Estimate(
-            force_in_world=fw, moment_in_world=mw,
+            force_in_world=self.force_in_world[i].copy(),
+            moment_in_world=self.moment_in_world[i].copy(),
             force_in_foot=self.force_in_foot[i].copy(),
             moment_in_foot=self.moment_in_foot[i].copy(), cop_in_foot=self.cop_in_foot[i].copy(),
             corner_forces=self.corner_forces[i].copy(),
@@ -102,3 +93,35 @@ class EstimateBatch:
             solve_time_us=float(self.solve_time_us[i]) if found else 0.0,
             update_time_us=self.update_time_us,
         )  # fmt: skip
+
+
+def reason_text(code: int, flag: int) -> str:
+    """The ``reason`` of a sample from its code and flag (``core_step`` codes)."""
+    from .core_step import FINITE_FIELDS, NON_FINITE, QP1_FAILED, QP2_FAILED
+
+    if code == NON_FINITE:
+        bad = FINITE_FIELDS[flag] if flag < len(FINITE_FIELDS) else "values (sum overflows)"
+        return f"non-finite {bad} in sample"
+    if code in (QP1_FAILED, QP2_FAILED):
+        return f"QP {1 if code == QP1_FAILED else 2} failed: daqp exitflag {flag}"
+    return _REASONS[code]
+
+
+_REASONS = {
+    0: "ok", 1: "no foot in contact", 2: "right foot flagged in contact but unloaded",
+    3: "left foot flagged in contact but unloaded",
+    4: "no orientation in sample (orientation_source='known')",
+    8: "dynamics='effort-aware' needs joint_effort in the sample",
+}  # fmt: skip
+
+
+def active_names(core, p1: int, p2: int, act1, act2) -> tuple[str, ...]:
+    """Names of the flagged rows of QP 1 pattern ``p1`` and QP 2 pattern ``p2``."""
+    out: list[str] = []
+    if p1 >= 0:
+        names, a = core.names1[p1], act1.tolist()
+        out += [names[j] for j in range(len(names)) if a[j]]
+    if p2 >= 0:
+        names, a = core.names2[p2], act2.tolist()
+        out += [names[j] for j in range(len(names)) if a[j]]
+    return tuple(out)

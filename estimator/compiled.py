@@ -27,16 +27,10 @@ import warnings
 import numpy as np
 
 from . import core_layout as L
-from .batch import EstimateBatch
+from .batch import EstimateBatch, active_names, reason_text, segments
 from .errors import EstimatorWarning, ShapeError
 from .sample import Estimate
 
-REASONS = {
-    0: "ok", 1: "no foot in contact", 2: "right foot flagged in contact but unloaded",
-    3: "left foot flagged in contact but unloaded",
-    4: "no orientation in sample (orientation_source='known')",
-    8: "dynamics='effort-aware' needs joint_effort in the sample",
-}  # fmt: skip
 _PATTERNS1 = ((True, False), (False, True), (True, True))
 _PATTERNS2 = ((0,), (1,), (0, 1))
 
@@ -155,9 +149,20 @@ class CompiledCore:
         return dict(
             dyn=L.DynState(_f(nj), _f(nj), _f(3), _f(nj), _f(3)),
             contact=_i(2),
-            state=L.State(_f(16), _f(2 * n), _f(2 * n), _f(2 * n), _f(2, 6), _f(4), _i(2),
-                          _f(6), np.tile(np.eye(3), (2, 1, 1)), _i(self.m1), _i(self.m2),
-                          -np.ones(2, dtype=np.int64)),  # fmt: skip
+            state=L.State(
+                _f(16),
+                _f(2 * n),
+                _f(2 * n),
+                _f(2 * n),
+                _f(2, 6),
+                _f(4),
+                _i(2),
+                _f(6),
+                np.tile(np.eye(3), (2, 1, 1)),
+                _i(self.m1),
+                _i(self.m2),
+                -np.ones(2, dtype=np.int64),
+            ),  # fmt: skip
         )
 
     def _bind(self) -> None:
@@ -214,6 +219,8 @@ class CompiledCore:
         self._table, self._ftab = L.pack(groups)
         self._flags = np.zeros(3, dtype=np.int64)
         self._wf, self._wi = _out_widths(self.n, self.m1, self.m2)
+        self._con1, self._dt1 = np.zeros((1, 2), dtype=np.int64), np.zeros(1)
+        self._seg1 = segments(1, self.n, self.m1, self.m2)
 
     def __getstate__(self) -> dict:
         s = self.__dict__.copy()
@@ -278,15 +285,46 @@ class CompiledCore:
         return batch
 
     def update(self, sample) -> Estimate:
-        """One `Sample` through the compiled core; the same `Estimate` as the reference."""
-        b = self.update_arrays(
-            sample.accelerometer[None], sample.gyro[None], sample.joint_pos[None],
-            sample.contact[None], sample.dt_s,
-            None if sample.joint_vel is None else sample.joint_vel[None],
-            None if sample.orientation is None else sample.orientation[None],
-            None if sample.joint_effort is None else sample.joint_effort[None],
+        """One (validated) `Sample` through the compiled core; the `Estimate` the
+        reference gives, its arrays views of one fresh buffer."""
+        t0 = time.perf_counter()
+        nj = self.est.n_joints
+        flags = self._flags
+        jv, ori, eff = sample.joint_vel, sample.orientation, sample.joint_effort
+        flags[0], flags[1], flags[2] = jv is not None, eff is not None, ori is not None
+        jp = sample.joint_pos.reshape(1, nj)
+        acc = sample.accelerometer.reshape(1, 3)
+        self._con1[0] = sample.contact
+        self._dt1[0] = sample.dt_s
+        out_f, out_i = np.empty(self._wf), np.empty(self._wi, dtype=np.int64)
+        _run()(self._table, self._ftab, acc, sample.gyro.reshape(1, 3), jp,
+               jp if jv is None else jv.reshape(1, nj), jp if eff is None else eff.reshape(1, nj),
+               acc if ori is None else ori.reshape(1, 4), self._con1, self._dt1, flags, out_f,
+               out_i, self.m1, self.m2)  # fmt: skip
+        f, i = self._seg1
+        code, flag, p1, p2 = out_i[i[2] : i[5]].tolist()
+        found = out_i[i[1]] == 1
+        reason = _FAST_REASONS.get(code) or reason_text(code, flag)
+        if code in (5, 6):
+            warnings.warn(f"estimator: {reason}; holding the previous estimate",
+                          EstimatorWarning, stacklevel=3)  # fmt: skip
+        wr = out_f[f[2] : f[3]].reshape(2, 2, 3)
+        world = out_f[f[6] : f[7]].reshape(2, 2, 3)
+        n2 = 2 * self.n
+        return Estimate(
+            force_in_world=world[0], moment_in_world=world[1], force_in_foot=wr[:, 0],
+            moment_in_foot=wr[:, 1], cop_in_foot=out_f[f[3] : f[4]],
+            corner_forces=out_f[:n2], corner_forces_smoothed=out_f[n2 : 2 * n2],
+            contact=out_i[:2].astype(bool), target_wrench=out_f[f[4] : f[5]],
+            active_constraints=active_names(self, p1, p2, out_i[i[5] : i[6]],
+                                            out_i[i[6] : i[7]]),
+            found=found, reason=reason,
+            solve_time_us=float(out_f[f[7]]) * 1e6 if found else 0.0,
+            update_time_us=(time.perf_counter() - t0) * 1e6,
         )  # fmt: skip
-        return b.estimate(0)
+
+
+_FAST_REASONS = {0: "ok", 1: "no foot in contact"}
 
 
 def _ints(x) -> np.ndarray:

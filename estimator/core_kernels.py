@@ -21,9 +21,18 @@ import numpy as np
 from numba import njit
 
 from .native import (
-    mj_comPos, mj_comVel, mj_inverse, mj_jac, mj_jacSite, mj_kinematics,
-    mj_objectAcceleration, mj_rnePostConstraint, mju_mat2Quat, mju_mulQuat, mju_negQuat,
-)  # fmt: skip
+    mj_comPos,
+    mj_comVel,
+    mj_inverse,
+    mj_jac,
+    mj_jacSite,
+    mj_kinematics,
+    mj_objectAcceleration,
+    mj_rnePostConstraint,
+    mju_mat2Quat,
+    mju_mulQuat,
+    mju_negQuat,
+)
 
 # indices into the scalar state array
 SC_Q = 0  # 4: Mahony quaternion
@@ -366,10 +375,7 @@ def contact_flags(c, sc, leg_fz, has_fz, feet_pos, feet_rot, planned, out):
             s[i] = False
         elif leg_fz[i] > on:
             s[i] = True
-    if not (s[0] or s[1]):
-        if has_fz:
-            i = 0 if leg_fz[0] >= leg_fz[1] else 1
-        else:
-            i = 0 if heights[0] <= heights[1] else 1
-        s[i] = True
+    if not (s[0] or s[1]):  # walking: keep the more loaded (or lower) foot down
+        lower_first = leg_fz[0] >= leg_fz[1] if has_fz else heights[0] <= heights[1]
+        s[0 if lower_first else 1] = True
     out[0], out[1] = s[0], s[1]

@@ -20,9 +20,14 @@ import numpy as np
 from numba import njit
 
 from .core_kernels import (
-    SC_KAL_P, contact_flags, dynamics_target, effort_rows, forward_kinematics, leg_wrenches,
+    SC_KAL_P,
+    contact_flags,
+    dynamics_target,
+    effort_rows,
+    forward_kinematics,
+    leg_wrenches,
     mahony,
-)  # fmt: skip
+)
 from .core_layout import unpack
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
@@ -37,22 +42,22 @@ Inp = namedtuple("Inp", [
     "has_vel", "has_eff", "has_ori",
 ])  # fmt: skip
 Out = namedtuple("Out", [
-    "corners", "smoothed", "wrench", "cop", "target", "feet_rot", "solve_s", "contact",
+    "corners", "smoothed", "wrench", "cop", "target", "feet_rot", "world", "solve_s", "contact",
     "found", "code", "flag", "pattern", "act1", "act2",
 ])  # fmt: skip
 
 
 def out_widths(n_corners: int, m1: int, m2: int) -> tuple[int, int]:
     """Floats and ints per sample of the flat output buffers (see `outputs`)."""
-    return 4 * n_corners + 12 + 4 + 6 + 18 + 1, 2 + 1 + 1 + 1 + 2 + m1 + m2
+    return 4 * n_corners + 12 + 4 + 6 + 18 + 12 + 1, 2 + 1 + 1 + 1 + 2 + m1 + m2
 
 
 @njit(cache=True)
 def outputs(out_f, out_i, k, nc, m1, m2):
     """Field views of the flat output buffers, each field one contiguous segment."""
-    sizes_f = (2 * nc, 2 * nc, 12, 4, 6, 18, 1)
-    a = np.zeros(8, dtype=np.int64)
-    for j in range(7):
+    sizes_f = (2 * nc, 2 * nc, 12, 4, 6, 18, 12, 1)
+    a = np.zeros(9, dtype=np.int64)
+    for j in range(8):
         a[j + 1] = a[j] + k * sizes_f[j]
     sizes_i = (2, 1, 1, 1, 2, m1, m2)
     b = np.zeros(8, dtype=np.int64)
@@ -62,7 +67,8 @@ def outputs(out_f, out_i, k, nc, m1, m2):
         out_f[a[0] : a[1]].reshape(k, 2 * nc), out_f[a[1] : a[2]].reshape(k, 2 * nc),
         out_f[a[2] : a[3]].reshape(k, 2, 6), out_f[a[3] : a[4]].reshape(k, 4),
         out_f[a[4] : a[5]].reshape(k, 6), out_f[a[5] : a[6]].reshape(k, 2, 3, 3),
-        out_f[a[6] : a[7]], out_i[b[0] : b[1]].reshape(k, 2), out_i[b[1] : b[2]],
+        out_f[a[6] : a[7]].reshape(k, 2, 2, 3), out_f[a[7] : a[8]],
+        out_i[b[0] : b[1]].reshape(k, 2), out_i[b[1] : b[2]],
         out_i[b[2] : b[3]], out_i[b[3] : b[4]], out_i[b[4] : b[5]].reshape(k, 2),
         out_i[b[5] : b[6]].reshape(k, m1), out_i[b[6] : b[7]].reshape(k, m2),
     )  # fmt: skip
@@ -114,6 +120,19 @@ def _hold(s, o, i, code):
     o.found[i] = 0
     o.code[i] = code
     o.solve_s[i] = 0.0
+    _world(o, i)
+
+
+@njit(cache=True)
+def _world(o, i):
+    """World-axes force and moment of each foot of row ``i`` (``R_i F_i``, ``R_i M_i``)."""
+    for ft in range(2):
+        for part in range(2):
+            for r in range(3):
+                acc = 0.0
+                for c in range(3):
+                    acc += o.feet_rot[i, ft, r, c] * o.wrench[i, ft, 3 * part + c]
+                o.world[i, part, ft, r] = acc
 
 
 @njit(cache=True)
@@ -238,9 +257,8 @@ def _qp2(cf, q2, h, s, o, i, wrench, cop, loaded0, loaded1):
     cp = np.empty(4)
     cp[:] = cop
     for ft in range(2):
-        if (ft == 0 and loaded0) or (ft == 1 and loaded1):
-            if cf.project:
-                cp[2 * ft], cp[2 * ft + 1] = _project(h, ft, cop[2 * ft], cop[2 * ft + 1])
+        if cf.project and ((ft == 0 and loaded0) or (ft == 1 and loaded1)):
+            cp[2 * ft], cp[2 * ft + 1] = _project(h, ft, cop[2 * ft], cop[2 * ft + 1])
     lo, up, rhs, q = q2.lo, q2.up, q2.rhs, q2.q
     lo[:m] = q2.lower[p, :m]
     up[:m] = q2.upper[p, :m]
@@ -427,4 +445,5 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         o.code[i] = code
         o.flag[i] = 1
         o.solve_s[i] = solve_s
+        _world(o, i)
         _keep(s, o, i)

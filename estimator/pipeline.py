@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from . import scaling
+from .batch import EstimateBatch
 from .config import EstimatorConfig
 from .constraints import foot_constraints
 from .contact import ContactEstimator
