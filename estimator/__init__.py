@@ -10,6 +10,7 @@ Quick start::
     estimate = est.update(Sample(accelerometer=a, gyro=w, joint_pos=q, contact=c, dt_s=1e-3))
 """
 
+from .batch import EstimateBatch
 from .config import PRESETS, EstimatorConfig
 from .errors import ConfigError, EstimatorError, EstimatorWarning, ShapeError
 from .pipeline import ContactForceEstimator
@@ -29,6 +30,7 @@ __all__ = [
     "ConfigError",
     "ContactForceEstimator",
     "Estimate",
+    "EstimateBatch",
     "EstimatorConfig",
     "EstimatorError",
     "EstimatorWarning",

@@ -312,8 +312,11 @@ def effort_rows(e, dy, k, effort, g, b):
             a = np.empty((nl, 6))
             for r in range(nl):
                 a[r] = g[i, e.leg_dofs[i, r]]
-            vt = np.linalg.svd(a)[2]
             r0 = e.prior_r0[i]
+            if not np.isfinite(a).all():
+                g[i, r0 : r0 + kk] = np.nan
+                continue
+            vt = np.linalg.svd(a)[2]
             for r in range(kk):
                 for c in range(6):
                     g[i, r0 + r, c] = e.prior_scale[i] * vt[6 - kk + r, c]
@@ -329,6 +332,9 @@ def leg_wrenches(e, g, b, out):
         for r in range(nl):
             a[r] = g[i, e.leg_dofs[i, r]]
             rhs[r] = b[e.leg_dofs[i, r]]
+        if not np.isfinite(a).all() or not np.isfinite(rhs).all():
+            out[i] = np.nan  # numpy propagates NaN here; numba's LAPACK calls refuse it
+            continue
         done = False
         if nl == 6:
             try:

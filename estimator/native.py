@@ -21,6 +21,8 @@ if it fails.
 from __future__ import annotations
 
 import functools
+import glob
+import hashlib
 import os
 
 import numpy as np
@@ -39,12 +41,53 @@ def available() -> bool:
     return load_libraries()
 
 
+_CORE_MODULES = ("native", "core_layout", "core_kernels", "core_step")
+
+
+def clear_stale_cache() -> None:
+    """Delete numba's cached core if any of its source files changed.
+
+    numba keys each cached function on its own file's time stamp only, so a function
+    calling into a changed module of the core would load stale machine code. One hash
+    of all the core's sources, kept beside the cache, catches that."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    h = hashlib.sha256()
+    for m in _CORE_MODULES:
+        with open(os.path.join(here, m + ".py"), "rb") as f:
+            h.update(f.read())
+    digest = h.hexdigest()
+    from numba import config
+
+    dirs = [os.path.join(here, "__pycache__")]
+    if config.CACHE_DIR:
+        dirs += [d for d, _, _ in os.walk(config.CACHE_DIR) if d.endswith("estimator")]
+    for d in dirs:
+        stamp = os.path.join(d, "compiled_core.sha256")
+        try:
+            with open(stamp) as f:
+                if f.read().strip() == digest:
+                    continue
+        except OSError:
+            pass
+        try:
+            for m in _CORE_MODULES:
+                for path in glob.glob(os.path.join(d, f"{m}.*.nb[ic]")):
+                    os.remove(path)
+            os.makedirs(d, exist_ok=True)
+            with open(stamp, "w") as f:
+                f.write(digest)
+        except OSError:  # a read-only install: numba caches elsewhere
+            continue
+
+
 @functools.cache
 def load_libraries() -> bool:
-    """Load libmujoco and DAQP's extension module into the JIT's symbol table."""
+    """Load libmujoco and DAQP's extension module into the JIT's symbol table (and
+    drop a stale on-disk cache first, `clear_stale_cache`)."""
     global _LOADED
     if _llvm is None:
         return False
+    clear_stale_cache()
     import daqp
     import mujoco
 

@@ -161,6 +161,35 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         """
         s = info["sensors"]
         planned = info["planned_contact"]
+        est = self.estimator
+        if est.core is not None:  # the compiled core: every substep in one call
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # failures are counted in info instead
+                b = est.update_arrays(
+                    s["accelerometer"], s["gyro"], s["joint_pos"], planned, self.dt_s,
+                    joint_vel=s["joint_vel"], joint_effort=s["joint_effort"],
+                )  # fmt: skip
+            out = b.corner_forces_smoothed if self.smoothed else b.corner_forces
+            failures = b.failures
+            bad = np.flatnonzero(~b.found)
+            reason = b.reason(int(bad[-1])) if failures else "ok"
+            last_contact = b.contact[-1]
+        else:
+            out, failures, reason, last_contact = self._estimate_each(s, planned)
+        self.total_failures += failures
+        forces = out[-1].copy()
+        cop = cop_from_corner_forces(forces, self.points)
+        info["estimated_corner_forces"] = forces
+        info["estimated_cop"] = cop
+        info["estimated_corner_forces_substeps"] = out
+        info["estimation_error_corner_forces"] = forces - info["truth"]["corner_forces"][-1]
+        info["estimator_failures"] = failures
+        info["estimator_reason"] = reason
+        return forces, cop, last_contact
+
+    def _estimate_each(self, s: dict, planned: np.ndarray):
+        """The Python path (configs the compiled core does not run): one `Sample` per
+        substep; returns (corner forces (k, 8), failures, last reason, last contact)."""
         k = len(s["t_s"])
         out = np.empty((k, 2 * self.n_corners))
         failures, reason = 0, "ok"
@@ -182,13 +211,4 @@ class EstimatedForceObservation(ForceFeatureWrapper):
                 if not est.found:
                     failures += 1
                     reason = est.reason
-        self.total_failures += failures
-        forces = out[-1]
-        cop = cop_from_corner_forces(forces, self.points)
-        info["estimated_corner_forces"] = forces
-        info["estimated_cop"] = cop
-        info["estimated_corner_forces_substeps"] = out
-        info["estimation_error_corner_forces"] = forces - info["truth"]["corner_forces"][-1]
-        info["estimator_failures"] = failures
-        info["estimator_reason"] = reason
-        return forces, cop, est.contact
+        return out, failures, reason, est.contact
