@@ -229,8 +229,10 @@ class CompiledCore:
         return s
 
     def __setstate__(self, s: dict) -> None:
+        # bound at the first use: during a deepcopy or unpickling the owning
+        # estimator's attributes may not be restored yet
         self.__dict__.update(s)
-        self._bind()
+        self._table = None
 
     def reset(self) -> None:
         """Forget all filter state and the last estimate."""
@@ -255,6 +257,8 @@ class CompiledCore:
         """Estimate k samples in one compiled call (see
         ``ContactForceEstimator.update_arrays`` for the arguments)."""
         t0 = time.perf_counter()
+        if self._table is None:
+            self._bind()
         nj = self.est.n_joints
         acc = _rows("accelerometer", accelerometer, 3)
         k = acc.shape[0]
@@ -288,6 +292,8 @@ class CompiledCore:
         """One (validated) `Sample` through the compiled core; the `Estimate` the
         reference gives, its arrays views of one fresh buffer."""
         t0 = time.perf_counter()
+        if self._table is None:
+            self._bind()
         nj = self.est.n_joints
         flags = self._flags
         jv, ori, eff = sample.joint_vel, sample.orientation, sample.joint_effort

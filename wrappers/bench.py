@@ -1,18 +1,20 @@
 """Env steps/s with each force observation, as ratios to the bare env, in one run.
 
-    python -m wrappers.bench [--steps 500] [--preset paper]
+    python -m wrappers.bench [--steps 500] [--preset effort-aware]
 
 Times ``step()`` only (zero action), best of ``--repeats`` interleaved runs:
 the bare ``SuralpWalk-v0``, `SensorForceObservation` (realistic sensors) and
-`EstimatedForceObservation` with the estimator at 1 kHz on the default backend
-and on the persistent OSQP path. Target: the estimated-force env at >= 0.5x the
-bare env.
+`EstimatedForceObservation` with the estimator at 1 kHz on the compiled core
+(the default, one ``update_arrays`` call per step), on the Python reference with
+daqp and on the persistent OSQP path. Targets (issue 12): the estimated-force env
+(``effort-aware``) at >= 0.6x the bare env, the sensed one at >= 0.9x.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 
 import suralp_env
 from estimator import EstimatorConfig
@@ -24,17 +26,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--preset", default="paper")
+    ap.add_argument("--preset", default="effort-aware")
     args = ap.parse_args(argv)
     cfg = EstimatorConfig.preset(args.preset)
     variants = {
         "bare SuralpWalk-v0": lambda: suralp_env.SuralpWalkEnv(),
         "SensorForceObservation": lambda: SensorForceObservation(suralp_env.SuralpWalkEnv()),
-        f"EstimatedForceObservation ({args.preset}, {cfg.solver})": lambda: (
-            EstimatedForceObservation(suralp_env.SuralpWalkEnv(), cfg)
+        f"Estimated ({args.preset}, compiled core)": lambda: EstimatedForceObservation(
+            suralp_env.SuralpWalkEnv(), dataclasses.replace(cfg, core="compiled")
         ),
-        f"EstimatedForceObservation ({args.preset}, osqp)": lambda: EstimatedForceObservation(
-            suralp_env.SuralpWalkEnv(), dataclasses.replace(cfg, solver="osqp")
+        f"Estimated ({args.preset}, python, daqp)": lambda: EstimatedForceObservation(
+            suralp_env.SuralpWalkEnv(), dataclasses.replace(cfg, core="python")
+        ),
+        f"Estimated ({args.preset}, python, osqp)": lambda: EstimatedForceObservation(
+            suralp_env.SuralpWalkEnv(), dataclasses.replace(cfg, solver="osqp", core="python")
         ),
     }
     best = dict.fromkeys(variants, 0.0)
@@ -42,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, make in variants.items():
             best[name] = max(best[name], steps_per_second(make(), args.steps))
     bare = best["bare SuralpWalk-v0"]
+    print(f"load average: {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} cores")
     print(f"{'env':48s} {'steps/s':>8s} {'ratio':>6s}")
     for name, sps in best.items():
         print(f"{name:48s} {sps:8.0f} {sps / bare:6.2f}")
