@@ -28,7 +28,7 @@ import numpy as np
 
 from . import core_layout as L
 from .batch import EstimateBatch, active_names, reason_text, segments
-from .errors import EstimatorWarning, ShapeError
+from .errors import ConfigError, EstimatorWarning, ShapeError
 from .sample import Estimate
 
 _PATTERNS1 = ((True, False), (False, True), (True, True))
@@ -51,6 +51,22 @@ def supported(est) -> str | None:
         return "numba or the MuJoCo/DAQP libraries are not loadable"
     if not native.daqp_layout_ok():
         return "DAQP's C structs differ from the layout the core writes"
+    return None
+
+
+def make_core(est) -> CompiledCore | None:
+    """The `CompiledCore` of ``est`` if its config's ``core`` asks for one and it can run
+    the configuration, else None (``est.core_unsupported`` says why)."""
+    est._last_batch = None
+    est.core_unsupported = "core='python'"
+    if est.config.core == "python":
+        return None
+    why = supported(est)
+    est.core_unsupported = why
+    if why is None:
+        return CompiledCore(est)
+    if est.config.core == "compiled":
+        raise ConfigError(f"core='compiled' cannot run this configuration: {why}")
     return None
 
 

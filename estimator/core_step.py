@@ -6,7 +6,7 @@ reference): the same stages in the same order, the same holds and failure rules,
 C solver on both QPs (``native.daqp_solve``). Each problem's constant arrays (constraint
 rows, bounds, QP 2's Hessian and equality map) come from the reference builders
 (``qp.py``), packed per contact pattern by ``compiled.py``; only P, q and the
-equality right-hand sides are computed here.
+equality right-hand sides are computed, in ``core_qp.py``.
 
 Reason codes written per sample (``compiled.REASONS`` holds the texts).
 """
@@ -29,6 +29,7 @@ from .core_kernels import (
     mahony,
 )
 from .core_layout import unpack
+from .core_qp import qp1_centroidal, qp1_effort, qp2
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
 OK, NO_FOOT, R_UNLOADED, L_UNLOADED, NO_ORIENTATION, QP1_FAILED, QP2_FAILED = range(7)
@@ -151,168 +152,6 @@ def _keep(s, o, i):
 
 
 @njit(cache=True)
-def _qp1_centroidal(cf, q1, p, fp, fr, target, contact):
-    """P and q of QP 1 (``FootWrenchQP.build``) for pattern ``p``; returns nv."""
-    nf = q1.nfeet[p]
-    nv = 6 * nf
-    c = q1.c
-    c[:, :] = 0.0
-    for k in range(nf):
-        i = q1.feet[p, k]
-        r = fr[i]
-        x, y, z = fp[i, 0], fp[i, 1], fp[i, 2]
-        o = 6 * k
-        for col in range(3):
-            c[0, o + col] = r[0, col]
-            c[1, o + col] = r[1, col]
-            c[2, o + col] = r[2, col]
-            c[3, o + col] = y * r[2, col] - z * r[1, col]
-            c[4, o + col] = z * r[0, col] - x * r[2, col]
-            c[5, o + col] = x * r[1, col] - y * r[0, col]
-            c[3, o + 3 + col] = r[0, col]
-            c[4, o + 3 + col] = r[1, col]
-            c[5, o + 3 + col] = r[2, col]
-    share = -1.0
-    if cf.share_weight > 0 and contact[0] and contact[1] and nf == 2:
-        rx, ry = fp[0, 0], fp[0, 1]
-        dx, dy = fp[1, 0] - rx, fp[1, 1] - ry
-        den = dx * dx + dy * dy
-        share = 0.5 if den < 1e-12 else min(max((-rx * dx - ry * dy) / den, 0.0), 1.0)
-    _normal_equations(cf, q1, c, 6, nv, target)
-    if share >= 0.0:
-        a = np.zeros(12)
-        for col in range(3):
-            a[col] = share * fr[0, 2, col]
-            a[6 + col] = -(1.0 - share) * fr[1, 2, col]
-        for r in range(12):
-            for col in range(12):
-                q1.p[r * 12 + col] += 2.0 * cf.share_weight * a[r] * a[col]
-    return nv
-
-
-@njit(cache=True)
-def _normal_equations(cf, q1, c, rows, nv, rhs):
-    """``P = 2 (C'C + w I)``, ``q = -lf C' rhs`` into ``q1.p`` (nv, nv) and ``q1.q``."""
-    for r in range(nv):
-        for col in range(nv):
-            acc = 0.0
-            for j in range(rows):
-                acc += c[j, r] * c[j, col]
-            if r == col:
-                acc += cf.qp1_weight
-            q1.p[r * nv + col] = 2.0 * acc
-        acc = 0.0
-        for j in range(rows):
-            acc += rhs[j] * c[j, r]
-        q1.q[r] = -cf.linear_factor * acc
-
-
-@njit(cache=True)
-def _qp1_effort(cf, q1, p, g, b):
-    """P and q of QP 1 from the effort rows (``FootWrenchQP.build_from_rows``)."""
-    nf = q1.nfeet[p]
-    nv = 6 * nf
-    rows = g.shape[1]
-    c = q1.ce
-    for k in range(nf):
-        i = q1.feet[p, k]
-        for j in range(rows):
-            for col in range(6):
-                c[j, 6 * k + col] = g[i, j, col]
-    _normal_equations(cf, q1, c, rows, nv, b)
-    return nv
-
-
-@njit(cache=True)
-def _project(h, i, x, y):
-    """``(x, y)`` moved onto foot ``i``'s contact hull if outside (``project_into_hull``)."""
-    k = h.k[i]
-    inside = True
-    for j in range(k):
-        if h.normals[i, j, 0] * x + h.normals[i, j, 1] * y > h.offsets[i, j]:
-            inside = False
-    if inside:
-        return x, y
-    bx, by, best = x, y, np.inf
-    for j in range(k):
-        ax_, ay_ = h.verts[i, j, 0], h.verts[i, j, 1]
-        jn = (j + 1) % k
-        ex, ey = h.verts[i, jn, 0] - ax_, h.verts[i, jn, 1] - ay_
-        t = min(1.0, max(0.0, ((x - ax_) * ex + (y - ay_) * ey) / (ex * ex + ey * ey)))
-        cx, cy = ax_ + t * ex, ay_ + t * ey
-        d = (x - cx) * (x - cx) + (y - cy) * (y - cy)
-        if d < best:
-            bx, by, best = cx, cy, d
-    return bx, by
-
-
-@njit(cache=True)
-def _qp2(cf, q2, h, s, o, i, wrench, cop, loaded0, loaded1):
-    """QP 2 (``CornerForceQP``) of the loaded feet into ``o.corners[i]``; returns the
-    DAQP exit flag (1 if the equality solution served) and the solve time [s]."""
-    n = cf.n
-    p = 2 if (loaded0 and loaded1) else (0 if loaded0 else 1)
-    nf = 2 if p == 2 else 1
-    nv, m = q2.nv[p], q2.m[p]
-    cp = np.empty(4)
-    cp[:] = cop
-    for ft in range(2):
-        if cf.project and ((ft == 0 and loaded0) or (ft == 1 and loaded1)):
-            cp[2 * ft], cp[2 * ft + 1] = _project(h, ft, cop[2 * ft], cop[2 * ft + 1])
-    lo, up, rhs, q = q2.lo, q2.up, q2.rhs, q2.q
-    lo[:m] = q2.lower[p, :m]
-    up[:m] = q2.upper[p, :m]
-    for k in range(nf):
-        ft = k if p == 2 else p
-        f = wrench[ft, 2]
-        if cf.qp2_exact:
-            rhs[3 * k], rhs[3 * k + 1], rhs[3 * k + 2] = f, f * cp[2 * ft], f * cp[2 * ft + 1]
-            for j in range(3):
-                lo[nv + 3 * k + j] = rhs[3 * k + j]
-                up[nv + 3 * k + j] = rhs[3 * k + j]
-        else:
-            rhs[2 * k] = f * cp[2 * ft] * q2.scale[p, 2 * k]
-            rhs[2 * k + 1] = f * cp[2 * ft + 1] * q2.scale[p, 2 * k + 1]
-            rhs[2 * nf + k] = f
-            lo[nv + k] = f
-            up[nv + k] = f
-    if cf.qp2_exact:
-        q[:nv] = 0.0
-    else:
-        for r in range(nv):
-            acc = 0.0
-            for j in range(2 * nf):
-                acc += q2.ct[p, r * 2 * nf + j] * rhs[j]
-            q[r] = -2.0 * acc
-    x = q2.x
-    rl = q2.rlen[p]
-    solve = not cf.fast_path
-    if cf.fast_path:
-        for r in range(nv):
-            acc = 0.0
-            for j in range(rl):
-                acc += q2.lin[p, r * rl + j] * rhs[j]
-            x[r] = acc
-            if acc < 0.0:
-                solve = True
-    flag, t = 1, 0.0
-    o.act2[i, :] = 0
-    if solve:
-        flag, t = daqp_solve(q2.buf, q2.p[p], q, q2.a[p], up, lo, q2.sense[p], q2.ws, x,
-                             q2.lam, nv, m, nv)  # fmt: skip
-        if flag <= 0:
-            return flag, t
-        for j in range(m):
-            o.act2[i, j] = q2.lam[j] != 0.0 and q2.sense[p, j] != EQ
-    o.pattern[i, 1] = p
-    if p == 2:
-        o.corners[i, : 2 * n] = x[: 2 * n]
-    else:
-        o.corners[i, n * p : n * p + n] = x[:n]
-    return flag, t
-
-
-@njit(cache=True)
 def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags,
         out_f, out_i, m1, m2):  # fmt: skip
     """Estimate every sample of the batch (leading axis: samples) into the flat output
@@ -397,9 +236,9 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         else:
             p = 2 if (c0 and c1) else (0 if c0 else 1)
             if cf.dyn_mode == 2:
-                nv = _qp1_effort(cf, q1, p, e.g, e.b)
+                nv = qp1_effort(cf, q1, p, e.g, e.b)
             else:
-                nv = _qp1_centroidal(cf, q1, p, fp, fr, tgt, (c0, c1))
+                nv = qp1_centroidal(cf, q1, p, fp, fr, tgt, (c0, c1))
             m = q1.m[p]
             flag, t = daqp_solve(q1.buf, q1.p, q1.q, q1.a[p], q1.upper[p], q1.lower[p],
                                  q1.sense[p], q1.ws, q1.x, q1.lam, nv, m, 0)  # fmt: skip
@@ -428,7 +267,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
                     cop[2 * ft], cop[2 * ft + 1] = -wr[ft, 4] / fz, wr[ft, 3] / fz
                 loaded = (True, loaded[1]) if ft == 0 else (loaded[0], True)
             if loaded[0] or loaded[1]:
-                flag, t = _qp2(cf, q2, h, s, o, i, wr, cop, loaded[0], loaded[1])
+                flag, t = qp2(cf, q2, h, s, o, i, wr, cop, loaded[0], loaded[1])
                 solve_s += t
                 if flag <= 0:
                     _hold(s, o, i, QP2_FAILED)

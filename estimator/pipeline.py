@@ -119,7 +119,9 @@ class ContactForceEstimator(RebindsViews):
         self._quat = np.empty(4)
         self._target = np.zeros(6)
         self._bind_views()
-        self.core = _compiled_core(self)
+        from .compiled import make_core  # imports numba: only when an estimator is built
+
+        self.core = make_core(self)  # the compiled core, or None (core_unsupported: why)
         self.reset()
 
     _VIEWS = ("_force3",)
@@ -157,8 +159,7 @@ class ContactForceEstimator(RebindsViews):
     ) -> EstimateBatch:  # fmt: skip
         """Estimate k samples in one compiled call (a control step's substeps).
 
-        The same estimates as k calls of :meth:`update` with the matching `Sample` s,
-        without building a `Sample` or an `Estimate` per sample.
+        The estimates of k calls of :meth:`update`, with no `Sample` or `Estimate` built.
 
         Args:
             accelerometer, gyro: (k, 3) [m/s^2], [rad/s] IMU frame.
@@ -409,24 +410,6 @@ class ContactForceEstimator(RebindsViews):
         warnings.warn(f"estimator: {reason}; holding the previous estimate", EstimatorWarning,
                       stacklevel=3)  # fmt: skip
         return self._hold(reason, t0)
-
-
-def _compiled_core(est: ContactForceEstimator):
-    """The `CompiledCore` of ``est`` if its config's ``core`` asks for one and it can run
-    the configuration; else None (``est.core_unsupported`` says why)."""
-    est._last_batch = None
-    est.core_unsupported = "core='python'"
-    if est.config.core == "python":
-        return None
-    from .compiled import CompiledCore, supported
-
-    why = supported(est)
-    est.core_unsupported = why
-    if why is None:
-        return CompiledCore(est)
-    if est.config.core == "compiled":
-        raise ConfigError(f"core='compiled' cannot run this configuration: {why}")
-    return None
 
 
 def _add_active(active: list[str], res, prob) -> None:
