@@ -128,6 +128,8 @@ class ContactForceEstimator(RebindsViews):
 
     def _bind_views(self) -> None:
         self._force3 = self._target[:3]  # a view, written in place
+        if getattr(self, "core", None) is not None:  # after a copy: the core's table too
+            self.core._bind()
 
     def reset(self) -> None:
         """Forget all filter state (orientation, differentiation, Kalman, last estimate)."""
