@@ -35,12 +35,25 @@ _PATTERNS1 = ((True, False), (False, True), (True, True))
 _PATTERNS2 = ((0,), (1,), (0, 1))
 
 
+# The compiled stages mirror the pipeline as it was before issue 13 landed. Until they
+# mirror its rules too, the compiled core is refused (the Python path runs): a core that
+# silently followed the old rules would give different answers from the reference.
+PENDING = (
+    "the compiled core does not mirror issue 13's rules yet (InputLimits validation, "
+    "the flag-height check, flight when QP 1 unloads every flagged foot, the "
+    "non-finite-result hold, the push-force prior of the effort rows, the new contact "
+    "rules); the Python path runs"
+)
+
+
 def supported(est) -> str | None:
     """None if `CompiledCore` can run ``est``'s configuration, else why not."""
     from . import native
     from .robot import MujocoKinematics
 
     cfg = est.config
+    if PENDING:
+        return PENDING
     if cfg.method != "qp":
         return f"method={cfg.method!r}"
     if cfg.solver != "daqp":

@@ -29,7 +29,6 @@ from .kalman import CornerKalman
 from .orientation import MahonyFilter
 from .qp import SIDE, CornerForceQP, FootWrenchQP
 from .robot import MujocoKinematics, RobotDescription
-from .batch import EstimateBatch
 from .sample import Estimate, InputLimits, Sample
 from .solvers import make_solver
 from .views import RebindsViews
