@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from . import scaling
+from .batch import EstimateBatch
 from .config import EstimatorConfig
 from .constraints import foot_constraints
 from .contact import ContactEstimator
@@ -117,12 +118,17 @@ class ContactForceEstimator(RebindsViews):
         self._quat = np.empty(4)
         self._target = np.zeros(6)
         self._bind_views()
+        from .compiled import make_core  # imports numba: only when an estimator is built
+
+        self.core = make_core(self)  # the compiled core, or None (core_unsupported: why)
         self.reset()
 
     _VIEWS = ("_force3",)
 
     def _bind_views(self) -> None:
         self._force3 = self._target[:3]  # a view, written in place
+        if getattr(self, "core", None) is not None:  # after a copy: the core's table too
+            self.core._bind()
 
     def reset(self) -> None:
         """Forget all filter state (orientation, differentiation, Kalman, last estimate)."""
@@ -131,7 +137,53 @@ class ContactForceEstimator(RebindsViews):
         self.contact_estimator.reset()
         if self.dynamics is not None:
             self.dynamics.reset()
+        if self.core is not None:
+            self.core.reset()
         self.last = Estimate.zeros(self.n_corners)
+
+    # --------------------------------------------------------------- compiled
+    @property
+    def last(self) -> Estimate:
+        """The last successful estimate (what a held sample returns)."""
+        if self._last_batch is not None:
+            batch, i = self._last_batch
+            self._last, self._last_batch = batch.estimate(i), None
+        return self._last
+
+    @last.setter
+    def last(self, est: Estimate) -> None:
+        self._last, self._last_batch = est, None
+
+    def update_arrays(
+        self, accelerometer, gyro, joint_pos, contact, dt_s, joint_vel=None,
+        orientation=None, joint_effort=None,
+    ) -> EstimateBatch:  # fmt: skip
+        """Estimate k samples in one compiled call (a control step's substeps).
+
+        The estimates of k calls of :meth:`update`, with no `Sample` or `Estimate` built.
+
+        Args:
+            accelerometer, gyro: (k, 3) [m/s^2], [rad/s] IMU frame.
+            joint_pos: (k, n_joints) [rad]. contact: (k, 2) bool [right, left].
+            dt_s: [s] one value or (k,). joint_vel, joint_effort: (k, n_joints) or None.
+            orientation: (k, 4) wxyz or None.
+
+        Returns:
+            an `EstimateBatch` (arrays with a leading sample axis).
+
+        Raises:
+            ConfigError: the configuration runs on the Python path (``core``).
+            ShapeError: an array of the wrong shape.
+        """
+        if self.core is None:
+            raise ConfigError("update_arrays needs the compiled core (config core='python' "
+                              f"or unsupported: {self.core_unsupported})")  # fmt: skip
+        batch = self.core.update_arrays(accelerometer, gyro, joint_pos, contact, dt_s,
+                                        joint_vel, orientation, joint_effort)  # fmt: skip
+        ok = np.flatnonzero(batch.found)
+        if ok.size:
+            self._last_batch = (batch, int(ok[-1]))
+        return batch
 
     # ------------------------------------------------------------------ update
     def update(self, sample: Sample) -> Estimate:
@@ -153,6 +205,11 @@ class ContactForceEstimator(RebindsViews):
         bad = sample.problem(self._limits)
         if bad is not None:
             return self._hold(bad, t0)
+        if self.core is not None:
+            est = self.core.update(sample)
+            if est.found:
+                self.last = est
+            return est
         cfg = self.config
         efforts = sample.joint_effort
         if cfg.dynamics == "effort-aware" and efforts is None:

@@ -1,0 +1,127 @@
+"""`EstimateBatch`: the compiled core's estimates of k samples, as arrays.
+
+Field arrays have a leading sample axis (shapes, frames and units as the matching
+`Estimate` fields). Constraint names, seldom needed and the costliest to produce, are
+built on request (`active_constraints`); `estimate` builds one `Estimate` (the
+single-sample API's result).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .sample import Estimate
+
+_F_SIZES = ("corners", "smoothed", 12, 4, 6, 18, 12, 1)
+_I_SIZES = (2, 1, 1, 1, 2, "m1", "m2")
+
+
+def segments(k: int, n_corners: int, m1: int, m2: int) -> tuple[list[int], list[int]]:
+    """Offsets of the fields in the flat float and int output buffers of k samples
+    (the order of ``core_step.outputs``)."""
+    sub = {"corners": 2 * n_corners, "smoothed": 2 * n_corners, "m1": m1, "m2": m2}
+    f, i = [0], [0]
+    for s in _F_SIZES:
+        f.append(f[-1] + k * sub.get(s, s))
+    for s in _I_SIZES:
+        i.append(i[-1] + k * sub.get(s, s))
+    return f, i
+
+
+class EstimateBatch:
+    """Estimates of k samples (views into one flat float and one flat int buffer).
+
+    Attributes:
+        corner_forces, corner_forces_smoothed: (k, 2n) [N].
+        force_in_foot, moment_in_foot: (k, 2, 3) [N], [N*m], foot frames.
+        force_in_world, moment_in_world: (k, 2, 3) [N], [N*m], world axes.
+        cop_in_foot: (k, 4) [m]. target_wrench: (k, 6) [N, N*m] world.
+        feet_rot: (k, 2, 3, 3) world <- foot rotations of each sample.
+        contact: (k, 2) bool flags used. found: (k,) bool.
+        code: (k,) int reason codes (`reason` gives the text).
+        solve_time_us: (k,) [us] in DAQP. update_time_us: wall time of the call [us].
+        failures: number of samples with ``found=False``.
+    """
+
+    def __init__(self, core, out_f: np.ndarray, out_i: np.ndarray, k: int,
+                 update_time_us: float) -> None:  # fmt: skip
+        nc = 2 * core.n
+        self._core = core
+        self.k = k
+        f, i = segments(k, core.n, core.m1, core.m2)
+        self.corner_forces = out_f[f[0] : f[1]].reshape(k, nc)
+        self.corner_forces_smoothed = out_f[f[1] : f[2]].reshape(k, nc)
+        wrench = out_f[f[2] : f[3]].reshape(k, 2, 2, 3)
+        self.force_in_foot, self.moment_in_foot = wrench[:, :, 0], wrench[:, :, 1]
+        self.cop_in_foot = out_f[f[3] : f[4]].reshape(k, 4)
+        self.target_wrench = out_f[f[4] : f[5]].reshape(k, 6)
+        self.feet_rot = out_f[f[5] : f[6]].reshape(k, 2, 3, 3)
+        world = out_f[f[6] : f[7]].reshape(k, 2, 2, 3)
+        self.force_in_world, self.moment_in_world = world[:, 0], world[:, 1]
+        self.solve_time_us = out_f[f[7] : f[8]] * 1e6
+        self.contact = out_i[i[0] : i[1]].reshape(k, 2).astype(bool)
+        self.found = out_i[i[1] : i[2]].astype(bool)
+        self.code, self._flag = out_i[i[2] : i[3]], out_i[i[3] : i[4]]
+        self._pattern = out_i[i[4] : i[5]].reshape(k, 2)
+        self._act1 = out_i[i[5] : i[6]].reshape(k, core.m1)
+        self._act2 = out_i[i[6] : i[7]].reshape(k, core.m2)
+        self.update_time_us = update_time_us
+        self.failures = int(k - np.count_nonzero(self.found))
+
+    def reason(self, i: int) -> str:
+        """The ``reason`` text of sample ``i``."""
+        return reason_text(int(self.code[i]), int(self._flag[i]))
+
+    def active_constraints(self, i: int) -> tuple[str, ...]:
+        """Names of the rows active at sample ``i``'s QP solutions (QP 1, then QP 2)."""
+        p1, p2 = self._pattern[i].tolist()
+        return active_names(self._core, p1, p2, self._act1[i], self._act2[i])
+
+    def estimate(self, i: int) -> Estimate:
+        """Sample ``i`` as an `Estimate` (fresh arrays)."""
+        found = bool(self.found[i])
+        return Estimate(
+            force_in_world=self.force_in_world[i].copy(),
+            moment_in_world=self.moment_in_world[i].copy(),
+            force_in_foot=self.force_in_foot[i].copy(),
+            moment_in_foot=self.moment_in_foot[i].copy(), cop_in_foot=self.cop_in_foot[i].copy(),
+            corner_forces=self.corner_forces[i].copy(),
+            corner_forces_smoothed=self.corner_forces_smoothed[i].copy(),
+            contact=self.contact[i].copy(), target_wrench=self.target_wrench[i].copy(),
+            active_constraints=self.active_constraints(i), violated_constraints=(),
+            found=found, reason=self.reason(i),
+            solve_time_us=float(self.solve_time_us[i]) if found else 0.0,
+            update_time_us=self.update_time_us,
+        )  # fmt: skip
+
+
+def reason_text(code: int, flag: int) -> str:
+    """The ``reason`` of a sample from its code and flag (``core_step`` codes)."""
+    from .core_step import FINITE_FIELDS, NON_FINITE, QP1_FAILED, QP2_FAILED
+
+    if code == NON_FINITE:
+        bad = FINITE_FIELDS[flag] if flag < len(FINITE_FIELDS) else "values (sum overflows)"
+        return f"non-finite {bad} in sample"
+    if code in (QP1_FAILED, QP2_FAILED):
+        return f"QP {1 if code == QP1_FAILED else 2} failed: daqp exitflag {flag}"
+    return _REASONS[code]
+
+
+_REASONS = {
+    0: "ok", 1: "no foot in contact", 2: "right foot flagged in contact but unloaded",
+    3: "left foot flagged in contact but unloaded",
+    4: "no orientation in sample (orientation_source='known')",
+    8: "dynamics='effort-aware' needs joint_effort in the sample",
+}  # fmt: skip
+
+
+def active_names(core, p1: int, p2: int, act1, act2) -> tuple[str, ...]:
+    """Names of the flagged rows of QP 1 pattern ``p1`` and QP 2 pattern ``p2``."""
+    out: list[str] = []
+    if p1 >= 0:
+        names, a = core.names1[p1], act1.tolist()
+        out += [names[j] for j in range(len(names)) if a[j]]
+    if p2 >= 0:
+        names, a = core.names2[p2], act2.tolist()
+        out += [names[j] for j in range(len(names)) if a[j]]
+    return tuple(out)
