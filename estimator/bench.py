@@ -31,6 +31,7 @@ import mujoco
 import numpy as np
 
 from .config import EstimatorConfig
+from .errors import ConfigError
 from .pipeline import ContactForceEstimator
 from .sample import Sample
 
@@ -154,8 +155,13 @@ def main(argv: list[str] | None = None) -> int:
     for variant in args.variants.split(","):
         base = EstimatorConfig.preset(variant)
         compiled = dataclasses.replace(base, core="compiled")
-        _row(f"{variant} compiled", "daqp (C)", time_variant(robot, compiled, samples), step_us)
-        _row(f"{variant} compiled batch", "daqp (C)", time_batches(robot, compiled, rec), step_us)
+        try:
+            _row(f"{variant} compiled", "daqp (C)", time_variant(robot, compiled, samples),
+                 step_us)  # fmt: skip
+            _row(f"{variant} compiled batch", "daqp (C)", time_batches(robot, compiled, rec),
+                 step_us)  # fmt: skip
+        except ConfigError as err:  # the core refuses this configuration: say why, go on
+            print(f"{variant} compiled: not run ({err})")
         for backend in args.backends.split(","):
             cfg = dataclasses.replace(base, solver=backend, core="python")
             _row(f"{variant} python", backend, time_variant(robot, cfg, samples), step_us)
