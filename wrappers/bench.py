@@ -17,7 +17,7 @@ import dataclasses
 import os
 
 import suralp_env
-from estimator import EstimatorConfig
+from estimator import ConfigError, EstimatorConfig
 from suralp_env.bench import steps_per_second
 from wrappers import EstimatedForceObservation, SensorForceObservation
 
@@ -42,6 +42,11 @@ def main(argv: list[str] | None = None) -> int:
             suralp_env.SuralpWalkEnv(), dataclasses.replace(cfg, solver="osqp", core="python")
         ),
     }
+    try:  # the compiled core may refuse the configuration: say why and time the rest
+        variants[f"Estimated ({args.preset}, compiled core)"]()
+    except ConfigError as err:
+        print(f"compiled core not timed: {err}")
+        del variants[f"Estimated ({args.preset}, compiled core)"]
     best = dict.fromkeys(variants, 0.0)
     for _ in range(args.repeats):
         for name, make in variants.items():
