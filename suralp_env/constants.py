@@ -1,6 +1,6 @@
 """Names of every model element, in one place (resolved to ids once, in `physics.py`).
 
-Order conventions (see ``shared/design.md``): the right leg comes before the left
+Order conventions (README and ``docs/env.md``): the right leg comes before the left
 one everywhere; corners are numbered 1..4 per foot as in the paper's Table I
 (1 heel-left, 2 toe-left, 3 heel-right, 4 toe-right, in the foot's own frame).
 """

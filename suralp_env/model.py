@@ -3,7 +3,7 @@
 Geometry defaults are the paper's Table II (upper leg 0.28 m, lower leg 0.27 m,
 sole-to-ankle 0.124 m, foot 0.24 m x 0.15 m, 114 kg). The paper gives no mass
 split; ours (trunk with arms and head 79 kg, each leg 17.5 kg = 15% of the total)
-is the one that walked in the prototype recorded in ``shared/walking-notes.md``.
+is the one a prototype of this walk used without falling.
 
 Each sole touches the floor only through small spheres at its contact points
 (Table I's four corners by default), so the simulator's per-point normal force

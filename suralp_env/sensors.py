@@ -188,7 +188,8 @@ class EffortModel:
     @classmethod
     def realistic(cls) -> EffortModel:
         """3% gain error, 2 N m Coulomb and 0.5 N m s/rad viscous friction, 1 N m noise,
-        0.05 N m quantum (the error budget measured in ``shared/paper-notes.md``)."""
+        0.05 N m quantum: the error budget of an uncalibrated current reading through a
+        harmonic drive (gear friction is the largest term)."""
         return cls(
             gain_error_std=0.03,
             coulomb_nm=2.0,
