@@ -1,7 +1,7 @@
-"""``python -m estimator``: see :mod:`estimator.cli`."""
+"""``python -m estimator``: see :mod:`estimator.tools.cli`."""
 
 import sys
 
-from .cli import main
+from .tools.cli import main
 
 sys.exit(main())

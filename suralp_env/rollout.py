@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -158,3 +159,25 @@ def stance_slip(rec: WalkRecord) -> np.ndarray:
 
 
 __all__ = ["Phase", "WalkRecord", "contact_agreement", "record_walk", "stance_slip"]
+
+
+def steps_per_second(env: str | gym.Env, steps: int, seed: int = 0, **kwargs) -> float:
+    """Env steps per second under zero action, time inside step() only.
+
+    Args:
+        env: an env id (made with ``kwargs``) or an env instance (closed afterwards).
+    """
+    env = gym.make(env, **kwargs) if isinstance(env, str) else env
+    env.reset(seed=seed)
+    action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    for _ in range(20):  # warm up caches
+        env.step(action)
+    spent = 0.0
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        _, _, term, trunc, _ = env.step(action)
+        spent += time.perf_counter() - t0
+        if term or trunc:
+            env.reset()
+    env.close()
+    return steps / spent

@@ -23,11 +23,12 @@ from gymnasium.envs.registration import register
 
 import suralp_env
 from wrappers.accuracy import ACCURACY_KEYS, EstimationAccuracy
-from wrappers.estimated import EstimatedForceObservation, suralp_robot_description
+from wrappers.estimated import EstimatedForceObservation
 from wrappers.fault_tolerant import FaultTolerantForceObservation
 from wrappers.faults import FaultMonitor, FaultMonitorConfig
 from wrappers.features import cop_from_corner_forces
 from wrappers.sensed import ForceSensorModel, SensorFault, SensorForceObservation
+from wrappers.suralp import suralp_robot, suralp_robot_description
 
 FEEDBACK_IDS = {
     "none": "SuralpWalk-v0",
@@ -96,5 +97,6 @@ __all__ = [
     "cop_from_corner_forces",
     "make_estimated",
     "make_sensed",
+    "suralp_robot",
     "suralp_robot_description",
 ]

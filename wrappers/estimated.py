@@ -2,69 +2,15 @@
 
 from __future__ import annotations
 
-import copy
 import warnings
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 from estimator import ContactForceEstimator, EstimatorConfig, RobotDescription, Sample
-from estimator.evaluate import suralp_robot
 from wrappers.base import ForceFeatureWrapper
 from wrappers.features import cop_from_corner_forces
-
-
-def suralp_robot_description(
-    env: gym.Env,
-    *,
-    mass_kg: float | None = None,
-    friction: float | None = None,
-    payload_kg: float = 0.0,
-) -> RobotDescription:
-    """The estimator's description of a SuralpWalk env's robot: its nominal model.
-
-    Built on a copy of the env's MuJoCo model with the trunk at its nominal mass
-    (whatever payload the env drew this episode), so the description stays what a
-    real robot's estimator has: the model it was given, not the simulator's state.
-
-    Args:
-        env: a SuralpWalk env (possibly wrapped).
-        mass_kg: total mass the estimator assumes [kg] (None: nominal, 114 kg); the
-            difference from nominal goes on the trunk, where the env puts a payload,
-            so the mass, the kinematics' CoM and the inverse dynamics agree.
-        friction: friction coefficient the estimator assumes (None: ``RobotParams.friction``).
-        payload_kg: a known payload on the trunk [kg], added after ``mass_kg``.
-
-    Raises:
-        ValueError: the trunk would have a mass <= 0, or friction <= 0.
-    """
-    inner = env.unwrapped
-    model = copy.deepcopy(inner.model)
-    trunk = inner.physics.trunk_body
-    nominal_trunk = float(model.body_mass[trunk]) - inner.payload_kg
-    nominal_total = float(model.body_subtreemass[trunk]) - inner.payload_kg
-    extra = (0.0 if mass_kg is None else float(mass_kg) - nominal_total) + float(payload_kg)
-    if not nominal_trunk + extra > 0:
-        raise ValueError(
-            f"estimator mass {mass_kg} kg with payload {payload_kg} kg leaves the trunk "
-            f"{nominal_trunk + extra:.3g} kg"
-        )
-    model.body_mass[trunk] = nominal_trunk + extra
-    mujoco.mj_setConst(model, mujoco.MjData(model))
-    robot = suralp_robot(_ModelView(model, inner.robot))
-    if friction is not None:
-        if not friction > 0:
-            raise ValueError(f"estimator friction must be > 0, got {friction}")
-        robot.friction = float(friction)
-    return robot
-
-
-class _ModelView:
-    """What `estimator.evaluate.suralp_robot` reads from an env: a model and its params."""
-
-    def __init__(self, model: mujoco.MjModel, robot) -> None:
-        self.model, self.robot = model, robot
+from wrappers.suralp import suralp_robot_description
 
 
 class EstimatedForceObservation(ForceFeatureWrapper):

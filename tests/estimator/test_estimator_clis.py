@@ -2,7 +2,8 @@
 
 import json
 
-from estimator import bench, evaluate
+from estimator.tools import bench
+from estimator.tools import walk_accuracy as evaluate
 
 
 def test_evaluate_writes_table_and_figures(tmp_path):

@@ -27,7 +27,7 @@ from estimator import (
     Sample,
 )
 from estimator.compiled import PENDING
-from estimator.evaluate import suralp_robot
+from wrappers.suralp import suralp_robot
 
 # Until the compiled stages mirror issue 13's rules, the core is refused (compiled.py):
 # these tests hold it to the reference once it is ported, and run on the branch

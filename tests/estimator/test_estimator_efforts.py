@@ -1,6 +1,6 @@
 """Effort-aware estimation and contact-state estimation on the SURALP walk (issue 6).
 
-Bounds from `python -m estimator.evaluate` (docs/results/estimator_accuracy.md):
+Bounds from `python -m estimator.tools.walk_accuracy` (docs/results/estimator_accuracy.md):
 effort-aware 1.08% of mg with the true torques, 1.18% with the realistic reading;
 contacts agree with the truth on 99.1% of samples, touchdowns found within 1 ms.
 """
@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from estimator import ContactForceEstimator, EstimatorConfig, Sample
-from estimator.evaluate import accuracy, run_variant, suralp_robot
-from estimator.evaluate_contacts import touchdown_delays_ms
+from estimator.tools.contact_accuracy import touchdown_delays_ms
+from estimator.tools.walk_accuracy import accuracy, run_variant
+from wrappers.suralp import suralp_robot
 
 pytestmark = pytest.mark.slow
 MG = 114.0 * 9.81

@@ -28,9 +28,9 @@ from estimator import (
     load_estimates,
     save_samples,
 )
-from estimator.cli import main
 from estimator.dynamics import InverseDynamicsWrench
 from estimator.effort import leg_chains_of
+from estimator.tools.cli import main
 
 
 def test_descriptions_find_what_the_models_hold():

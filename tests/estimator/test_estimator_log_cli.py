@@ -15,7 +15,7 @@ from estimator import (
     load_samples,
     save_samples,
 )
-from estimator.cli import main
+from estimator.tools.cli import main
 
 
 def _log(n=40):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from estimator import ContactForceEstimator, EstimatorConfig, Sample
-from estimator.evaluate import suralp_robot
+from wrappers.suralp import suralp_robot
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """The estimator on the scripted SURALP walk, against the simulator's truth.
 
-Bounds are set from the figures measured by ``python -m estimator.evaluate``
+Bounds are set from the figures measured by ``python -m estimator.tools.walk_accuracy``
 (docs/results/estimator_accuracy.md) with some margin: paper corner RMSE 5.05%
 of mg, total F_z RMSE 16.3 N (paper) vs 5.1 N (full-dynamics), single-support
 CoP RMSE away from touchdowns 5.3 mm (paper) vs 2.5 mm (full-dynamics).
@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from estimator import EstimatorConfig
-from estimator.evaluate import accuracy, after_touchdown_mask, run_variant, suralp_robot
+from estimator.tools.walk_accuracy import accuracy, after_touchdown_mask, run_variant
+from wrappers.suralp import suralp_robot
 
 pytestmark = pytest.mark.slow
 MG = 114.0 * 9.81

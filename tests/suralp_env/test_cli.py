@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from suralp_env import walk
+from suralp_env.tools import walk
 
 
 @pytest.mark.slow

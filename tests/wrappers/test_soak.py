@@ -1,10 +1,10 @@
-"""A small soak and fuzz run (the long one: ``python -m wrappers.soak``)."""
+"""A small soak and fuzz run (the long one: ``python -m wrappers.tools.soak``)."""
 
 import numpy as np
 import pytest
 
 from wrappers.sensed import ForceSensorArray, ForceSensorModel
-from wrappers.soak import rss_summary, soak
+from wrappers.tools.soak import rss_summary, soak
 
 
 @pytest.mark.slow

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from wrappers import bench, evaluate
+from wrappers.tools import bench
+from wrappers.tools import rollout_accuracy as evaluate
 
 
 def test_evaluate_table(capsys, tmp_path):
@@ -22,7 +23,7 @@ def test_bench_runs(capsys):
 def test_push_response_before_and_after_pushes(tmp_path):
     """Undisturbed, the walk follows its schedule and Newton pins the total force;
     after 300 N pushes the contacts leave the schedule."""
-    from wrappers import push_response
+    from wrappers.tools import push_response
 
     r = push_response.rollout_errors("paper", 0, (300.0, 300.0))
     after, before = push_response.windows(r, (0.3, 2.0))
@@ -41,7 +42,7 @@ def test_push_response_before_and_after_pushes(tmp_path):
 
 def test_push_response_windows_leave_out_the_fall():
     """Synthetic episode: pushes at 1 s and 3 s, a fall ending it at 4 s."""
-    from wrappers import push_response
+    from wrappers.tools import push_response
 
     t = np.arange(4000) / 1000.0
     pushed = ((t >= 1.0) & (t < 1.1)) | ((t >= 3.0) & (t < 3.1))

@@ -1,6 +1,6 @@
 """Env steps/s with each force observation, as ratios to the bare env, in one run.
 
-    python -m wrappers.bench [--steps 500] [--preset effort-aware]
+    python -m wrappers.tools.bench [--steps 500] [--preset effort-aware]
 
 Times ``step()`` only (zero action), best of ``--repeats`` interleaved runs:
 the bare ``SuralpWalk-v0``, `SensorForceObservation` (realistic sensors) and
@@ -18,7 +18,7 @@ import os
 
 import suralp_env
 from estimator import ConfigError, EstimatorConfig
-from suralp_env.bench import steps_per_second
+from suralp_env.rollout import steps_per_second
 from wrappers import EstimatedForceObservation, SensorForceObservation
 
 

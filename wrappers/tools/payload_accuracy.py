@@ -1,6 +1,6 @@
 """The estimator's error with a payload it is told of and one it is not.
 
-    python -m wrappers.payload_accuracy --episodes 5 --out docs/results/payload_accuracy.md
+    python -m wrappers.tools.payload_accuracy --episodes 5 --out docs/results/payload_accuracy.md
 
 Scripted walks (zero action) of `SuralpWalkEstimatedForces-v0`, seeds 0..N-1, no
 pushes, per preset: no payload; a payload the estimator does not know (its nominal
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wrappers.evaluate import evaluate
+from wrappers.tools.rollout_accuracy import evaluate
 
 CONDITIONS = (
     ("none", None, False),
@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="write the markdown table here")
     args = ap.parse_args(argv)
     rows = run(args.episodes, tuple(args.presets.split(",")))
-    cmd = f"python -m wrappers.payload_accuracy --episodes {args.episodes}"
+    cmd = f"python -m wrappers.tools.payload_accuracy --episodes {args.episodes}"
     if args.presets != "paper,effort-aware":
         cmd += f" --presets {args.presets}"
     if args.out:

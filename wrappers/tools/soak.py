@@ -2,7 +2,7 @@
 both force wrappers, checking that nothing crashes, no observation holds NaN/inf,
 and memory stays flat.
 
-    nice -n 19 python -m wrappers.soak --steps 100000 --out docs/results/soak.md
+    nice -n 19 python -m wrappers.tools.soak --steps 100000 --out docs/results/soak.md
 
 Three stacks, cycled per episode: the bare ``SuralpWalk-v0``; the estimated-force
 stack (``SuralpWalkEnv`` -> `SensorGlitches` -> `EstimatedForceObservation` ->
@@ -195,7 +195,7 @@ def report(c: dict, command: str, figure: str | None) -> str:
     lines = [
         "# Soak and fuzz", "", f"Command: `{command}`", "",
         "Random actions, pushes, resets and bad inputs through the bare env and both "
-        "force wrappers (see `wrappers/soak.py`).", "",
+        "force wrappers (see `wrappers/tools/soak.py`).", "",
         "| figure | value |", "|---|---|",
         f"| env steps (bare / estimated / sensed) | {c['steps']} ({by['bare']} / "
         f"{by['estimated']} / {by['sensed']}) |",
@@ -227,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="markdown report (+ .json, + _rss.png)")
     args = ap.parse_args(argv)
     c = soak(args.steps, args.seed, log=lambda s: print(s, flush=True))
-    cmd = f"nice -n 19 python -m wrappers.soak --steps {args.steps} --seed {args.seed}"
+    cmd = f"nice -n 19 python -m wrappers.tools.soak --steps {args.steps} --seed {args.seed}"
     figure = None
     if args.out:
         out = Path(args.out)

@@ -1,6 +1,6 @@
 """Force-sensor fault detection over seeded walks with injected faults.
 
-    python -m wrappers.fault_eval --episodes 80 [--preset paper] [--seed0 0]
+    python -m wrappers.tools.fault_eval --episodes 80 [--preset paper] [--seed0 0]
         [--clean-share 0.25] [--out docs/results/fault_detection.md]
 
 Each episode is one scripted 10.1 s walk (`SuralpWalk-v0`, realistic IMU and
@@ -198,7 +198,9 @@ def main(argv: list[str] | None = None) -> None:
             file=sys.stderr,
         )
     table, fa = summarise(rows)
-    cmd = "python -m wrappers.fault_eval " + " ".join(argv if argv is not None else sys.argv[1:])
+    cmd = "python -m wrappers.tools.fault_eval " + " ".join(
+        argv if argv is not None else sys.argv[1:]
+    )
     text = markdown(table, fa, cmd.strip(), time.time() - t0)
     os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)
     with open(a.out, "w") as f:

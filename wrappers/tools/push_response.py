@@ -1,6 +1,7 @@
 """Where the estimator's error goes after a trunk push, per estimator preset.
 
-    python -m wrappers.push_response [--episodes 5] [--presets paper,full-dynamics,effort-aware]
+    python -m wrappers.tools.push_response [--episodes 5]
+        [--presets paper,full-dynamics,effort-aware]
         [--pushes 250 500] [--after 0.3 2.0] [--out docs/results/push_response.md]
 
 Runs the estimated-force env (`SuralpWalkEstimatedForces-v0`, the scripted walker,
@@ -154,7 +155,7 @@ def markdown(results: dict[str, dict], args) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m wrappers.push_response",
+        prog="python -m wrappers.tools.push_response",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -169,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
     if not 0 <= args.after[0] < args.after[1]:
         ap.error(f"--after needs 0 <= FROM < TO, got {args.after}")
-    args.command = "python -m wrappers.push_response " + " ".join(
+    args.command = "python -m wrappers.tools.push_response " + " ".join(
         argv if argv is not None else sys.argv[1:]
     )
     results = {}

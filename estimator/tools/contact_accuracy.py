@@ -1,6 +1,6 @@
 """Contact-state estimation against the simulator's true contacts, over seeded walks.
 
-    python -m estimator.evaluate_contacts [--seeds 3] [--out docs/results]
+    python -m estimator.tools.contact_accuracy [--seeds 3] [--out docs/results]
 
 For each seed, the scripted walk without pushes and with random trunk pushes
 (which make the real contacts leave the plan), with the default realistic
@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import EstimatorConfig
-from .evaluate import accuracy, run_variant, suralp_robot
+from estimator.config import EstimatorConfig
+from estimator.tools.walk_accuracy import accuracy, run_variant
+from wrappers.suralp import suralp_robot
 
 PUSHES = dict(push_force_range_n=(200.0, 350.0), push_interval_s=(1.5, 3.0))
 
@@ -106,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['effort-aware/estimated/corner_pct_mg']:.2f}% mg")  # fmt: skip
     folder = Path(args.out)
     folder.mkdir(parents=True, exist_ok=True)
-    cmd = f"python -m estimator.evaluate_contacts --seeds {args.seeds}"
+    cmd = f"python -m estimator.tools.contact_accuracy --seeds {args.seeds}"
     (folder / "contact_estimation.md").write_text(table(rows, cmd))
     (folder / "contact_estimation.json").write_text(json.dumps(rows, indent=2))
     print(f"wrote {folder}/contact_estimation.md")

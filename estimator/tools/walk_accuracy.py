@@ -1,6 +1,6 @@
 """Accuracy of every estimator variant on the scripted SURALP walk, against simulator truth.
 
-    python -m estimator.evaluate [--out docs/results] [--noise] [--variants paper,...]
+    python -m estimator.tools.walk_accuracy [--out docs/results] [--noise] [--variants paper,...]
 
 Runs the paper's 10.1 s walk once (``suralp_env``; imported here only), feeds
 every 1 kHz raw sample to each variant, and writes to ``--out``:
@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import EstimatorConfig
-from .pipeline import ContactForceEstimator
-from .robot import RobotDescription
-from .sample import Sample
+from estimator.config import EstimatorConfig
+from estimator.pipeline import ContactForceEstimator
+from estimator.robot import RobotDescription
+from estimator.sample import Sample
 
 TOUCHDOWN_EXCLUSION_S = 0.05
 
@@ -72,21 +72,6 @@ DESCRIPTIONS = {
     "effort-aware/noiseless-efforts": "the same fed the true actuator torques",
     "effort-aware/planned-contacts": "effort-aware with the planned schedule",
 }
-
-
-def suralp_robot(env) -> RobotDescription:
-    """The estimator's description of the SURALP model of ``env`` (unwrapped)."""
-    from suralp_env import constants as C
-
-    return RobotDescription.from_mujoco(
-        env.model,
-        root_joint=C.ROOT_JOINT,
-        joint_names=C.JOINT_NAMES,
-        imu_site=C.IMU_SITE,
-        foot_sites=tuple(C.sole_site(s) for s in C.SIDES),
-        contact_points_in_foot=np.asarray(env.robot.contact_points_in_foot),
-        friction=env.robot.friction,
-    )
 
 
 def run_variant(
@@ -202,7 +187,7 @@ def plot_figures(rec, out: dict, name: str, folder: Path, tag: str = "") -> None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from suralp_env.walk import phase_bands
+    from suralp_env.plotting import phase_bands
 
     t = rec.t_s
     est, true = out["corner"], rec.truth["corner_forces"]
@@ -283,6 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     import suralp_env
     from suralp_env.rollout import record_walk
+    from wrappers.suralp import suralp_robot
 
     names = [v for v in args.variants.split(",") if v]
     unknown = [v for v in names if v not in VARIANTS]
@@ -312,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
               f"({time.perf_counter() - t0:.1f} s)")  # fmt: skip
         if name in args.plots.split(","):
             plot_figures(rec, out, name, folder, tag)
-    cmd = "python -m estimator.evaluate" + (" --noise" if args.noise else "")
+    cmd = "python -m estimator.tools.walk_accuracy" + (" --noise" if args.noise else "")
     header = (f"# Estimator accuracy on the scripted SURALP walk"
               f"{' (realistic IMU/encoder noise)' if args.noise else ' (noiseless sensors)'}\n\n"
               f"Seed {args.seed}, {len(rec.t_s)} samples at 1 kHz, m g = {mg:.0f} N. "

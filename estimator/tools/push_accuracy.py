@@ -1,6 +1,6 @@
 """Estimation through trunk pushes: contact agreement and corner error, seeded walks.
 
-    python -m estimator.evaluate_pushes [--seeds 20] [--magnitudes 0,100,200,300,400]
+    python -m estimator.tools.push_accuracy [--seeds 20] [--magnitudes 0,100,200,300,400]
         [--external-force-sigma N] [--out docs/results]
 
 For each push magnitude and seed: the scripted walk with three pushes of that
@@ -30,8 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import EstimatorConfig
-from .evaluate import run_variant, suralp_robot
+from estimator.config import EstimatorConfig
+from estimator.tools.walk_accuracy import run_variant
+from wrappers.suralp import suralp_robot
 
 WINDOWS_S = ((1.5, 3.3), (4.0, 5.8), (6.5, 8.3))
 PUSH_DURATION_S = 0.1
@@ -53,9 +54,7 @@ def pushes_for(seed: int, magnitude_n: float) -> list[tuple[float, np.ndarray, f
     return out
 
 
-def evaluate_walk(
-    seed: int, magnitude_n: float, preset: str = "effort-aware", **overrides
-) -> dict:
+def evaluate_walk(seed: int, magnitude_n: float, preset: str = "effort-aware", **overrides) -> dict:
     """Figures of one pushed walk (see the module docstring)."""
     from suralp_env.rollout import record_walk
 
@@ -161,7 +160,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"{100 * r['agreement_to_fall']:.2f}%, corner "
                   f"{r['corner_pct_mg_to_fall']:.2f}% m g", flush=True)  # fmt: skip
     summary = summarize(rows)
-    cmd = f"python -m estimator.evaluate_pushes --seeds {args.seeds} --magnitudes {args.magnitudes}"
+    cmd = "python -m estimator.tools.push_accuracy"
+    cmd += f" --seeds {args.seeds} --magnitudes {args.magnitudes}"
     name = "push_estimation"
     if over:
         cmd += f" --external-force-sigma {args.external_force_sigma:g}"

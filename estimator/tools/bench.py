@@ -1,6 +1,6 @@
 """Microseconds per 1 kHz sample of the whole pipeline, per core, backend and variant.
 
-    python -m estimator.bench [--seconds 3] [--variants paper,full-dynamics,effort-aware]
+    python -m estimator.tools.bench [--seconds 3] [--variants paper,full-dynamics,effort-aware]
                               [--cold]
 
 Records ``--seconds`` of the scripted SURALP walk (``suralp_env``, for the
@@ -30,10 +30,10 @@ import warnings
 import mujoco
 import numpy as np
 
-from .config import EstimatorConfig
-from .errors import ConfigError
-from .pipeline import ContactForceEstimator
-from .sample import Sample
+from estimator.config import EstimatorConfig
+from estimator.errors import ConfigError
+from estimator.pipeline import ContactForceEstimator
+from estimator.sample import Sample
 
 BACKENDS = ("daqp", "osqp", "qpsolvers:quadprog", "qpsolvers:osqp")
 
@@ -93,7 +93,7 @@ _FRESH = """
 import time; t0 = time.perf_counter()
 import numpy as np
 from estimator import ContactForceEstimator, EstimatorConfig, Sample
-from estimator.evaluate import suralp_robot
+from wrappers.suralp import suralp_robot
 from estimator import core_step
 import suralp_env
 env = suralp_env.SuralpWalkEnv()
@@ -133,8 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cold", action="store_true", help="also time a compile from scratch")
     args = ap.parse_args(argv)
     from suralp_env.rollout import record_walk
-
-    from .evaluate import suralp_robot
+    from wrappers.suralp import suralp_robot
 
     rec = record_walk(seed=0, max_episode_steps=int(round(args.seconds / 0.01)))
     env = rec.env

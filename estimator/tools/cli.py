@@ -22,12 +22,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .config import PRESETS, EstimatorConfig
-from .errors import ConfigError, EstimatorError
-from .pipeline import ContactForceEstimator
-from .robot import RobotDescription
-from .sample import load_samples, save_estimates
-from .spec import load_model, load_spec, robot_from_spec
+from estimator.config import PRESETS, EstimatorConfig
+from estimator.errors import ConfigError, EstimatorError
+from estimator.pipeline import ContactForceEstimator
+from estimator.robot import RobotDescription
+from estimator.sample import load_samples, save_estimates
+from estimator.spec import load_model, load_spec, robot_from_spec
 
 
 def _parser() -> argparse.ArgumentParser:

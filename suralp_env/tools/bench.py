@@ -1,6 +1,6 @@
 """Env-step throughput of SuralpWalk-v0 against Gymnasium's Humanoid-v5, in one run.
 
-    python -m suralp_env.bench [--steps 3000] [--repeats 3]
+    python -m suralp_env.tools.bench [--steps 3000] [--repeats 3]
 
 Both envs take zero actions on one core; only the time inside ``step()`` counts
 (resets are excluded, Humanoid-v5 falls often). Each env is timed ``--repeats``
@@ -11,32 +11,8 @@ a shared machine. The printed ratio is SuralpWalk-v0 steps/s over Humanoid-v5's.
 from __future__ import annotations
 
 import argparse
-import time
 
-import gymnasium as gym
-import numpy as np
-
-
-def steps_per_second(env: str | gym.Env, steps: int, seed: int = 0, **kwargs) -> float:
-    """Env steps per second under zero action, time inside step() only.
-
-    Args:
-        env: an env id (made with ``kwargs``) or an env instance (closed afterwards).
-    """
-    env = gym.make(env, **kwargs) if isinstance(env, str) else env
-    env.reset(seed=seed)
-    action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-    for _ in range(20):  # warm up caches
-        env.step(action)
-    spent = 0.0
-    for _ in range(steps):
-        t0 = time.perf_counter()
-        _, _, term, trunc, _ = env.step(action)
-        spent += time.perf_counter() - t0
-        if term or trunc:
-            env.reset()
-    env.close()
-    return steps / spent
+from suralp_env.rollout import steps_per_second
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,11 +1,12 @@
 """The estimator's accuracy inside rollouts, over seeded episodes.
 
-    python -m wrappers.evaluate --episodes 10 --preset paper --pushes 250 500 \
-        --payload 0 10 --friction 0.7 1.0 [--known-payload] [--policy runs/x/model.zip]
+    python -m wrappers.tools.rollout_accuracy --episodes 10 --preset paper --pushes 250 500 \
+        --payload 0 10 --friction 0.7 1.0 [--known-payload]
 
 Runs the estimated-force env (`SuralpWalkEstimatedForces-v0` with
 `EstimationAccuracy`) for episodes seeded 0..N-1 with the given randomisation,
-driven by the scripted walker (zero action) or a stable-baselines3 policy, and
+driven by the scripted walker (zero action; `evaluate` takes any obs -> action
+callable), and
 prints one row per episode and the mean +- std of every `ACCURACY_KEYS` figure.
 ``--json`` writes the rows.
 """
@@ -53,33 +54,6 @@ def evaluate(
     return rows
 
 
-def sb3_policy(path: str, vecnormalize: str | None = None):
-    """A deterministic obs -> action callable from a saved stable-baselines3 model."""
-    from stable_baselines3 import PPO, SAC
-
-    model = None
-    for cls in (PPO, SAC):
-        try:
-            model = cls.load(path, device="cpu")
-            break
-        except Exception:  # noqa: BLE001 - try the next algorithm
-            continue
-    if model is None:
-        raise ValueError(f"{path} is not a PPO or SAC model")
-    norm = None
-    if vecnormalize:
-        import pickle
-
-        with open(vecnormalize, "rb") as f:
-            norm = pickle.load(f)
-
-    def act(obs):
-        o = norm.normalize_obs(obs) if norm is not None else obs
-        return model.predict(o, deterministic=True)[0]
-
-    return act
-
-
 def format_table(rows: list[dict]) -> str:
     keys = ["seed", "steps", "fell", *[k for k in ACCURACY_KEYS if k in rows[0]]]
     lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
@@ -118,8 +92,6 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="the estimator is given each episode's payload (default: nominal)",
     )
-    ap.add_argument("--policy", default=None, help="stable-baselines3 model .zip")
-    ap.add_argument("--vecnormalize", default=None, help="VecNormalize statistics .pkl")
     ap.add_argument("--max-steps", type=int, default=None, help="episode length cap")
     ap.add_argument("--json", default=None, help="write the rows to this file")
     args = ap.parse_args(argv)
@@ -138,8 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         kw["max_episode_steps"] = args.max_steps
     if args.known_payload:
         kw["estimator_knows_payload"] = True
-    policy = sb3_policy(args.policy, args.vecnormalize) if args.policy else None
-    rows = evaluate(args.episodes, args.preset, policy, args.seed, **kw)
+    rows = evaluate(args.episodes, args.preset, None, args.seed, **kw)
     print(format_table(rows))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
