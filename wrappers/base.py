@@ -17,7 +17,6 @@ class ForceFeatureWrapper(gym.Wrapper):
     are the same for every source, so policies compare fairly.
     """
 
-
     def __init__(self, env: gym.Env, *, include_contact: bool = False) -> None:
         super().__init__(env)
         base = env.observation_space
