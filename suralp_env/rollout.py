@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 from suralp_env.gait import Phase
 
@@ -76,7 +77,9 @@ class WalkRecord:
         return sorted(zip((rows + 1).tolist(), feet.tolist(), strict=True))
 
 
-def record_walk(seed: int = 0, policy=None, pushes=None, **env_kwargs) -> WalkRecord:
+def record_walk(
+    seed: int = 0, policy=None, pushes=None, progress: bool = False, **env_kwargs
+) -> WalkRecord:
     """Run one episode of ``SuralpWalk-v0`` and stack every substep's info.
 
     Args:
@@ -84,6 +87,7 @@ def record_walk(seed: int = 0, policy=None, pushes=None, **env_kwargs) -> WalkRe
         policy: callable obs -> action; None walks with zero action.
         pushes: explicit pushes for the episode, as for `SuralpWalkEnv.schedule_pushes`
             ((start_s, force (3,) N, duration_s), ...), or None.
+        progress: show a progress bar over the episode's env steps (stderr).
         **env_kwargs: passed to `gymnasium.make`.
     """
     import suralp_env  # noqa: F401  (registers the id)
@@ -95,7 +99,9 @@ def record_walk(seed: int = 0, policy=None, pushes=None, **env_kwargs) -> WalkRe
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     sensors, truth, pc, pp, rewards = [], [], [], [], []
     fell = diverged = False
+    bar = tqdm(total=env.spec.max_episode_steps, desc="walk", unit="step", disable=not progress)
     while True:
+        bar.update()
         action = zero if policy is None else policy(obs)
         obs, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
@@ -109,6 +115,7 @@ def record_walk(seed: int = 0, policy=None, pushes=None, **env_kwargs) -> WalkRe
         if terminated or truncated:
             fell = bool(info.get("fell", False))
             break
+    bar.close()
 
     def stack(dicts):
         return {k: np.concatenate([d[k] for d in dicts]) for k in dicts[0]}

@@ -1,6 +1,6 @@
 """Contact-state estimation against the simulator's true contacts, over seeded walks.
 
-    python -m estimator.tools.contact_accuracy [--seeds 3] [--out docs/results]
+    python -m estimator.tools.contact_accuracy [--seeds 3] [--out out/estimator]
 
 For each seed, the scripted walk without pushes and with random trunk pushes
 (which make the real contacts leave the plan), with the default realistic
@@ -13,15 +13,16 @@ Writes ``contact_estimation.md`` / ``.json``.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from estimator.config import EstimatorConfig
 from estimator.tools.walk_accuracy import accuracy, run_variant
+from suralp_env.cli import command_line, parser, positive_int
 from wrappers.suralp import suralp_robot
 
 PUSHES = dict(push_force_range_n=(200.0, 350.0), push_interval_s=(1.5, 3.0))
@@ -93,21 +94,22 @@ def table(rows: list[dict], command: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--out", default="docs/results")
+    ap = parser("estimator.tools.contact_accuracy", __doc__)
+    ap.add_argument("--seeds", type=positive_int, default=3, help="walks with and without pushes")
+    ap.add_argument("--out", default="out/estimator",
+                    help="folder for the table (docs/results: the committed one)")  # fmt: skip
     args = ap.parse_args(argv)
     rows = []
-    for pushes in (False, True):
-        for seed in range(args.seeds):
-            rows.append(evaluate_seed(seed, pushes))
-            r = rows[-1]
-            print(f"seed {seed} pushes {pushes}: agreement {r['estimated/agreement']:.4f} "
-                  f"(plan {r['plan/agreement']:.4f}), effort-aware "
-                  f"{r['effort-aware/estimated/corner_pct_mg']:.2f}% mg")  # fmt: skip
+    runs = [(pushes, seed) for pushes in (False, True) for seed in range(args.seeds)]
+    for pushes, seed in tqdm(runs, desc="walks", unit="walk"):
+        rows.append(evaluate_seed(seed, pushes))
+        r = rows[-1]
+        tqdm.write(f"seed {seed} pushes {pushes}: agreement {r['estimated/agreement']:.4f} "
+                   f"(plan {r['plan/agreement']:.4f}), effort-aware "
+                   f"{r['effort-aware/estimated/corner_pct_mg']:.2f}% mg")  # fmt: skip
     folder = Path(args.out)
     folder.mkdir(parents=True, exist_ok=True)
-    cmd = f"python -m estimator.tools.contact_accuracy --seeds {args.seeds}"
+    cmd = command_line("estimator.tools.contact_accuracy", argv)
     (folder / "contact_estimation.md").write_text(table(rows, cmd))
     (folder / "contact_estimation.json").write_text(json.dumps(rows, indent=2))
     print(f"wrote {folder}/contact_estimation.md")

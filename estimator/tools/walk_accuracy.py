@@ -1,6 +1,6 @@
 """Accuracy of every estimator variant on the scripted SURALP walk, against simulator truth.
 
-    python -m estimator.tools.walk_accuracy [--out docs/results] [--noise] [--variants paper,...]
+    python -m estimator.tools.walk_accuracy [--out out/estimator] [--noise] [--variants paper,...]
 
 Runs the paper's 10.1 s walk once (``suralp_env``; imported here only), feeds
 every 1 kHz raw sample to each variant, and writes to ``--out``:
@@ -17,7 +17,6 @@ every 1 kHz raw sample to each variant, and writes to ``--out``:
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import time
@@ -25,11 +24,13 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from estimator.config import EstimatorConfig
 from estimator.pipeline import ContactForceEstimator
 from estimator.robot import RobotDescription
 from estimator.sample import Sample
+from suralp_env.cli import command_line, parser, positive_int
 
 TOUCHDOWN_EXCLUSION_S = 0.05
 
@@ -257,14 +258,22 @@ def markdown_table(results: dict[str, dict], command: str, header: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--out", default="docs/results")
+    ap = parser("estimator.tools.walk_accuracy", __doc__)
+    ap.add_argument(
+        "--out",
+        default="out/estimator",
+        help="folder for the tables and figures (docs/results: the committed ones)",
+    )
     ap.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated names")
     ap.add_argument("--noise", action="store_true", help="realistic IMU and encoder noise")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--plots", default="paper,full-dynamics,effort-aware",
-                    help="variants to plot")  # fmt: skip
-    ap.add_argument("--max-steps", type=int, default=None, help="shorter walk (env steps)")
+    ap.add_argument("--seed", type=int, default=0, help="the walk's reset seed")
+    ap.add_argument("--plots", default="paper,full-dynamics,effort-aware", help="variants to plot")
+    ap.add_argument(
+        "--max-steps",
+        type=positive_int,
+        default=None,
+        help="shorter walk, env steps of 10 ms (default: the whole 10.1 s)",
+    )
     args = ap.parse_args(argv)
     import suralp_env
     from suralp_env.rollout import record_walk
@@ -273,19 +282,19 @@ def main(argv: list[str] | None = None) -> int:
     names = [v for v in args.variants.split(",") if v]
     unknown = [v for v in names if v not in VARIANTS]
     if unknown:
-        raise SystemExit(f"unknown variants {unknown}; choose from {list(VARIANTS)}")
+        ap.error(f"unknown variants {unknown}; choose from {list(VARIANTS)}")
     folder = Path(args.out)
     folder.mkdir(parents=True, exist_ok=True)
     kw = {"sensor_noise": suralp_env.SensorNoise.realistic()} if args.noise else {}
     if args.max_steps:
         kw["max_episode_steps"] = args.max_steps
-    rec = record_walk(seed=args.seed, **kw)
+    rec = record_walk(seed=args.seed, progress=True, **kw)
     env = rec.env
     robot = suralp_robot(env)
     mg = env.physics.total_mass * float(np.linalg.norm(env.physics.gravity))
     tag = "_noise" if args.noise else ""
     results = {}
-    for name in names:
+    for name in tqdm(names, desc="variants", unit="variant"):
         preset, overrides = VARIANTS[name]
         overrides = dict(overrides)
         efforts = rec.truth["joint_effort"] if overrides.pop("_efforts", "") == "true" else None
@@ -293,12 +302,12 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         out = run_variant(robot, cfg, rec, efforts=efforts)
         results[name] = accuracy(out, rec, mg)
-        print(f"{name:22s} corner RMSE {results[name]['corner_rmse_pct_mg_all']:5.2f}% mg, "
+        tqdm.write(f"{name:22s} corner RMSE {results[name]['corner_rmse_pct_mg_all']:5.2f}% mg, "
               f"CoP SS {results[name]['cop_rmse_ss_mm_all']:5.1f} mm "
               f"({time.perf_counter() - t0:.1f} s)")  # fmt: skip
         if name in args.plots.split(","):
             plot_figures(rec, out, name, folder, tag)
-    cmd = "python -m estimator.tools.walk_accuracy" + (" --noise" if args.noise else "")
+    cmd = command_line("estimator.tools.walk_accuracy", argv)
     header = (f"# Estimator accuracy on the scripted SURALP walk"
               f"{' (realistic IMU/encoder noise)' if args.noise else ' (noiseless sensors)'}\n\n"
               f"Seed {args.seed}, {len(rec.t_s)} samples at 1 kHz, m g = {mg:.0f} N. "

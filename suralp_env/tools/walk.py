@@ -11,14 +11,15 @@ Writes, in ``--out``:
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
+from suralp_env.cli import parser
 from suralp_env.plotting import phase_bands
 from suralp_env.rollout import WalkRecord, contact_agreement, record_walk, stance_slip
 
@@ -104,24 +105,31 @@ def write_gif(path: Path, seed: int = 0, fps: int = 10, size=(320, 240)) -> None
     frames = [env.render()]
     still_at = int(round(2.6 / env.unwrapped.dt))  # mid single support, for the README
     k = 0
+    bar = tqdm(total=env.spec.max_episode_steps, desc="gif", unit="step")
     while True:
         _, _, term, trunc, _ = env.step(np.zeros(12, dtype=np.float32))
         k += 1
+        bar.update()
         if k % every == 0:
             frames.append(env.render())
         if k == still_at:
             imageio.imwrite(path.with_suffix(".png"), frames[-1])
         if term or trunc:
             break
+    bar.close()
     env.close()
     # imageio's pillow writer takes the frame duration in ms (1 / fps gave 0: full speed)
     imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--out", default="out/walk", help="output folder")
-    ap.add_argument("--seed", type=int, default=0)
+    ap = parser("suralp_env.tools.walk", __doc__)
+    ap.add_argument(
+        "--out",
+        default="out/walk",
+        help="output folder (docs/media: the README's committed figures)",
+    )
+    ap.add_argument("--seed", type=int, default=0, help="the walk's reset seed")
     ap.add_argument("--no-video", action="store_true", help="skip the GIF")
     args = ap.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -131,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    rec = record_walk(seed=args.seed)
+    rec = record_walk(seed=args.seed, progress=True)
     sim_s = time.perf_counter() - t0
     summary = summarise(rec)
     summary["wall_time_s"] = sim_s

@@ -1,7 +1,7 @@
 """Force-sensor fault detection over seeded walks with injected faults.
 
     python -m wrappers.tools.fault_eval --episodes 80 [--preset paper] [--seed0 0]
-        [--clean-share 0.25] [--out docs/results/fault_detection.md]
+        [--clean-share 0.25] [--out out/fault_detection.md]
 
 Each episode is one scripted 10.1 s walk (`SuralpWalk-v0`, realistic IMU and
 encoder noise, env seed = seed0 + episode) through `FaultTolerantForceObservation`
@@ -17,15 +17,17 @@ minute over fault-free time (clean episodes plus the time before each fault).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
 import time
 
 import numpy as np
+from tqdm import tqdm
 
 import suralp_env
+from estimator import EstimatorConfig
+from suralp_env.cli import command_line, fraction, parser, positive_int, user_errors
 from suralp_env.sensors import SensorNoise
 from wrappers.fault_tolerant import FaultTolerantForceObservation
 from wrappers.faults import FAULT_KINDS
@@ -172,43 +174,41 @@ def markdown(table: list[dict], fa: dict, command: str, seconds: float) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--episodes", type=int, default=80)
-    ap.add_argument("--preset", default="paper")
-    ap.add_argument("--seed0", type=int, default=0)
-    ap.add_argument("--clean-share", type=float, default=0.25)
-    ap.add_argument("--out", default="docs/results/fault_detection.md")
+def main(argv: list[str] | None = None) -> int:
+    ap = parser("wrappers.tools.fault_eval", __doc__)
+    ap.add_argument("--episodes", type=positive_int, default=80, help="seeded walks")
+    ap.add_argument("--preset", default="paper", help="estimator preset the monitor uses")
+    ap.add_argument("--seed0", type=int, default=0, help="first episode seed")
+    ap.add_argument(
+        "--clean-share", type=fraction, default=0.25, help="share of episodes without a fault"
+    )
+    ap.add_argument(
+        "--out",
+        default="out/fault_detection.md",
+        help="markdown table (+ .json); docs/results/fault_detection.md: the committed one",
+    )
     a = ap.parse_args(argv)
-    if a.episodes < 1 or not 0 <= a.clean_share <= 1:
-        raise SystemExit("--episodes must be >= 1 and --clean-share in [0, 1]")
+    with user_errors(ap):
+        EstimatorConfig.preset(a.preset)
     t0 = time.time()
     rows = []
-    for ep in range(a.episodes):
+    for ep in tqdm(range(a.episodes), desc="episodes", unit="ep"):
         seed = a.seed0 + ep
         fault = draw_fault(np.random.default_rng(seed), a.clean_share)
         rows.append(run_episode(seed, fault, a.preset))
-        print(
-            ep,
-            fault,
-            "->",
-            rows[-1]["flags"],
-            [rows[-1]["kinds"][c] for c in rows[-1]["flags"]],
-            flush=True,
-            file=sys.stderr,
-        )
+        kinds = [rows[-1]["kinds"][c] for c in rows[-1]["flags"]]
+        tqdm.write(f"{ep} {fault} -> {rows[-1]['flags']} {kinds}", file=sys.stderr)
     table, fa = summarise(rows)
-    cmd = "python -m wrappers.tools.fault_eval " + " ".join(
-        argv if argv is not None else sys.argv[1:]
-    )
-    text = markdown(table, fa, cmd.strip(), time.time() - t0)
+    cmd = command_line("wrappers.tools.fault_eval", argv)
+    text = markdown(table, fa, cmd, time.time() - t0)
     os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)
     with open(a.out, "w") as f:
         f.write(text)
     with open(os.path.splitext(a.out)[0] + ".json", "w") as f:
         json.dump({"table": table, "false_alarms": fa, "episodes": rows}, f, indent=1)
     print(text)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

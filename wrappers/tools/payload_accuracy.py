@@ -11,11 +11,12 @@ included), per-foot F_z RMSE and the stance CoP RMSE, mean +- std over episodes.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 
+from estimator import EstimatorConfig
+from suralp_env.cli import command_line, parser, positive_int, user_errors
 from wrappers.tools.rollout_accuracy import evaluate
 
 CONDITIONS = (
@@ -67,17 +68,16 @@ def table(rows: list[dict], command: str, episodes: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--episodes", type=int, default=5)
-    ap.add_argument("--presets", default="paper,effort-aware")
-    ap.add_argument("--out", default=None, help="write the markdown table here")
+    ap = parser("wrappers.tools.payload_accuracy", __doc__)
+    ap.add_argument("--episodes", type=positive_int, default=5, help="seeded walks per case")
+    ap.add_argument("--presets", default="paper,effort-aware", help="comma-separated presets")
+    ap.add_argument("--out", default=None, help="also write the markdown table here")
     args = ap.parse_args(argv)
+    with user_errors(ap):
+        for preset in args.presets.split(","):
+            EstimatorConfig.preset(preset)
     rows = run(args.episodes, tuple(args.presets.split(",")))
-    cmd = f"python -m wrappers.tools.payload_accuracy --episodes {args.episodes}"
-    if args.presets != "paper,effort-aware":
-        cmd += f" --presets {args.presets}"
-    if args.out:
-        cmd += f" --out {args.out}"
+    cmd = command_line("wrappers.tools.payload_accuracy", argv)
     text = table(rows, cmd, args.episodes)
     print(text)
     if args.out:

@@ -27,14 +27,15 @@ over the pooled samples of all episodes.
 
 from __future__ import annotations
 
-import argparse
-import sys
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 import wrappers
+from estimator import EstimatorConfig
+from suralp_env.cli import command_line, float_range, parser, positive_int, user_errors
 
 
 def rollout_errors(preset: str, seed: int, push_range_n: tuple[float, float]) -> dict:
@@ -154,32 +155,48 @@ def markdown(results: dict[str, dict], args) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m wrappers.tools.push_response",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    ap.add_argument("--episodes", type=int, default=5)
+    ap = parser("wrappers.tools.push_response", __doc__)
+    ap.add_argument("--episodes", type=positive_int, default=5, help="seeded walks per preset")
     ap.add_argument("--seed", type=int, default=0, help="first episode seed")
-    ap.add_argument("--presets", default="paper,full-dynamics,effort-aware")
-    ap.add_argument("--pushes", type=float, nargs=2, metavar=("LO", "HI"), default=(250, 500))
-    ap.add_argument("--after", type=float, nargs=2, metavar=("FROM", "TO"), default=(0.3, 2.0))
-    ap.add_argument("--out", default=None, help="write the markdown table here")
+    ap.add_argument(
+        "--presets",
+        default="paper,full-dynamics,effort-aware",
+        help="comma-separated estimator presets",
+    )
+    ap.add_argument(
+        "--pushes",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=(250, 500),
+        help="push magnitude range, N",
+    )
+    ap.add_argument(
+        "--after",
+        type=float,
+        nargs=2,
+        metavar=("FROM", "TO"),
+        default=(0.3, 2.0),
+        help="the aftermath window, s after each push starts",
+    )
+    ap.add_argument("--out", default=None, help="also write the markdown table here")
     args = ap.parse_args(argv)
-    if args.episodes < 1:
-        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    float_range(ap, "--pushes", args.pushes)
     if not 0 <= args.after[0] < args.after[1]:
         ap.error(f"--after needs 0 <= FROM < TO, got {args.after}")
-    args.command = "python -m wrappers.tools.push_response " + " ".join(
-        argv if argv is not None else sys.argv[1:]
-    )
+    presets = args.presets.split(",")
+    with user_errors(ap):
+        for preset in presets:
+            EstimatorConfig.preset(preset)
+    args.command = command_line("wrappers.tools.push_response", argv)
     results = {}
-    for preset in args.presets.split(","):
-        rows = [
-            rollout_errors(preset, args.seed + i, tuple(args.pushes)) for i in range(args.episodes)
-        ]
-        results[preset] = summarize(rows, tuple(args.after))
-        print(preset, {k: round(v, 2) for k, v in results[preset].items()}, flush=True)
+    runs = [(p, args.seed + i) for p in presets for i in range(args.episodes)]
+    rows: dict[str, list] = {p: [] for p in presets}
+    for preset, seed in tqdm(runs, desc="walks", unit="walk"):
+        rows[preset].append(rollout_errors(preset, seed, tuple(args.pushes)))
+        if len(rows[preset]) == args.episodes:
+            results[preset] = summarize(rows[preset], tuple(args.after))
+            tqdm.write(f"{preset} { ({k: round(v, 2) for k, v in results[preset].items()}) }")
     text = markdown(results, args)
     print(text)
     if args.out:

@@ -13,13 +13,14 @@ prints one row per episode and the mean +- std of every `ACCURACY_KEYS` figure.
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 import wrappers
+from suralp_env.cli import parser, positive_int, user_errors
 from wrappers.accuracy import ACCURACY_KEYS
 
 
@@ -37,7 +38,7 @@ def evaluate(
         **env_kwargs: SuralpWalk-v0 keyword arguments (pushes, payload, friction...).
     """
     rows = []
-    for ep in range(episodes):
+    for ep in tqdm(range(episodes), desc="episodes", unit="ep"):
         env = gym.make(wrappers.FEEDBACK_IDS["estimated"], estimator_config=preset, **env_kwargs)
         obs, _ = env.reset(seed=seed0 + ep)
         steps = 0
@@ -72,9 +73,9 @@ def format_table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--episodes", type=int, default=5)
-    ap.add_argument("--preset", default="paper")
+    ap = parser("wrappers.tools.rollout_accuracy", __doc__)
+    ap.add_argument("--episodes", type=positive_int, default=5, help="seeded episodes")
+    ap.add_argument("--preset", default="paper", help="estimator preset")
     ap.add_argument("--seed", type=int, default=0, help="first episode seed")
     ap.add_argument(
         "--pushes",
@@ -84,15 +85,34 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="push magnitude range, N (one push every 2-4 s)",
     )
-    ap.add_argument("--payload", type=float, nargs=2, metavar=("LO", "HI"), default=None)
-    ap.add_argument("--friction", type=float, nargs=2, metavar=("LO", "HI"), default=None)
+    ap.add_argument(
+        "--payload",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="payload mass range on the trunk, kg",
+    )
+    ap.add_argument(
+        "--friction",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="friction coefficient range",
+    )
     ap.add_argument("--noisy-sensors", action="store_true", help="SensorNoise.realistic()")
     ap.add_argument(
         "--known-payload",
         action="store_true",
         help="the estimator is given each episode's payload (default: nominal)",
     )
-    ap.add_argument("--max-steps", type=int, default=None, help="episode length cap")
+    ap.add_argument(
+        "--max-steps",
+        type=positive_int,
+        default=None,
+        help="episode length cap, env steps of 10 ms",
+    )
     ap.add_argument("--json", default=None, help="write the rows to this file")
     args = ap.parse_args(argv)
     import suralp_env
@@ -110,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
         kw["max_episode_steps"] = args.max_steps
     if args.known_payload:
         kw["estimator_knows_payload"] = True
+    with user_errors(ap):  # the settings, checked by building the env once
+        gym.make(wrappers.FEEDBACK_IDS["estimated"], estimator_config=args.preset, **kw).close()
     rows = evaluate(args.episodes, args.preset, None, args.seed, **kw)
     print(format_table(rows))
     if args.json:

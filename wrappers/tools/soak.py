@@ -21,7 +21,6 @@ rebuilt (and closed) every ``--rebuild-every`` episodes. RSS is read from
 
 from __future__ import annotations
 
-import argparse
 import gc
 import json
 import os
@@ -30,9 +29,11 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 import suralp_env
 from suralp_env import SensorNoise
+from suralp_env.cli import command_line, parser, positive_int
 from wrappers.accuracy import EstimationAccuracy
 from wrappers.estimated import EstimatedForceObservation
 from wrappers.sensed import ForceSensorModel, SensorForceObservation
@@ -93,9 +94,11 @@ def _build(kind: str, rng: np.random.Generator, glitch_p: float):
 
 def soak(
     steps: int, seed: int = 0, glitch_p: float = 0.05, bad_action_p: float = 0.01,
-    rebuild_every: int = 30, rss_every: int = 1000, log=None,
+    rebuild_every: int = 30, rss_every: int = 1000, log=None, progress: bool = False,
 ) -> dict:  # fmt: skip
     """Run the soak for ``steps`` env steps in total; returns the counts and RSS trace.
+
+    ``log`` gets a line every ``rss_every`` steps; ``progress`` shows a bar (stderr).
 
     Raises whatever unexpected exception a stack raises (the job's failure)."""
     rng = np.random.default_rng(seed)
@@ -107,6 +110,7 @@ def soak(
     rss = [(0, _rss_mb())]
     t0 = time.perf_counter()
     zero = np.zeros(12, dtype=np.float32)
+    bar = tqdm(total=steps, desc="soak", unit="step", disable=not progress)
     while c["steps"] < steps:
         kind = KINDS[c["episodes"] % 3]
         if c["episodes"] and c["episodes"] % rebuild_every == 0 and kind == "bare":
@@ -141,6 +145,7 @@ def soak(
             action = (scale * rng.uniform(-1, 1, 12)).astype(np.float32) if scale else zero
             obs, _, terminated, truncated, info = env.step(action)
             c["steps"] += 1
+            bar.update()
             steps_by_kind[kind] += 1
             c["non_finite_obs"] += int(not np.isfinite(obs).all())
             c["estimator_failures"] += int(info.get("estimator_failures", 0))
@@ -166,6 +171,7 @@ def soak(
                 break
         else:
             c["early_resets"] += 1
+    bar.close()
     for env, glitch in stacks.values():
         c["glitches"] += 0 if glitch is None else glitch.count
         env.close()
@@ -221,17 +227,16 @@ def report(c: dict, command: str, figure: str | None) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--steps", type=int, default=100_000)
-    ap.add_argument("--seed", type=int, default=0)
+    ap = parser("wrappers.tools.soak", __doc__)
+    ap.add_argument("--steps", type=positive_int, default=100_000, help="env steps in all")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the random actions and resets")
     ap.add_argument("--out", default=None, help="markdown report (+ .json, + _rss.png)")
     args = ap.parse_args(argv)
-    c = soak(args.steps, args.seed, log=lambda s: print(s, flush=True))
-    cmd = f"nice -n 19 python -m wrappers.tools.soak --steps {args.steps} --seed {args.seed}"
+    c = soak(args.steps, args.seed, log=tqdm.write, progress=True)
+    cmd = command_line("wrappers.tools.soak", argv)
     figure = None
     if args.out:
         out = Path(args.out)
-        cmd += f" --out {args.out}"
         out.parent.mkdir(parents=True, exist_ok=True)
         import matplotlib
 
