@@ -182,43 +182,65 @@ def accuracy(out: dict, rec, mg: float) -> dict[str, float]:
 
 
 def plot_figures(rec, out: dict, name: str, folder: Path, tag: str = "") -> None:
-    """Figs. 4-5 (estimates per foot) and 6-7 (estimate vs truth per corner)."""
+    """Figs. 4-5 (estimates per foot) and 6-7 (estimate vs truth per corner).
+
+    Both use `corner_force_ylim` of the truth, as the truth figure of
+    `suralp_env.tools.walk` does, and shade the contact phases the variant used
+    (the plan, or its own estimated contacts), named in a legend off the data.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from suralp_env.plotting import phase_bands
+    from suralp_env.plotting import (
+        corner_force_ylim,
+        phase_bands,
+        phase_legend_handles,
+        phases_from_contact,
+    )
 
     t = rec.t_s
     est, true = out["corner"], rec.truth["corner_forces"]
+    planned = np.array_equal(out["contact_used"], rec.planned_contact)
+    phases = rec.planned_phase if planned else phases_from_contact(out["contact_used"])
+    source = "planned" if planned else "estimated"
+    ylim = corner_force_ylim(true, est)
     k = est.shape[1] // 2
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True, sharey=True, layout="constrained")
     for foot, ax in enumerate(axes):
-        phase_bands(ax, t, rec.planned_phase, label=foot == 0)
+        codes = phase_bands(ax, t, phases)
         for c in range(k):
-            ax.plot(t, est[:, foot * k + c], lw=0.8, label=f"corner {c + 1}")
-        ax.set_ylabel(f"{('Right', 'Left')[foot]} foot [N]")
-    axes[0].legend(fontsize=7, ncol=4, loc="upper right")
+            ax.plot(t, est[:, foot * k + c], lw=0.8, label=f"corner {'RL'[foot]}{c + 1}")
+        ax.set_ylabel(f"{('right', 'left')[foot]} foot, estimated [N]")
+        ax.set_ylim(*ylim)
+        ax.legend(handles=ax.get_legend_handles_labels()[0], fontsize=7, ncol=1,
+                  loc="upper left", bbox_to_anchor=(1.01, 1.0))  # fmt: skip
+    fig.legend(handles=phase_legend_handles(codes, source), loc="outside lower center",
+               ncol=4, fontsize=7, frameon=False)  # fmt: skip
     axes[1].set_xlabel("time [s]")
     fig.suptitle(f"Estimated corner normal forces, {name} (cf. the paper's Figs. 4-5)")
-    fig.tight_layout()
     fig.savefig(folder / f"fig4_5_{name}{tag}.png", dpi=110)
     plt.close(fig)
 
-    fig, axes = plt.subplots(k, 2, figsize=(11, 1.9 * k + 1), sharex=True, sharey=True)
+    fig, axes = plt.subplots(k, 2, figsize=(11, 1.9 * k + 1.4), sharex=True, sharey=True,
+                             layout="constrained")  # fmt: skip
     for foot in range(2):
         for c in range(k):
             ax = axes[c, foot]
-            ax.plot(t, true[:, foot * k + c], lw=0.7, color="0.55", label="true")
+            codes = phase_bands(ax, t, phases)
+            ax.plot(t, true[:, foot * k + c], lw=0.7, color="0.35", label="true")
             ax.plot(t, est[:, foot * k + c], lw=0.7, color="tab:blue", label="estimated")
-            ax.set_title(f"{('right', 'left')[foot]} corner {c + 1}", fontsize=8)
+            ax.set_title(f"corner {'RL'[foot]}{c + 1} ({('right', 'left')[foot]} foot)",
+                         fontsize=8)  # fmt: skip
+            ax.set_ylim(*ylim)
         axes[-1, foot].set_xlabel("time [s]")
-    axes[0, 0].legend(fontsize=7)
     for c in range(k):
         axes[c, 0].set_ylabel("N")
+    lines = axes[0, 0].get_legend_handles_labels()[0]
+    fig.legend(handles=lines + phase_legend_handles(codes, source), loc="outside lower center",
+               ncol=6, fontsize=7, frameon=False)  # fmt: skip
     fig.suptitle(f"Estimated vs true corner forces, {name} (cf. the paper's Figs. 6-7)")
-    fig.tight_layout()
     fig.savefig(folder / f"fig6_7_{name}{tag}.png", dpi=110)
     plt.close(fig)
 

@@ -20,7 +20,12 @@ import numpy as np
 from tqdm import tqdm
 
 from suralp_env.cli import parser
-from suralp_env.plotting import phase_bands
+from suralp_env.plotting import (
+    corner_force_ylim,
+    phase_bands,
+    phase_legend_handles,
+    plot_corner_numbering,
+)
 from suralp_env.rollout import WalkRecord, contact_agreement, record_walk, stance_slip
 
 
@@ -51,43 +56,50 @@ def summarise(rec: WalkRecord) -> dict[str, float]:
 
 
 def plot_feet(rec: WalkRecord, path: Path) -> None:
+    """Feet x and z against time over the planned phases (the paper's Fig. 3)."""
     import matplotlib.pyplot as plt
 
     t = rec.t_s
     feet = rec.truth["foot_pos"]
-    fig, axes = plt.subplots(2, 1, figsize=(9, 4.5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True, layout="constrained")
     for ax, axis, name in ((axes[0], 0, "x [m]"), (axes[1], 2, "z [m]")):
-        phase_bands(ax, t, rec.planned_phase, label=ax is axes[0])
+        codes = phase_bands(ax, t, rec.planned_phase)
         ax.plot(t, feet[:, 0, axis], color="tab:red", label="right foot")
         ax.plot(t, feet[:, 1, axis], color="tab:blue", label="left foot")
         ax.set_ylabel(name)
-    axes[0].legend(loc="lower right", fontsize=8)
+    handles = axes[0].get_legend_handles_labels()[0] + phase_legend_handles(codes, "planned")
+    fig.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=8, frameon=False)
     axes[1].set_xlabel("time [s]")
-    fig.suptitle("Feet trajectories (planned phases shaded; cf. the paper's Fig. 3)", y=0.99)
-    fig.tight_layout()
+    fig.suptitle("Feet trajectories (cf. the paper's Fig. 3)")
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
 def plot_corner_forces(rec: WalkRecord, path: Path, estimated: np.ndarray | None = None) -> None:
-    """True corner normal forces per foot; with ``estimated`` (n, 8), both."""
+    """True corner normal forces per foot; with ``estimated`` (n, 8), both.
+
+    The y-axis follows `corner_force_ylim`, as the estimator's Figs. 4-7 do.
+    """
     import matplotlib.pyplot as plt
 
     t = rec.t_s
     f = rec.truth["corner_forces"]
     k = f.shape[1] // 2
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
-    for foot, (ax, name) in enumerate(zip(axes, ("Right", "Left"), strict=True)):
-        phase_bands(ax, t, rec.planned_phase, label=foot == 0)
+    ylim = corner_force_ylim(f, *(() if estimated is None else (estimated,)))
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True, sharey=True, layout="constrained")
+    for foot, (ax, name) in enumerate(zip(axes, ("right", "left"), strict=True)):
+        codes = phase_bands(ax, t, rec.planned_phase)
         for c in range(k):
-            (line,) = ax.plot(t, f[:, foot * k + c], lw=0.8, label=f"corner {c + 1}")
+            (line,) = ax.plot(t, f[:, foot * k + c], lw=0.8, label=f"corner {'RL'[foot]}{c + 1}")
             if estimated is not None:
                 ax.plot(t, estimated[:, foot * k + c], lw=0.8, ls="--", color=line.get_color())
-        ax.set_ylabel(f"{name} foot [N]")
-    axes[0].legend(loc="upper right", fontsize=7, ncol=4)
+        ax.set_ylabel(f"{name} foot, true [N]")
+        ax.set_ylim(*ylim)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.legend(handles=phase_legend_handles(codes, "planned"), loc="outside lower center",
+               ncol=4, fontsize=7, frameon=False)  # fmt: skip
     axes[1].set_xlabel("time [s]")
-    fig.suptitle("True corner normal forces (cf. the layout of the paper's Figs. 4-5)", y=0.99)
-    fig.tight_layout()
+    fig.suptitle("True corner normal forces (cf. the layout of the paper's Figs. 4-5)")
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
@@ -145,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     summary["wall_time_s"] = sim_s
     plot_feet(rec, out / "feet_trajectories.png")
     plot_corner_forces(rec, out / "true_corner_forces.png")
+    plot_corner_numbering(rec.env.robot.contact_points_in_foot, out / "corner_numbering.png")
     if not args.no_video:
         write_gif(out / "walk.gif", seed=args.seed)
     (out / "walk_summary.json").write_text(json.dumps(summary, indent=2))
