@@ -2,10 +2,13 @@
 
 import json
 
+import pytest
+
 from estimator.tools import bench
 from estimator.tools import walk_accuracy as evaluate
 
 
+@pytest.mark.slow
 def test_evaluate_writes_table_and_figures(tmp_path):
     assert evaluate.main(["--out", str(tmp_path), "--variants", "paper,pinv-baseline",
                           "--plots", "paper", "--max-steps", "80"]) == 0  # fmt: skip
@@ -16,6 +19,7 @@ def test_evaluate_writes_table_and_figures(tmp_path):
     assert (tmp_path / "fig6_7_paper.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_bench_prints_ratios(capsys):
     assert bench.main(["--seconds", "0.3", "--variants", "paper", "--backends", "daqp"]) == 0
     out = capsys.readouterr().out

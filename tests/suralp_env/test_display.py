@@ -73,6 +73,7 @@ def _headless_env(**extra: str) -> dict:
     return env
 
 
+@pytest.mark.slow
 def test_human_mode_without_a_display_is_refused_and_check_env_passes():
     out = _run(HEADLESS, _headless_env()).stdout
     refusals = [line for line in out.splitlines() if line.startswith("REFUSED")]
@@ -83,6 +84,7 @@ def test_human_mode_without_a_display_is_refused_and_check_env_passes():
     assert out.count("CHECKED") == 2
 
 
+@pytest.mark.slow
 def test_unreachable_display_is_refused_naming_glfw():
     code = (
         "import gymnasium as gym, suralp_env\n"
@@ -94,6 +96,7 @@ def test_unreachable_display_is_refused_naming_glfw():
     assert "REFUSED" in out and "GLFW could not initialise" in out and "':987'" in out
 
 
+@pytest.mark.slow
 def test_human_window_opens_under_a_display():
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
         prefix: tuple[str, ...] = ()

@@ -130,6 +130,7 @@ def test_gymnasium_check_env():
     check_env(make().unwrapped, skip_render_check=True)
 
 
+@pytest.mark.slow
 def test_sb3_check_env():
     from stable_baselines3.common.env_checker import check_env
 

@@ -95,6 +95,7 @@ def test_force_conditions_differ_only_by_the_force_features(env, feedback):
         other.close()
 
 
+@pytest.mark.slow
 def test_imu_gravity_follows_the_true_trunk_tilt():
     """gravity_source="imu": the Mahony filter on the noisy 1 kHz IMU samples tracks
     the simulated trunk's gravity direction through a pushed walk."""

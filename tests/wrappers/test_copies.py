@@ -70,6 +70,7 @@ FACTORIES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["pickle", "deepcopy"])
 @pytest.mark.parametrize("name", list(FACTORIES))
 def test_forked_env_continues_bit_identically(name, how):

@@ -1,6 +1,7 @@
 """The in-rollout evaluation and the wrapper benchmark run on small presets."""
 
 import numpy as np
+import pytest
 
 from wrappers.tools import bench
 from wrappers.tools import rollout_accuracy as evaluate
@@ -15,11 +16,13 @@ def test_evaluate_table(capsys, tmp_path):
     assert "est_corner_rmse_n" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_bench_runs(capsys):
     assert bench.main(["--steps", "20", "--repeats", "1"]) == 0
     assert "SensorForceObservation" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_push_response_before_and_after_pushes(tmp_path):
     """Undisturbed, the walk follows its schedule and Newton pins the total force;
     after 300 N pushes the contacts leave the schedule."""

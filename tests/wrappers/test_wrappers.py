@@ -149,6 +149,7 @@ def test_vector_envs():
         venv.close()
 
 
+@pytest.mark.slow
 def test_sb3_subproc_vecnormalize():
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
