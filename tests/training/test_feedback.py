@@ -129,7 +129,7 @@ def test_controllers_act_only_through_the_ankles():
 
 @pytest.mark.slow
 def test_quick_experiment_writes_a_consistent_report(tmp_path):
-    from training.feedback_experiment import main
+    from training.tools.feedback_experiment import main
 
     out = tmp_path / "fb"
     assert main(["--preset", "quick", "--out", str(out), "--workers", "2"]) == 0

@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from training import compare
 from training.config import FEEDBACKS, load_saved_config
 from training.envs import make_env
 from training.evaluate import load_run
+from training.tools import compare
 from training.train import RUN_FILES
 
 TINY = [
@@ -198,7 +198,8 @@ def test_bad_override_fails_before_training(tmp_path):
 
 
 def test_play_and_evaluate_clis(report, tmp_path, capsys):
-    from training import evaluate, play
+    from training import evaluate
+    from training.tools import play
 
     run = report / "runs" / "ppo-none-s0"
     gif = tmp_path / "p.gif"
@@ -228,7 +229,7 @@ def test_train_cli_sac(tmp_path):
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_throughput_cli_times_both_algorithms(algo, capsys):
-    from training import throughput
+    from training.tools import throughput
 
     args = ["--algo", algo, "--steps", "64", "--vec-env", "dummy", "--feedback", "none"]
     args += ["task.max_episode_steps=30"]

@@ -30,7 +30,7 @@ PAIRS = (
 
 
 def _test_rows(out: Path, preset_name: str, chosen: dict) -> dict[str, list[dict]]:
-    from training.feedback_experiment import ARMS, PRESETS, load_rows
+    from training.tools.feedback_experiment import ARMS, PRESETS, load_rows
 
     preset = PRESETS[preset_name]
     return {a.name: load_rows(out, a.name, chosen[a.name], "test", preset) for a in ARMS}
@@ -65,7 +65,7 @@ def gain_ratio(
 
 def summarize(out: Path, preset_name: str, chosen: dict, selection: dict, commit: str) -> dict:
     """The ``summary.json`` document."""
-    from training.feedback_experiment import ARM, PRESETS
+    from training.tools.feedback_experiment import ARM, PRESETS
 
     rows = _test_rows(out, preset_name, chosen)
     arms = {}
@@ -200,7 +200,7 @@ def write_media(out: Path, preset_name: str, chosen: dict, rows: dict[str, list[
     import imageio.v2 as imageio
     from PIL import Image, ImageDraw
 
-    from training.feedback_experiment import ARMS, PRESETS, make_arm_env, run_episode
+    from training.tools.feedback_experiment import ARMS, PRESETS, make_arm_env, run_episode
 
     walker = rows["walker"]
     pick = next((r for r in walker if r["fell"]), walker[0])

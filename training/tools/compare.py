@@ -401,7 +401,7 @@ def _zero_action_job(task: Any, episodes: int, pushes: int, path: str) -> list[d
 
 def _video_job(run_dir: str, feedback: str, path: str, video_steps: int | None) -> str:
     """GIF of a run's selected policy on the first test seed; kept if already made of it."""
-    from training.play import record_video
+    from training.tools.play import record_video
 
     model = Path(run_dir) / "best_model.zip"
     key = {

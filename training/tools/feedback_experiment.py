@@ -287,7 +287,7 @@ def run_experiment(out: Path, preset_name: str, workers: int) -> dict:
     )
     (out / "chosen.json").write_text(json.dumps({"chosen": chosen, "selection": selection},
                                                 indent=1))  # fmt: skip
-    from training.feedback_report import write_report
+    from training.tools.feedback_report import write_report
 
     return write_report(out, preset_name, chosen, selection)
 

@@ -1,0 +1,11 @@
+"""Command-line tools of `training`: the grid comparison, the feedback experiment, and more.
+
+Tools import the library (`training`), never the reverse, and no library module
+imports a tool.
+
+- ``python -m training.tools.compare``: the condition x seed grid, its report.
+- ``python -m training.tools.feedback_experiment``: the deterministic feedback arms.
+- ``python -m training.tools.feedback_report``: rebuild that experiment's report.
+- ``python -m training.tools.play``: a saved policy's episode as a GIF or MP4.
+- ``python -m training.tools.throughput``: training frames/s per condition.
+"""
