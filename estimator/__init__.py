@@ -13,6 +13,7 @@ Quick start::
 from .batch import EstimateBatch
 from .config import PRESETS, EstimatorConfig
 from .errors import ConfigError, EstimatorError, EstimatorWarning, ShapeError
+from .orientation import MahonyFilter
 from .pipeline import ContactForceEstimator
 from .robot import FootFrame, FootKinematics, Kinematics, MujocoKinematics, RobotDescription
 from .sample import (
@@ -37,6 +38,7 @@ __all__ = [
     "FootFrame",
     "FootKinematics",
     "Kinematics",
+    "MahonyFilter",
     "MujocoKinematics",
     "RobotDescription",
     "Sample",

@@ -13,9 +13,12 @@ from gymnasium.envs.registration import register
 
 from suralp_env.env import OBSERVATION_TABLE, SuralpWalkEnv
 from suralp_env.gait import GaitParams, Phase, WalkPlan, make_plan
+from suralp_env.kinematics import leg_ik
 from suralp_env.model import RobotParams, build_mjcf, build_model, export_xml
+from suralp_env.physics import tilt_from_quat
 from suralp_env.pushes import Push, PushDistribution, PushSchedule
 from suralp_env.sensors import EffortModel, SensorNoise
+from suralp_env.walker import hip_offsets
 
 PAPER_WALK_STEPS = 1010
 """Env steps of the paper's 10.1 s walk at the default 100 Hz control rate."""
@@ -41,5 +44,8 @@ __all__ = [
     "build_mjcf",
     "build_model",
     "export_xml",
+    "hip_offsets",
+    "leg_ik",
     "make_plan",
+    "tilt_from_quat",
 ]

@@ -1,7 +1,7 @@
 """`FootstepAnkleTask`: the prototype's footstep + ankle action, observation and reward.
 
 A 4-dim action on top of the scripted walker, built only from the env's public
-pieces (``plan``, ``reference``, `suralp_env.kinematics.leg_ik`, ``robot``):
+pieces (``plan``, ``reference``, `suralp_env.leg_ik`, ``robot``):
 
 - ``a[0:2] * footstep_scale_m`` (x, y) moves the current swing foot's planned
   landing point. The shift is blended in over the swing (smoothstep of the swing
@@ -36,11 +36,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from estimator.orientation import MahonyFilter
-from suralp_env.gait import Phase
-from suralp_env.kinematics import leg_ik
-from suralp_env.physics import tilt_from_quat
-from suralp_env.walker import hip_offsets
+from estimator import MahonyFilter
+from suralp_env import Phase, hip_offsets, leg_ik, tilt_from_quat
 
 RESIDUAL_SCALE_RAD = 0.5
 """``action_scale_rad`` the inner env needs: the largest joint offset the IK may ask."""
