@@ -1,12 +1,6 @@
-"""Train one policy: ``python -m training.train --algo ppo --feedback none --seed 0``.
+"""Train one policy: `train` (the command line is `training.tools.train`).
 
-    python -m training.train --algo {ppo,sac} --feedback {none,estimated,sensed} \
-        --seed N [--steps N] [--out runs] [--run-dir DIR] [--no-progress] [key=value ...]
-
-The configuration is ``training/configs/<algo>.yml``; the command line only
-overrides it (``--steps`` is ``n_timesteps``; ``key=value`` pairs are dotted
-config keys, e.g. ``hyperparams.learning_rate=1e-4 vec_env=dummy``). A run
-folder (``<out>/<algo>-<feedback>-s<seed>`` unless ``--run-dir``) receives:
+A run folder receives:
 
 | file | content |
 |---|---|
@@ -20,16 +14,14 @@ folder (``<out>/<algo>-<feedback>-s<seed>`` unless ``--run-dir``) receives:
 
 from __future__ import annotations
 
-import argparse
-import os
-import shlex
-import sys
+import math
 import time
 from pathlib import Path
 
 import numpy as np
 
-from training.config import ALGOS, FEEDBACKS, TrainConfig, load_config, save_config
+from training.commands import process_command_line
+from training.config import ALGOS, FEEDBACKS, TrainConfig, save_config
 from training.envs import env_factory, make_vec_env
 
 RUN_FILES = (
@@ -42,6 +34,40 @@ RUN_FILES = (
     "command.txt",
 )
 """Files every finished run folder holds (besides the ``tb/`` and ``monitor/`` folders)."""
+
+
+def planned_timesteps(cfg: TrainConfig) -> int:
+    """Env steps `train` takes for ``cfg.n_timesteps``: SB3 stops at the end of a rollout.
+
+    PPO collects whole rollouts of ``n_steps * n_envs`` steps, SAC steps all envs at
+    once, so the budget is rounded up to a multiple of that (what the progress bar
+    counts to).
+    """
+    chunk = cfg.n_envs * (cfg.hyperparams.n_steps if cfg.algo == "ppo" else 1)
+    return math.ceil(cfg.n_timesteps / chunk) * chunk
+
+
+def _progress_bar(total: int):
+    """A tqdm bar of env steps that ends at ``total`` (SB3's counts to the budget instead)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class StepBar(BaseCallback):
+        def _on_training_start(self) -> None:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, unit="step", desc="training", dynamic_ncols=True)
+            self._seen = self.model.num_timesteps
+
+        def _on_step(self) -> bool:
+            now = self.model.num_timesteps
+            self.bar.update(now - self._seen)
+            self._seen = now
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return StepBar()
 
 
 def _callbacks(eval_env, cfg: TrainConfig, run_dir: Path):
@@ -193,6 +219,9 @@ def train(
 ) -> Path:
     """Train one policy; return its run folder (contents: module docstring, `RUN_FILES`).
 
+    ``command`` is written to ``command.txt`` (None: this process's command line);
+    ``progress_bar`` shows a bar of env steps up to `planned_timesteps`.
+
     Raises:
         ValueError: unknown feedback condition or negative seed.
     """
@@ -207,7 +236,7 @@ def train(
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     save_config(cfg, run / "config.yml", feedback=feedback, seed=seed)
-    (run / "command.txt").write_text((command or _command_line()) + "\n", encoding="utf-8")
+    (run / "command.txt").write_text((command or process_command_line()) + "\n", encoding="utf-8")
     torch.set_num_threads(cfg.torch_threads)
 
     (run / "monitor").mkdir(exist_ok=True)
@@ -223,12 +252,14 @@ def train(
     )
     model = build_model(cfg, venv, seed, str(run / "tb"))
     callback = _callbacks(eval_env, cfg, run)
+    if progress_bar:
+        callback = [callback, _progress_bar(planned_timesteps(cfg))]
     t0 = time.perf_counter()
     try:
         model.learn(
             total_timesteps=cfg.n_timesteps,
             callback=callback,
-            progress_bar=progress_bar,
+            progress_bar=False,
             tb_log_name=f"{cfg.algo}-{feedback}-s{seed}",
         )
         model.save(str(run / "model.zip"))
@@ -243,46 +274,3 @@ def train(
         encoding="utf-8",
     )
     return run
-
-
-def _command_line() -> str:
-    return "python -m training.train " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-
-
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
-        prog="python -m training.train",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    ap.add_argument("--algo", choices=ALGOS, default="ppo")
-    ap.add_argument("--feedback", choices=FEEDBACKS, required=True)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--steps", type=int, default=None, help="override n_timesteps")
-    ap.add_argument("--out", default="runs", help="parent folder of the run folder")
-    ap.add_argument("--run-dir", default=None, help="the run folder itself")
-    ap.add_argument("--config", default=None, help="YAML file instead of the packaged one")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config keys")
-    return ap
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    overrides = list(args.overrides)
-    if args.steps is not None:
-        overrides.append(f"n_timesteps={args.steps}")
-    cfg = load_config(args.algo, overrides, path=args.config)
-    run_dir = args.run_dir or os.path.join(args.out, f"{args.algo}-{args.feedback}-s{args.seed}")
-    cmd = None
-    if argv is not None:
-        cmd = "python -m training.train " + " ".join(shlex.quote(a) for a in argv)
-    run = train(
-        cfg, args.feedback, args.seed, run_dir, command=cmd, progress_bar=not args.no_progress
-    )
-    print(f"run folder: {run}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

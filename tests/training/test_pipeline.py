@@ -1,4 +1,10 @@
-"""End to end: `training.compare` with a tiny budget, all three conditions, no Ray."""
+"""End to end: `training.tools.compare` with a tiny budget, all three conditions.
+
+Slow: it trains nine tiny PPO runs (the grid sequentially, in a 2-process pool and
+through local Ray), a SAC run and a PPO run through the train CLI. The fast tests of
+the same modules (engine, jobs, tables, resume keys, CLI errors) are in
+``test_grid.py``.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +14,14 @@ import json
 import numpy as np
 import pytest
 
+from training import grid, grid_report
 from training.config import FEEDBACKS, load_saved_config
 from training.envs import make_env
-from training.evaluate import load_run
+from training.policy import load_run
 from training.tools import compare
-from training.train import RUN_FILES
+from training.train import RUN_FILES, planned_timesteps
+
+pytestmark = pytest.mark.slow
 
 TINY = [
     "--steps",
@@ -47,7 +56,9 @@ def test_run_folders_hold_everything(report):
         cfg, meta = load_saved_config(run / "config.yml")
         assert meta == {"feedback": fb, "seed": 0}
         assert cfg.n_timesteps == 256 and cfg.hyperparams.n_steps == 64
-        assert "--feedback " + fb in (run / "command.txt").read_text()
+        command = (run / "command.txt").read_text()
+        assert command.startswith("python -m training.tools.train ")
+        assert "--feedback " + fb in command
         evals = np.load(run / "evaluations.npz")
         assert len(evals["timesteps"]) >= 1 and evals["falls"].shape == evals["results"].shape
 
@@ -65,7 +76,7 @@ def test_table_and_report(report):
     assert (report / "curves.png").stat().st_size > 0
     for fb in ("none", "estimated", "sensed"):
         assert (report / "videos" / f"{fb}.gif").stat().st_size > 0
-    assert "training.compare" in (report / "command.txt").read_text()
+    assert "training.tools.compare" in (report / "command.txt").read_text()
 
 
 @pytest.mark.parametrize("which", ["best", "final"])
@@ -93,7 +104,7 @@ def test_rerun_reads_finished_runs_back(report):
     doc = json.loads((report / "results.json").read_text())
     model = report / "runs" / "ppo-estimated-s0" / "best_model.zip"
     before = model.stat().st_mtime_ns
-    again = compare.run_grid(*_tiny_grid(report), use_ray=False)
+    again = grid.run_grid(*_tiny_grid(report), use_ray=False)
     assert model.stat().st_mtime_ns == before
     assert _episodes(again) == _episodes(doc["runs"])
 
@@ -119,7 +130,7 @@ def test_table_reports_training_throughput(report):
         if line.startswith("| ") and " | 1 | " in line:
             rows.setdefault(line.split(" | ")[0].strip("| "), line.rstrip(" |").split(" | ")[-1])
     for r in doc["runs"]:
-        fps = compare.frames_per_s(r)
+        fps = grid_report.frames_per_s(r)
         assert fps > 0 and rows[r["feedback"]] == f"{fps:.0f}"  # one seed: the mean is the run
 
 
@@ -135,8 +146,8 @@ def test_results_made_by_older_code_are_tested_again_not_retrained(report, tmp_p
     (run / "test_eval.json").write_text(json.dumps(doc))
     model_time = (run / "best_model.zip").stat().st_mtime_ns
     preset, _out, algo, extra = _tiny_grid(report)
-    job = compare.grid_jobs(preset, tmp_path, algo, extra)[0]
-    out = compare._job(*job[:4], str(run), *job[5:])
+    job = grid.grid_jobs(preset, tmp_path, algo, extra)[0]
+    out = grid.run_job(dataclasses.replace(job, run_dir=str(run)))
     assert (run / "best_model.zip").stat().st_mtime_ns == model_time
     assert (
         out["episodes"] == json.loads((report / "results.json").read_text())["runs"][0]["episodes"]
@@ -153,16 +164,15 @@ def test_changed_config_is_not_read_back(report, tmp_path):
     preset = dataclasses.replace(preset, seeds=(0,))
     model = tmp_path / "runs" / "ppo-none-s0" / "best_model.zip"
     before = model.stat().st_mtime_ns
-    compare._job(algo, compare._grid_overrides(preset, extra), "none", 0, str(model.parent), 1, "x")
+    overrides = tuple(grid.grid_overrides(preset, extra))
+    grid.run_job(grid.GridJob(algo, overrides, "none", 0, str(model.parent), 1))
     assert model.stat().st_mtime_ns != before
 
 
 def _tiny_grid(out):
     """run_grid arguments equal to the `report` fixture's TINY command line."""
     overrides = [a for a in TINY if "=" in a]
-    preset = dataclasses.replace(
-        compare.PRESETS["quick"], steps=256, test_episodes=1, video_steps=20
-    )
+    preset = dataclasses.replace(grid.PRESETS["quick"], steps=256, test_episodes=1, video_steps=20)
     return preset, out, "ppo", overrides
 
 
@@ -172,34 +182,14 @@ def test_parallel_engines_give_the_sequential_results(report, tmp_path, engine):
     if engine == "ray":
         pytest.importorskip("ray")
     preset, _out, algo, extra = _tiny_grid(report)
-    results = compare.run_grid(preset, tmp_path, algo, extra, use_ray=engine == "ray", workers=2)
+    results = grid.run_grid(preset, tmp_path, algo, extra, use_ray=engine == "ray", workers=2)
     doc = json.loads((report / "results.json").read_text())
     assert [(r["feedback"], r["seed"]) for r in results] == [(fb, 0) for fb in FEEDBACKS]
     assert _episodes(results) == _episodes(doc["runs"])
 
 
-def test_workers_must_be_positive(tmp_path):
-    with pytest.raises(ValueError, match="workers"):
-        compare.run_grid(compare.PRESETS["quick"], tmp_path, use_ray=False, workers=0)
-
-
-def test_address_without_ray_is_a_clear_error(tmp_path, monkeypatch):
-    monkeypatch.setattr(compare, "_import_ray", lambda: None)  # as on a machine without Ray
-    with pytest.raises(RuntimeError, match="Ray"):
-        compare.run_grid(compare.PRESETS["quick"], tmp_path, address="ray://x:10001")
-
-
-def test_bad_override_fails_before_training(tmp_path):
-    from training.config import ConfigError
-
-    with pytest.raises(ConfigError, match="hyperparams.lr"):
-        compare.main(["--out", str(tmp_path), "--no-ray", "hyperparams.lr=1"])
-    assert not (tmp_path / "runs").exists()
-
-
 def test_play_and_evaluate_clis(report, tmp_path, capsys):
-    from training import evaluate
-    from training.tools import play
+    from training.tools import evaluate, play
 
     run = report / "runs" / "ppo-none-s0"
     gif = tmp_path / "p.gif"
@@ -210,7 +200,7 @@ def test_play_and_evaluate_clis(report, tmp_path, capsys):
 
 
 def test_train_cli_sac(tmp_path):
-    from training import train
+    from training.tools import train
 
     run = tmp_path / "sac"
     args = ["--algo", "sac", "--feedback", "none", "--seed", "1", "--steps", "120"]
@@ -245,33 +235,6 @@ def test_throughput_cli_times_both_algorithms(algo, capsys):
     assert fps > 0
 
 
-def test_paired_table_against_hand_computed_differences():
-    base = [{"fell": 1.0, "return": 10.0}, {"fell": 0.0, "return": 20.0},
-            {"fell": 1.0, "return": 30.0}]  # fmt: skip
-    eps = [{"fell": 0.0, "return": 15.0}, {"fell": 0.0, "return": 20.0},
-           {"fell": 1.0, "return": 25.0}]  # fmt: skip
-    table = compare.paired_table([{"feedback": "sensed", "seed": 0, "episodes": eps}], base)
-    # fall change: mean(-1, 0, 0) = -33.3 points, SE std(ddof 1)/sqrt(3) = 33.3 points;
-    # return change: mean(5, 0, -5) = 0, SE 5/sqrt(3) = 2.9; one walker-only fall
-    assert "| sensed | 3 | -33.3 +- 33.3 | 0.0 +- 2.9 | 0 | 1 |" in table
-    assert "| none |" not in table  # no runs, no row
-
-
-def test_a_config_field_added_later_matches_its_default(report):
-    """Runs saved before `task.gravity_source` existed are the default ("truth") runs."""
-    from training.config import load_config
-
-    doc = json.loads((report / "results.json").read_text())["runs"][0]
-    saved = json.loads(json.dumps(doc["config"]))
-    del saved["task"]["gravity_source"]  # as written by the older code
-    preset, _out, algo, extra = _tiny_grid(report)
-    overrides = compare._grid_overrides(preset, extra)
-    want = json.loads(json.dumps(dataclasses.asdict(load_config(algo, overrides))))
-    assert compare._with_new_defaults(saved, load_config(algo, overrides)) == want
-    imu = load_config(algo, [*overrides, "task.gravity_source=imu"])
-    assert compare._with_new_defaults(saved, imu) != json.loads(json.dumps(dataclasses.asdict(imu)))
-
-
 def test_more_test_episodes_retest_the_saved_policy(report, tmp_path):
     import shutil
 
@@ -279,9 +242,25 @@ def test_more_test_episodes_retest_the_saved_policy(report, tmp_path):
     shutil.copytree(report / "runs" / "ppo-sensed-s0", run)
     model_time = (run / "best_model.zip").stat().st_mtime_ns
     preset, _out, algo, extra = _tiny_grid(report)
-    job = compare.grid_jobs(preset, tmp_path, algo, extra)[2]  # sensed, seed 0
-    assert job[2] == "sensed"
-    out = compare._job(*job[:4], str(run), 2, job[6])
+    job = grid.grid_jobs(preset, tmp_path, algo, extra)[2]  # sensed, seed 0
+    assert job.feedback == "sensed"
+    out = grid.run_job(dataclasses.replace(job, run_dir=str(run), test_episodes=2))
     assert (run / "best_model.zip").stat().st_mtime_ns == model_time  # not retrained
     first = json.loads((report / "results.json").read_text())["runs"][2]["episodes"][0]
     assert len(out["episodes"]) == 2 and out["episodes"][0] == first
+
+
+def test_train_progress_bar_ends_at_its_total(tmp_path, capsys):
+    """PPO stops at the end of a rollout: 100 steps with 2 envs x 64 are 128, and so is the bar."""
+    from training.tools import train
+
+    run = tmp_path / "ppo"
+    args = ["--feedback", "none", "--steps", "100", "--run-dir", str(run)]
+    args += ["hyperparams.n_steps=64", "hyperparams.batch_size=64", "eval.freq=128"]
+    args += ["eval.episodes=1", "task.max_episode_steps=40", "vec_env=dummy"]
+    assert train.main(args) == 0
+    cfg, _ = load_saved_config(run / "config.yml")
+    assert planned_timesteps(cfg) == 128
+    assert "steps 128\n" in (run / "train_time.txt").read_text()
+    err = capsys.readouterr().err
+    assert "128/128" in err and "/100" not in err

@@ -1,7 +1,7 @@
 """The feedback experiment, deterministic arms: do estimated forces buy what sensors buy?
 
-    python -m training.feedback_experiment --out out/feedback --workers 2
-    python -m training.feedback_experiment --preset quick --out out/feedback-quick
+    python -m training.tools.feedback_experiment --out out/feedback --workers 2
+    python -m training.tools.feedback_experiment --preset quick --out out/feedback-quick
 
 Arms (`ARMS`), each a `training.controllers` controller acting in the same
 push-recovery task (`training.envs.make_env`, IMU attitude filter on):
@@ -36,13 +36,11 @@ from the chunk files at the end of every run.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import multiprocessing as mp
 import os
 import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,8 +48,10 @@ from typing import Any
 
 import numpy as np
 
+from training.commands import command_line
 from training.config import TaskConfig
 from training.controllers import CONTROLLERS
+from training.tools._cli import fail, parser
 
 SELECT_SEED = 1_000_000
 """First selection seed."""
@@ -228,12 +228,13 @@ def _run(jobs: list[tuple], workers: int, what: str) -> None:
     print(f"{what}: {len(jobs) - len(todo)}/{len(jobs)} chunks already done", flush=True)
     if not todo:
         return
-    t0 = time.time()
+    from tqdm.auto import tqdm
+
     ctx = mp.get_context("fork")
-    with ctx.Pool(workers) as pool:
-        for i, (path, wall) in enumerate(pool.imap_unordered(_run_chunk, todo), 1):
-            print(f"  [{i}/{len(todo)}] {Path(path).relative_to(jobs[0][0])} "
-                  f"{wall:.0f} s (elapsed {time.time() - t0:.0f} s)", flush=True)  # fmt: skip
+    with ctx.Pool(workers) as pool, tqdm(total=len(todo), desc=what, unit="chunk") as bar:
+        for path, wall in pool.imap_unordered(_run_chunk, todo):
+            bar.update()
+            bar.write(f"  {Path(path).relative_to(jobs[0][0])} {wall:.0f} s")
 
 
 def load_rows(out: Path, arm: str, params: dict, split: str, preset: Preset) -> list[dict]:
@@ -307,11 +308,8 @@ def git_commit() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m training.feedback_experiment",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    """Run the command line ``argv`` (None: this process's); return the exit status."""
+    ap = parser("training.tools.feedback_experiment", __doc__)
     ap.add_argument("--out", type=Path, default=Path("out/feedback"),
                     help="output folder (default: %(default)s)")  # fmt: skip
     ap.add_argument("--preset", choices=sorted(PRESETS), default="full",
@@ -320,9 +318,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="worker processes (default: %(default)s)")  # fmt: skip
     args = ap.parse_args(argv)
     if args.workers < 1:
-        ap.error(f"--workers must be >= 1, got {args.workers}")
-    cmd = "python -m training.feedback_experiment " + " ".join(sys.argv[1:] if argv is None
-                                                              else argv)  # fmt: skip
+        fail(ap, f"--workers must be >= 1, got {args.workers}")
+    cmd = command_line("training.tools.feedback_experiment", argv)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "command.txt").write_text(f"{cmd}\ncommit {git_commit()}\n")
     t0 = time.time()

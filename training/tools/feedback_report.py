@@ -1,18 +1,18 @@
-"""The report of `training.feedback_experiment`: summary.json, results.md, a plot, GIFs.
+"""The report of `training.tools.feedback_experiment`: summary.json, results.md, a plot, GIFs.
 
 Everything is computed from the episode files the experiment wrote, so the
-report can be rebuilt at any time (``python -m training.feedback_report OUT``).
+report can be rebuilt at any time (``python -m training.tools.feedback_report OUT``).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
 from training.stats import paired, wilson
+from training.tools._cli import fail, parser
 
 PAIRS = (
     ("imu-ankle", "walker"),
@@ -199,6 +199,7 @@ def write_media(out: Path, preset_name: str, chosen: dict, rows: dict[str, list[
     arm (seed, fell)."""
     import imageio.v2 as imageio
     from PIL import Image, ImageDraw
+    from tqdm.auto import tqdm
 
     from training.tools.feedback_experiment import ARMS, PRESETS, make_arm_env, run_episode
 
@@ -209,7 +210,7 @@ def write_media(out: Path, preset_name: str, chosen: dict, rows: dict[str, list[
     media = out / "media"
     media.mkdir(parents=True, exist_ok=True)
     written, tiles = [], []
-    for arm in ARMS:
+    for arm in tqdm(ARMS, desc="media", unit="arm", leave=False):
         env, ctrl = make_arm_env(
             arm, PRESETS[preset_name], chosen[arm.name], render_mode="rgb_array", width=160,
             height=120,
@@ -251,17 +252,20 @@ def write_report(out: Path, preset_name: str, chosen: dict, selection: dict,
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m training.feedback_report",
-        description="Rebuild the report of a finished training.feedback_experiment run.",
+    """Run the command line ``argv`` (None: this process's); return the exit status."""
+    from training.tools.feedback_experiment import PRESETS
+
+    ap = parser(
+        "training.tools.feedback_report",
+        "Rebuild the report of a finished training.tools.feedback_experiment run.",
     )
     ap.add_argument("out", type=Path, help="the experiment's --out folder")
-    ap.add_argument("--preset", default="full", help="the run's preset (default: %(default)s)")
+    ap.add_argument("--preset", choices=sorted(PRESETS), default="full", help="the run's preset")
     ap.add_argument("--no-media", action="store_true", help="skip the GIFs")
     args = ap.parse_args(argv)
     path = args.out / "chosen.json"
     if not path.exists():
-        ap.error(f"{path} not found: has the experiment finished its selection?")
+        fail(ap, f"{path} not found: has the experiment finished its selection?")
     doc = json.loads(path.read_text())
     write_report(args.out, args.preset, doc["chosen"], doc["selection"], not args.no_media)
     print(f"report written to {args.out}")

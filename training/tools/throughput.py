@@ -1,6 +1,6 @@
 """Training throughput (env frames/s) per feedback condition, in one run.
 
-    python -m training.throughput [--algo ppo|sac] [--steps 4096] [--vec-env subproc,dummy]
+    python -m training.tools.throughput [--algo ppo|sac] [--steps 4096] [--vec-env subproc,dummy]
         [--feedback none,estimated,sensed] [key=value ...]
 
 For each condition and vec-env kind, builds the training setup of
@@ -14,7 +14,10 @@ from __future__ import annotations
 import argparse
 import time
 
+from tqdm.auto import tqdm
+
 from training.config import FEEDBACKS, TrainConfig, load_config
+from training.tools._cli import USER_ERRORS, fail, parser
 from training.train import build_model, make_normalized_venv
 
 
@@ -51,39 +54,45 @@ def _choices(*allowed: str):
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m training.throughput",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    ap.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
+    """Run the command line ``argv`` (None: this process's); return the exit status."""
+    ap = parser("training.tools.throughput", __doc__)
+    ap.add_argument("--algo", choices=("ppo", "sac"), default="ppo", help="the SB3 algorithm")
     ap.add_argument("--steps", type=int, default=4096, help="env steps timed per condition")
     ap.add_argument(
         "--vec-env",
         type=_choices("subproc", "dummy"),
-        default=["subproc", "dummy"],
-        help="comma-separated vec-env kinds (default subproc,dummy)",
+        default=argparse.SUPPRESS,
+        help="comma-separated vec-env kinds (default: subproc,dummy)",
     )
     ap.add_argument(
         "--feedback",
         type=_choices(*FEEDBACKS),
-        default=list(FEEDBACKS),
-        help="comma-separated conditions (default all three)",
+        default=argparse.SUPPRESS,
+        help="comma-separated conditions (default: all three)",
     )
     ap.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config keys")
     args = ap.parse_args(argv)
+    args.vec_env = getattr(args, "vec_env", ["subproc", "dummy"])
+    args.feedback = getattr(args, "feedback", list(FEEDBACKS))
+    if args.steps < 1:
+        fail(ap, f"--steps must be >= 1, got {args.steps}")
+    try:
+        cfgs = {k: load_config(args.algo, [*args.overrides, f"vec_env={k}"]) for k in args.vec_env}
+    except USER_ERRORS as e:
+        fail(ap, e)
     results: dict[tuple[str, str], float] = {}
-    for kind in args.vec_env:
-        cfg = load_config(args.algo, [*args.overrides, f"vec_env={kind}"])
-        for fb in args.feedback:
+    cells = [(kind, fb) for kind in args.vec_env for fb in args.feedback]
+    with tqdm(cells, desc="throughput", unit="cell") as bar:
+        for kind, fb in bar:
+            cfg = cfgs[kind]
             results[(kind, fb)] = measure(cfg, fb, args.steps)
-            print(f"{kind:8s} {fb:10s} {results[(kind, fb)]:8.0f} frames/s", flush=True)
+            bar.write(f"{kind:8s} {fb:10s} {results[(kind, fb)]:8.0f} frames/s")
     print(f"\n{args.algo.upper()}, {cfg.n_envs} envs, {args.steps} steps per cell (frames/s)\n")
     print("| vec env | " + " | ".join(args.feedback) + " |")
     print("|---|" + "---|" * len(args.feedback))
     for kind in args.vec_env:
-        cells = " | ".join(f"{results[(kind, fb)]:.0f}" for fb in args.feedback)
-        print(f"| {kind} | {cells} |")
+        row = " | ".join(f"{results[(kind, fb)]:.0f}" for fb in args.feedback)
+        print(f"| {kind} | {row} |")
     return 0
 
 
