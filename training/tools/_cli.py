@@ -8,8 +8,25 @@ from typing import NoReturn
 from training.config import ConfigError
 
 
-class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-    """The module docstring as written, and every option's default in its help."""
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """The module docstring as written, and each option's default in its help.
+
+    ``(default: X)`` is appended unless the help already states its default or
+    there is none to state (None, a flag's False, a positional argument).
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        if (
+            "(default" in text
+            or not action.option_strings
+            or default is None
+            or default is False
+            or default is argparse.SUPPRESS
+        ):
+            return text
+        return f"{text} (default: %(default)s)"
 
 
 USER_ERRORS = (ConfigError, FileNotFoundError, NotADirectoryError)
