@@ -15,7 +15,6 @@ Library (what other code imports):
   condition x seed grid, the engine that runs it (Ray, a pool, or in turn), what a
   stopped grid reads back, and its report.
 - `training.stats`: Wilson intervals and paired McNemar tests of fall rates.
-- `training.commands`: the command line recorded beside every result.
 
 Command-line tools are in `training.tools` (``python -m training.tools.train``,
 ``...compare``, ``...evaluate``, ``...play``, ``...throughput``,

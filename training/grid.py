@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from training.commands import command_line
+from suralp_env.cli import command_line
 from training.config import FEEDBACKS, TrainConfig, load_config
 from training.engine import Call, Engine, EngineError
 from training.envs import TEST_SEED
@@ -117,7 +117,7 @@ class GridJob:
     @property
     def command(self) -> str:
         """The `training.tools.train` command that trains this run alone."""
-        argv = ["--algo", self.algo, "--feedback", self.feedback, "--seed", self.seed]
+        argv = ["--algo", self.algo, "--feedback", self.feedback, "--seed", str(self.seed)]
         return command_line("training.tools.train", [*argv, "--run-dir", self.run_dir,
                                                       *self.overrides])  # fmt: skip
 

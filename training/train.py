@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 
-from training.commands import process_command_line
 from training.config import ALGOS, FEEDBACKS, TrainConfig, save_config
 from training.envs import env_factory, make_vec_env
 
@@ -219,7 +218,8 @@ def train(
 ) -> Path:
     """Train one policy; return its run folder (contents: module docstring, `RUN_FILES`).
 
-    ``command`` is written to ``command.txt`` (None: this process's command line);
+    ``command`` is written to ``command.txt`` (the tools give theirs; None: a note
+    that `train` was called from Python, ``config.yml`` holding the resolved config);
     ``progress_bar`` shows a bar of env steps up to `planned_timesteps`.
 
     Raises:
@@ -236,7 +236,10 @@ def train(
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     save_config(cfg, run / "config.yml", feedback=feedback, seed=seed)
-    (run / "command.txt").write_text((command or process_command_line()) + "\n", encoding="utf-8")
+    (run / "command.txt").write_text(
+        (command or "train() called from Python; the resolved config is config.yml") + "\n",
+        encoding="utf-8",
+    )
     torch.set_num_threads(cfg.torch_threads)
 
     (run / "monitor").mkdir(exist_ok=True)

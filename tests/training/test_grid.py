@@ -13,8 +13,8 @@ import shlex
 
 import pytest
 
+from suralp_env.cli import command_line
 from training import engine, grid, grid_report, resume
-from training.commands import command_line
 from training.config import FEEDBACKS, ConfigError, load_config
 from training.stats import wilson
 from training.train import planned_timesteps
@@ -43,7 +43,7 @@ def test_bad_override_fails_before_anything_runs(tmp_path):
 
 
 def test_command_line_quotes_and_round_trips():
-    cmd = command_line("training.tools.compare", ["--out", "a b", "task.x=[1, 2]", 3])
+    cmd = command_line("training.tools.compare", ["--out", "a b", "task.x=[1, 2]", "3"])
     assert shlex.split(cmd) == ["python", "-m", "training.tools.compare", "--out", "a b",
                                 "task.x=[1, 2]", "3"]  # fmt: skip
 
@@ -141,24 +141,26 @@ def test_best_runs_pick_the_highest_return_per_condition():
     ("module", "args", "message"),
     [
         ("training.tools.compare", ["--no-ray", "hyperparams.lr=1"], "hyperparams.lr"),
-        ("training.tools.compare", ["--workers", "0"], "--workers must be >= 1"),
+        ("training.tools.compare", ["--workers", "0"], "expected an integer >= 1, got 0"),
+        ("training.tools.compare", ["--seeds", "-1"], "--seeds must be >= 0"),
         ("training.tools.compare", ["--to-docs", "../x"], "--to-docs"),
         ("training.tools.evaluate", ["/nonexistent/run"], "not found"),
         ("training.tools.play", ["/nonexistent/run"], "not found"),
         ("training.tools.train", ["--feedback", "none", "--seed", "-1"], "--seed must be >= 0"),
         ("training.tools.train", ["--feedback", "none", "n_envs=x"], "n_envs"),
-        ("training.tools.throughput", ["--steps", "0"], "--steps must be >= 1"),
+        ("training.tools.throughput", ["--steps", "0"], "expected an integer >= 1, got 0"),
         ("training.tools.feedback_report", ["/nonexistent"], "chosen.json"),
     ],
 )
 def test_user_mistakes_are_one_line_errors(module, args, message, capsys):
-    """No traceback: the tool exits with status 2 and one line naming the mistake."""
+    """No traceback: the tool exits with status 2, its usage and one line naming the mistake."""
     with pytest.raises(SystemExit) as exit_:
         importlib.import_module(module).main(args)
     assert exit_.value.code == 2
-    lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1, lines
-    assert lines[0].startswith(f"python -m {module}: error: ") and message in lines[0]
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert lines[0].startswith(f"usage: python -m {module} ") and "Traceback" not in err
+    assert lines[-1].startswith(f"python -m {module}: error: ") and message in lines[-1]
 
 
 @pytest.mark.parametrize(

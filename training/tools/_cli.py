@@ -1,37 +1,34 @@
-"""What every training tool's command line shares: its parser and its one-line errors."""
+"""What training's tools add to the project's command-line helpers (`suralp_env.cli`).
+
+`parser` is `suralp_env.cli.parser` with a help formatter that leaves out the
+defaults there is nothing to say about (None, a flag's False): training's
+options often default to "the preset's" or "the config's", which their help
+says in words. `fail` reports a user's mistake as argparse does (usage, then
+one ``prog: error: ...`` line, exit status 2), and `USER_ERRORS` are the
+exceptions that mean such a mistake.
+"""
 
 from __future__ import annotations
 
 import argparse
 from typing import NoReturn
 
+from suralp_env.cli import HelpFormatter as ProjectHelpFormatter
 from training.config import ConfigError
 
 
-class HelpFormatter(argparse.RawDescriptionHelpFormatter):
-    """The module docstring as written, and each option's default in its help.
-
-    ``(default: X)`` is appended unless the help already states its default or
-    there is none to state (None, a flag's False, a positional argument).
-    """
+class HelpFormatter(ProjectHelpFormatter):
+    """`suralp_env.cli.HelpFormatter` without ``(default: None)`` / ``(default: False)``."""
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
-        text = action.help or ""
-        default = action.default
-        if (
-            "(default" in text
-            or not action.option_strings
-            or default is None
-            or default is False
-            or default is argparse.SUPPRESS
-        ):
-            return text
-        return f"{text} (default: %(default)s)"
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
 
 
 USER_ERRORS = (ConfigError, FileNotFoundError, NotADirectoryError)
-"""Exceptions that mean the user asked for something wrong (bad key, missing run folder):
-reported in one line, without a traceback."""
+"""Exceptions that mean the user asked for something wrong (a bad config key, a missing
+run folder): reported by `fail`, without a traceback."""
 
 
 def parser(module: str, description: str | None) -> argparse.ArgumentParser:
@@ -42,5 +39,5 @@ def parser(module: str, description: str | None) -> argparse.ArgumentParser:
 
 
 def fail(ap: argparse.ArgumentParser, error: BaseException | str) -> NoReturn:
-    """Exit with status 2 and one line, ``<prog>: error: <message>`` (no usage, no traceback)."""
-    ap.exit(2, f"{ap.prog}: error: {error}\n")
+    """A usage error: ``<prog>: error: <message>``, exit status 2, no traceback."""
+    ap.error(str(error))

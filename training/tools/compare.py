@@ -47,7 +47,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from training.commands import command_line, process_command_line
+from suralp_env.cli import command_line, positive_int
 from training.engine import Call, Engine, EngineError
 from training.evaluation import EPISODE_KEYS, summarize
 from training.grid import PRESETS, Preset, execute_grid, grid_jobs
@@ -79,7 +79,7 @@ def compare(
     The grid goes through `training.grid.execute_grid` (what `run_grid` runs), with
     the scripted walker's test episodes beside it; then the videos of each
     condition's best seed, through the same engine. ``command`` goes to
-    ``command.txt`` (None: this process's command line).
+    ``command.txt`` (None: this process's, ``python -m training.tools.compare ...``).
 
     Raises:
         training.config.ConfigError: a bad override, before anything runs.
@@ -89,7 +89,7 @@ def compare(
     jobs = grid_jobs(preset, out, algo, extra_overrides)  # checks the overrides first
     engine = Engine(address, use_ray, workers, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "command.txt").write_text((command or process_command_line()) + "\n", encoding="utf-8")
+    (out / "command.txt").write_text((command or command_line(MODULE)) + "\n", encoding="utf-8")
     t0 = time.perf_counter()
     cfg = jobs[0].config()
     pushes = cfg.eval.pushes_per_episode
@@ -156,10 +156,13 @@ def build_parser():
         "--seeds", type=int, nargs="+", default=None, help="training seeds (default: preset's)"
     )
     ap.add_argument(
-        "--steps", type=int, default=None, help="env steps per run (default: the preset's)"
+        "--steps", type=positive_int, default=None, help="env steps per run (default: the preset's)"
     )
     ap.add_argument(
-        "--test-episodes", type=int, default=None, help="test episodes (default: the preset's)"
+        "--test-episodes",
+        type=positive_int,
+        default=None,
+        help="test episodes (default: the preset's)",
     )
     ap.add_argument(
         "--video-steps",
@@ -172,7 +175,10 @@ def build_parser():
     )
     ap.add_argument("--no-ray", action="store_true", help="run locally even with Ray")
     ap.add_argument(
-        "--workers", type=int, default=1, help="local runs at a time without Ray (1: in turn)"
+        "--workers",
+        type=positive_int,
+        default=1,
+        help="local runs at a time without Ray (1: in turn)",
     )
     ap.add_argument(
         "--to-docs", default=None, metavar="NAME", help="also copy the report to docs/results/NAME"
@@ -195,12 +201,10 @@ def main(argv: list[str] | None = None) -> int:
     preset = dataclasses.replace(
         PRESETS[args.preset], **{k: v for k, v in changes.items() if v is not None}
     )
-    if preset.steps < 1 or preset.test_episodes < 1 or min(preset.seeds) < 0:
-        fail(ap, "--steps and --test-episodes must be >= 1 and --seeds >= 0")
+    if min(preset.seeds) < 0:
+        fail(ap, f"--seeds must be >= 0, got {list(preset.seeds)}")
     if preset.video_steps is not None and preset.video_steps < 2:
         fail(ap, f"--video-steps must be >= 2, got {preset.video_steps}")
-    if args.workers < 1:
-        fail(ap, f"--workers must be >= 1, got {args.workers}")
     if args.to_docs is not None and not _plain_name(args.to_docs):
         fail(ap, f"--to-docs takes a folder name under docs/results, got {args.to_docs!r}")
     try:

@@ -11,6 +11,7 @@ seeded test episodes (``--zero``: the scripted walker alone, zero action;
 
 from __future__ import annotations
 
+from suralp_env.cli import positive_int
 from training.config import FEEDBACKS, load_config
 from training.envs import TEST_SEED
 from training.evaluation import evaluate_policy_episodes, summarize
@@ -24,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("run_dir", nargs="?", default=None, help="a training.tools.train run folder")
     ap.add_argument("--zero", action="store_true", help="zero action (the scripted walker)")
     ap.add_argument("--feedback", choices=FEEDBACKS, default="none", help="with --zero")
-    ap.add_argument("--episodes", type=int, default=20, help="test episodes")
+    ap.add_argument("--episodes", type=positive_int, default=20, help="test episodes")
     ap.add_argument("--seed", type=int, default=TEST_SEED, help="first episode seed")
     ap.add_argument(
         "--pushes", type=int, default=None, help="pushes per episode (default: the run's config)"
@@ -34,8 +35,6 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if (args.run_dir is None) == (not args.zero):
         fail(ap, "give a RUN_DIR or --zero (not both)")
-    if args.episodes < 1:
-        fail(ap, f"--episodes must be >= 1, got {args.episodes}")
     if args.pushes is not None and args.pushes < 0:
         fail(ap, f"--pushes must be >= 0, got {args.pushes}")
     try:

@@ -48,10 +48,10 @@ from typing import Any
 
 import numpy as np
 
-from training.commands import command_line
+from suralp_env.cli import command_line, positive_int
 from training.config import TaskConfig
 from training.controllers import CONTROLLERS
-from training.tools._cli import fail, parser
+from training.tools._cli import parser
 
 SELECT_SEED = 1_000_000
 """First selection seed."""
@@ -314,11 +314,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="output folder (default: %(default)s)")  # fmt: skip
     ap.add_argument("--preset", choices=sorted(PRESETS), default="full",
                     help="run size (default: %(default)s)")  # fmt: skip
-    ap.add_argument("--workers", type=int, default=2,
+    ap.add_argument("--workers", type=positive_int, default=2,
                     help="worker processes (default: %(default)s)")  # fmt: skip
     args = ap.parse_args(argv)
-    if args.workers < 1:
-        fail(ap, f"--workers must be >= 1, got {args.workers}")
     cmd = command_line("training.tools.feedback_experiment", argv)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "command.txt").write_text(f"{cmd}\ncommit {git_commit()}\n")

@@ -12,6 +12,7 @@ frame (25 fps) to the GIF or MP4 ``--video``.
 
 from __future__ import annotations
 
+from suralp_env.cli import positive_int
 from training.envs import TEST_SEED
 from training.policy import load_run
 from training.tools._cli import USER_ERRORS, fail, parser
@@ -28,13 +29,11 @@ def main(argv: list[str] | None = None) -> int:
         "--steps", type=int, default=None, help="cap the episode length, control steps (10 ms)"
     )
     ap.add_argument("--final", action="store_true", help="final model instead of the best")
-    ap.add_argument("--width", type=int, default=320, help="frame width, pixels")
-    ap.add_argument("--height", type=int, default=240, help="frame height, pixels")
+    ap.add_argument("--width", type=positive_int, default=320, help="frame width, pixels")
+    ap.add_argument("--height", type=positive_int, default=240, help="frame height, pixels")
     args = ap.parse_args(argv)
     if args.steps is not None and args.steps < 2:
         fail(ap, f"--steps must be >= 2, got {args.steps}")
-    if args.width < 1 or args.height < 1:
-        fail(ap, f"--width and --height must be >= 1, got {args.width} x {args.height}")
     try:
         run = load_run(args.run_dir, "final" if args.final else "best")
     except USER_ERRORS as e:

@@ -34,6 +34,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from suralp_env.cli import positive_int
 from training.tools._cli import fail, parser
 
 MODULE = "training.tools.ray_cluster"
@@ -217,22 +218,27 @@ def _episodes(doc: dict) -> dict:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (None: this process's); return the exit status."""
     ap = parser(MODULE, __doc__)
-    ap.add_argument("--workers", type=int, default=2, help="worker nodes")
-    ap.add_argument("--cpus-per-worker", type=int, default=1, help="--num-cpus of each worker")
+    ap.add_argument("--workers", type=positive_int, default=2, help="worker nodes")
+    ap.add_argument(
+        "--cpus-per-worker", type=positive_int, default=1, help="--num-cpus of each worker"
+    )
     ap.add_argument("--object-store-mb", type=int, default=100, help="object store per node, MB")
     ap.add_argument("--out", type=Path, default=Path("out/ray-cluster"), help="output folder")
     ap.add_argument("--preset", choices=("quick", "full"), default="quick", help="grid size")
-    ap.add_argument("--steps", type=int, default=None, help="env steps per run (default: preset)")
     ap.add_argument(
-        "--test-episodes", type=int, default=None, help="test episodes (default: the preset's)"
+        "--steps", type=positive_int, default=None, help="env steps per run (default: preset)"
+    )
+    ap.add_argument(
+        "--test-episodes",
+        type=positive_int,
+        default=None,
+        help="test episodes (default: the preset's)",
     )
     ap.add_argument(
         "--video-steps", type=int, default=None, help="video cap, control steps (default: preset)"
     )
     ap.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config keys")
     args = ap.parse_args(argv)
-    if args.workers < 1 or args.cpus_per_worker < 1:
-        fail(ap, "--workers and --cpus-per-worker must be >= 1")
     if args.object_store_mb < 80:
         fail(ap, f"--object-store-mb must be >= 80 (Ray's minimum), got {args.object_store_mb}")
     try:

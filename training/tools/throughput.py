@@ -16,6 +16,7 @@ import time
 
 from tqdm.auto import tqdm
 
+from suralp_env.cli import positive_int
 from training.config import FEEDBACKS, TrainConfig, load_config
 from training.tools._cli import USER_ERRORS, fail, parser
 from training.train import build_model, make_normalized_venv
@@ -57,7 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (None: this process's); return the exit status."""
     ap = parser("training.tools.throughput", __doc__)
     ap.add_argument("--algo", choices=("ppo", "sac"), default="ppo", help="the SB3 algorithm")
-    ap.add_argument("--steps", type=int, default=4096, help="env steps timed per condition")
+    ap.add_argument(
+        "--steps", type=positive_int, default=4096, help="env steps timed per condition"
+    )
     ap.add_argument(
         "--vec-env",
         type=_choices("subproc", "dummy"),
@@ -74,8 +77,6 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     args.vec_env = getattr(args, "vec_env", ["subproc", "dummy"])
     args.feedback = getattr(args, "feedback", list(FEEDBACKS))
-    if args.steps < 1:
-        fail(ap, f"--steps must be >= 1, got {args.steps}")
     try:
         cfgs = {k: load_config(args.algo, [*args.overrides, f"vec_env={k}"]) for k in args.vec_env}
     except USER_ERRORS as e:

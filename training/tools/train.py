@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from training.commands import command_line
+from suralp_env.cli import command_line, positive_int
 from training.config import ALGOS, FEEDBACKS, load_config
 from training.tools._cli import USER_ERRORS, fail, parser
 from training.train import train
@@ -31,7 +31,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--feedback", choices=FEEDBACKS, required=True, help="feedback condition")
     ap.add_argument("--seed", type=int, default=0, help="training seed (>= 0)")
     ap.add_argument(
-        "--steps", type=int, default=None, help="env steps, overrides n_timesteps (default: config)"
+        "--steps",
+        type=positive_int,
+        default=None,
+        help="env steps, overrides n_timesteps (default: the config's)",
     )
     ap.add_argument("--out", default="out/runs", help="parent folder of the run folder")
     ap.add_argument(
@@ -51,8 +54,6 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.seed < 0:
         fail(ap, f"--seed must be >= 0, got {args.seed}")
-    if args.steps is not None and args.steps < 1:
-        fail(ap, f"--steps must be >= 1, got {args.steps}")
     overrides = list(args.overrides)
     if args.steps is not None:
         overrides.append(f"n_timesteps={args.steps}")
