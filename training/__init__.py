@@ -7,6 +7,7 @@ Library (what other code imports):
 - `training.envs`: env factories, identical for every feedback condition but the
   observation.
 - `training.controllers`: the feedback experiment's hand-written controllers.
+- `training.experiment`: that experiment's seeds, arms, presets, task and episode record.
 - `training.train`: `train` one policy into a run folder.
 - `training.policy`: load a run folder's policy (`load_run`), the zero-action walker.
 - `training.evaluation`: deterministic seeded episodes (fall rate, distance, estimator RMSE).

@@ -48,7 +48,7 @@ def test_command_line_quotes_and_round_trips():
                                 "task.x=[1, 2]", "3"]  # fmt: skip
 
 
-@pytest.mark.parametrize("kind", ["sequential", "pool"])
+@pytest.mark.parametrize("kind", ["sequential", pytest.param("pool", marks=pytest.mark.slow)])
 def test_engine_returns_results_in_call_order(kind, capsys):
     calls = [engine.Call(wilson, (k, 10), f"w{k}") for k in (7, 0, 10, 3)]
     eng = engine.Engine(use_ray=False, workers=1 if kind == "sequential" else 2, progress=False)
@@ -58,6 +58,7 @@ def test_engine_returns_results_in_call_order(kind, capsys):
     assert len(lines) == 4 and lines[-1].startswith("[4/4] done: ")  # a line per finished call
 
 
+@pytest.mark.slow  # two spawned processes: ~5 s
 def test_engine_pool_raises_a_failed_call():
     calls = [engine.Call(wilson, (1, 10), "ok"), engine.Call(wilson, (11, 10), "bad")]
     with pytest.raises(ValueError, match="falls must be in"):

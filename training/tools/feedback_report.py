@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from training.experiment import ARM, ARMS, PRESETS, make_arm_env, run_episode
 from training.stats import paired, wilson
 from training.tools._cli import fail, parser
 
@@ -30,7 +31,7 @@ PAIRS = (
 
 
 def _test_rows(out: Path, preset_name: str, chosen: dict) -> dict[str, list[dict]]:
-    from training.tools.feedback_experiment import ARMS, PRESETS, load_rows
+    from training.tools.feedback_experiment import load_rows
 
     preset = PRESETS[preset_name]
     return {a.name: load_rows(out, a.name, chosen[a.name], "test", preset) for a in ARMS}
@@ -65,8 +66,6 @@ def gain_ratio(
 
 def summarize(out: Path, preset_name: str, chosen: dict, selection: dict, commit: str) -> dict:
     """The ``summary.json`` document."""
-    from training.tools.feedback_experiment import ARM, PRESETS
-
     rows = _test_rows(out, preset_name, chosen)
     arms = {}
     for name, rs in rows.items():
@@ -201,8 +200,6 @@ def write_media(out: Path, preset_name: str, chosen: dict, rows: dict[str, list[
     from PIL import Image, ImageDraw
     from tqdm.auto import tqdm
 
-    from training.tools.feedback_experiment import ARMS, PRESETS, make_arm_env, run_episode
-
     walker = rows["walker"]
     pick = next((r for r in walker if r["fell"]), walker[0])
     start = pick["push_start_s"]
@@ -253,8 +250,6 @@ def write_report(out: Path, preset_name: str, chosen: dict, selection: dict,
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (None: this process's); return the exit status."""
-    from training.tools.feedback_experiment import PRESETS
-
     ap = parser(
         "training.tools.feedback_report",
         "Rebuild the report of a finished training.tools.feedback_experiment run.",
