@@ -35,7 +35,16 @@ __all__ = [
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-    """Keeps the description's line breaks and appends each option's default."""
+    """Keeps the description's line breaks and appends each option's default.
+
+    Defaults there is nothing to say about (None, a flag's False) are left out: such
+    options say in words what happens without them ("the preset's", "skip the GIF").
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
 
 
 def parser(module: str, doc: str | None) -> argparse.ArgumentParser:
