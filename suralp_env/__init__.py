@@ -18,6 +18,7 @@ from suralp_env.model import RobotParams, build_mjcf, build_model, export_xml
 from suralp_env.physics import tilt_from_quat
 from suralp_env.pushes import Push, PushDistribution, PushSchedule
 from suralp_env.sensors import EffortModel, SensorNoise
+from suralp_env.stepinfo import INFO_LEVELS, StepLevelInfo, publish_substeps, substeps
 from suralp_env.walker import hip_offsets
 
 PAPER_WALK_STEPS = 1010
@@ -38,7 +39,9 @@ __all__ = [
     "PushSchedule",
     "RobotParams",
     "EffortModel",
+    "INFO_LEVELS",
     "SensorNoise",
+    "StepLevelInfo",
     "SuralpWalkEnv",
     "WalkPlan",
     "build_mjcf",
@@ -47,5 +50,7 @@ __all__ = [
     "hip_offsets",
     "leg_ik",
     "make_plan",
+    "publish_substeps",
+    "substeps",
     "tilt_from_quat",
 ]

@@ -22,6 +22,8 @@ LEG_JOINTS: tuple[str, ...] = (
 
 JOINT_NAMES: tuple[str, ...] = tuple(f"{side}_{j}" for side in SIDES for j in LEG_JOINTS)
 """The 12 actuated joints: right leg (6) then left leg (6). Actuators share these names."""
+N_JOINTS = len(JOINT_NAMES)
+"""Actuated joints (12): the length of actions, joint readings and servo targets."""
 
 ROOT_JOINT = "root"
 FLOOR_GEOM = "floor"

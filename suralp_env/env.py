@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import gymnasium as gym
@@ -16,26 +15,30 @@ from suralp_env.gait import GaitParams
 from suralp_env.model import RobotParams, build_model
 from suralp_env.physics import SuralpPhysics, tilt_from_quat
 from suralp_env.pushes import PushDistribution, PushSchedule
+from suralp_env.rewards import REWARD_TERMS, RewardWeights, StepState, is_fallen, reward_terms
 from suralp_env.sensors import EffortModel, EffortSensor, SensorModel, SensorNoise
+from suralp_env.stepinfo import INFO_LEVELS
 from suralp_env.streams import EpisodeStreams
 from suralp_env.walker import make_reference
 
 OBSERVATION_TABLE: tuple[tuple[str, int, str, str], ...] = (
     ("accelerometer", 3, "m/s^2", "IMU site frame (specific force, reads +g standing)"),
     ("gyro", 3, "rad/s", "IMU site frame"),
-    ("joint_pos", 12, "rad", "joint encoders, JOINT_NAMES order"),
-    ("joint_vel", 12, "rad/s", "joint encoders"),
+    ("joint_pos", C.N_JOINTS, "rad", "joint encoders, JOINT_NAMES order"),
+    ("joint_vel", C.N_JOINTS, "rad/s", "joint encoders"),
     ("gait_clock", 2, "-", "sin, cos of the gait-cycle phase (2 steps per cycle)"),
     ("planned_contact", 2, "-", "planned contact [right, left] as 0/1"),
-    ("prev_action", 12, "-", "previous action in [-1, 1]"),
+    ("prev_action", C.N_JOINTS, "-", "previous action in [-1, 1]"),
 )
 """(name, size, unit, frame/meaning) of each default observation slice, in order."""
 
-EFFORT_OBSERVATION = ("joint_effort", 12, "N m", "motor-current effort reading (EffortModel)")
+EFFORT_OBSERVATION = (
+    "joint_effort",
+    C.N_JOINTS,
+    "N m",
+    "motor-current effort reading (EffortModel)",
+)
 """Inserted after ``joint_vel`` when ``observe_joint_effort=True``."""
-
-REWARD_TERMS = ("forward_velocity", "alive", "upright", "action_rate", "energy")
-
 
 _BAD_STATE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -70,7 +73,8 @@ class SuralpWalkEnv(gym.Env):
     Observation (float32, see `OBSERVATION_TABLE` and `observation_structure`): the
     latest raw sample of the trunk IMU and the 12 joint encoders, the gait clock,
     the planned contact flags and the previous action. No privileged state: the
-    ground truth goes to ``info`` (see ``docs/env.md`` for every key).
+    ground truth goes to ``info`` (see ``docs/env.md`` for every key) and, every
+    1 kHz sample of the step, to `substeps` (`suralp_env.stepinfo`).
 
     Action: float32 Box [-1, 1]^12, in `constants.JOINT_NAMES` order. With
     ``action_mode="residual"`` it offsets the scripted walker's joint targets by
@@ -110,6 +114,9 @@ class SuralpWalkEnv(gym.Env):
             (a push every U(interval) s) [N]; not together with ``pushes``.
         push_duration_s (float): length of each push of the shorthand [s].
         push_interval_s (tuple): time between push starts of the shorthand [s].
+        info_level ("step" | "substeps"): ``info`` with per-step values only
+            (default; light to pickle across vector-env workers) or also every
+            per-substep array (`suralp_env.stepinfo`).
         render_mode ("rgb_array" | "depth_array" | "human" | None), width, height.
 
     Once a step returns ``terminated=True`` (a fall or a diverged simulation), every
@@ -146,6 +153,7 @@ class SuralpWalkEnv(gym.Env):
         push_force_range_n: tuple[float, float] | None = None,
         push_duration_s: float = 0.1,
         push_interval_s: tuple[float, float] = (2.0, 4.0),
+        info_level: Literal["step", "substeps"] = "step",
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -154,6 +162,8 @@ class SuralpWalkEnv(gym.Env):
             raise ValueError(f"action_mode must be 'residual' or 'absolute', got {action_mode!r}")
         if control_substeps < 1:
             raise ValueError(f"control_substeps must be >= 1, got {control_substeps}")
+        if info_level not in INFO_LEVELS:
+            raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
         if render_mode == "human":
@@ -184,14 +194,14 @@ class SuralpWalkEnv(gym.Env):
         self.action_scale_rad = action_scale_rad
         self.absolute_scale_rad = absolute_scale_rad
         self.target_speed_mps = target_speed_mps
-        self.weights = {
-            "forward_velocity": forward_velocity_weight,
-            "alive": alive_weight,
-            "upright": upright_weight,
-            "action_rate": action_rate_weight,
-            "energy": energy_weight,
-        }
-        self.velocity_tolerance_mps = velocity_tolerance_mps
+        self.weights = RewardWeights(
+            forward_velocity=forward_velocity_weight,
+            alive=alive_weight,
+            upright=upright_weight,
+            action_rate=action_rate_weight,
+            energy=energy_weight,
+            velocity_tolerance_mps=velocity_tolerance_mps,
+        )
         self.min_trunk_height_m = min_trunk_height_m
         self.max_tilt_rad = max_tilt_rad
         self.sensor_model = SensorModel(sensor_noise or SensorNoise())
@@ -215,8 +225,9 @@ class SuralpWalkEnv(gym.Env):
         self._nominal_trunk_mass = float(self.model.body_mass[self.physics.trunk_body])
         self._nominal_pose = self.reference.q[0].copy()
         self._settled_qpos, self._settled_qvel = _settled_state(self.model, self.reference)
-        com_vel = np.gradient(self.plan.com[:, 0], self.robot.timestep_s)
-        self._planned_speed = com_vel
+        self._planned_speed = np.gradient(self.plan.com[:, 0], self.robot.timestep_s)
+        self.info_level = info_level
+        self.substeps: dict = {}  # the last step's per-substep arrays (stepinfo.substeps)
 
         self.observation_table = list(OBSERVATION_TABLE)
         if observe_joint_effort:
@@ -227,13 +238,13 @@ class SuralpWalkEnv(gym.Env):
             self.observation_structure[name] = slice(start, start + size)
             start += size
         self.observation_space = spaces.Box(-np.inf, np.inf, (start,), dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (12,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (C.N_JOINTS,), dtype=np.float32)
 
         self.render_mode = render_mode
         self._renderer = None
         self._render_size = (width, height)
         self._step = 0
-        self._prev_action = np.zeros(12)
+        self._prev_action = np.zeros(C.N_JOINTS)
         self._pushes = PushSchedule()
         self._streams = EpisodeStreams(0)
         self._last_obs = np.zeros(start, dtype=np.float32)
@@ -292,7 +303,8 @@ class SuralpWalkEnv(gym.Env):
         self.effort_sensor.reset(self.episode_rng("effort"))
         self._step = 0
         self._needs_reset = False
-        self._prev_action = np.zeros(12)
+        self._prev_action = np.zeros(C.N_JOINTS)
+        self.substeps = {}
         pushes = opts.get("pushes", self.push_distribution)
         if isinstance(pushes, PushDistribution):
             horizon = len(self.plan) * self.robot.timestep_s
@@ -312,29 +324,18 @@ class SuralpWalkEnv(gym.Env):
                 "never reset; call reset() first"
             )
         action = self._validate_action(action)
-        m, d = self.model, self.data
-        n = self.n_substeps
-        rows = np.empty((n, m.nsensordata))
-        push = np.zeros((n, 3))
-        k0 = self._step
+        k0, n = self._step, self.n_substeps
         plan_idx = np.minimum(np.arange(k0, k0 + n), len(self.plan) - 1)
         if self.action_mode == "residual":
             targets = self.reference.servo_target[plan_idx] + self.action_scale_rad * action
         else:
             targets = np.broadcast_to(
-                self._nominal_pose + self.absolute_scale_rad * action, (n, 12)
+                self._nominal_pose + self.absolute_scale_rad * action, (n, C.N_JOINTS)
             )
-        pushes = len(self._pushes) > 0
-        ctrl, sensordata = d.ctrl, d.sensordata
-        for i in range(n):
-            if pushes:
-                push[i] = self._pushes.force_at((k0 + i) * self.robot.timestep_s)
-                d.xfrc_applied[self.physics.trunk_body, :3] = push[i]
-            ctrl[:] = targets[i]
-            mujoco.mj_step(m, d)
-            rows[i] = sensordata
+        rows, push = self._simulate(targets, k0)
         self._step += n
         # MuJoCo resets the data itself when the state blows up; it says so in warnings.
+        d = self.data
         if any(d.warning[w].number for w in _BAD_STATE_WARNINGS) or not (
             np.isfinite(d.qpos).all() and np.isfinite(rows).all()
         ):
@@ -344,25 +345,25 @@ class SuralpWalkEnv(gym.Env):
         truth = self.physics.truth(rows, push)
         truth["joint_effort"] = rows[:, self.physics.joint_effort]
         obs = self._observation(raw, plan_idx[-1])
-        power = np.abs(
-            np.einsum(
-                "ij,ij->i", rows[:, self.physics.joint_effort], rows[:, self.physics.joint_vel]
-            )
-        ).mean()
-        reward, terms = self._reward(truth, action, float(power))
-        terminated = self._fallen(truth)
+        state = self._step_state(rows, truth)
+        k = min(self._step - 1, len(self.plan) - 1)
+        target = self._planned_speed[k] if self.target_speed_mps is None else self.target_speed_mps
+        terms = reward_terms(self.weights, state, target, action, self._prev_action)
+        reward = float(sum(terms.values()))
+        terminated = is_fallen(state, self.min_trunk_height_m, self.max_tilt_rad)
         self._needs_reset = terminated
         # a continuous walk ends where its plan does (a "paper" walk rests in place)
         truncated = self.gait.mode == "continuous" and self._step >= len(self.plan) - 1
         self._prev_action = action
-        sensors = dict(raw)
-        sensors["t_s"] = np.arange(k0, k0 + n) * self.robot.timestep_s
-        info = {
-            "time_s": self.time_s,
-            "sensors": sensors,
+        raw["t_s"] = np.arange(k0, k0 + n) * self.robot.timestep_s
+        self.substeps = {
+            "sensors": raw,
             "planned_contact": self.plan.contact[plan_idx],
             "planned_phase": self.plan.phase[plan_idx],
             "truth": truth,
+        }
+        info = {
+            "time_s": self.time_s,
             "true_corner_forces": truth["corner_forces"][-1],
             "true_cop": truth["cop_in_foot"][-1],
             "push_force_n": push[0],
@@ -370,15 +371,46 @@ class SuralpWalkEnv(gym.Env):
             "fell": terminated,
         }
         info.update({f"reward_{k}": v for k, v in terms.items()})
+        if self.info_level == "substeps":
+            info.update(self.substeps)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
 
+    def _simulate(self, targets: np.ndarray, k0: int) -> tuple[np.ndarray, np.ndarray]:
+        """Run the step's substeps from plan sample ``k0`` with servo ``targets`` (n, 12)
+        rad; returns the sensordata rows (n, nsensordata) and the pushes (n, 3) N."""
+        m, d = self.model, self.data
+        n = targets.shape[0]
+        rows = np.empty((n, m.nsensordata))
+        push = np.zeros((n, 3))
+        pushes = len(self._pushes) > 0
+        ctrl, sensordata, dt = d.ctrl, d.sensordata, self.robot.timestep_s
+        for i in range(n):
+            if pushes:
+                push[i] = self._pushes.force_at((k0 + i) * dt)
+                d.xfrc_applied[self.physics.trunk_body, :3] = push[i]
+            ctrl[:] = targets[i]
+            mujoco.mj_step(m, d)
+            rows[i] = sensordata
+        return rows, push
+
+    def _step_state(self, rows: np.ndarray, truth: dict[str, np.ndarray]) -> StepState:
+        """What the reward and the termination read (`suralp_env.rewards`)."""
+        ph = self.physics
+        power = np.abs(np.einsum("ij,ij->i", rows[:, ph.joint_effort], rows[:, ph.joint_vel]))
+        return StepState(
+            com_vel_x=truth["com_vel"][-1, 0],
+            trunk_height=truth["base_pos"][-1, 2],
+            tilt=float(tilt_from_quat(truth["base_quat"][-1])),
+            mean_power=float(power.mean()),
+        )
+
     # ----------------------------------------------------------------- helpers
     def _validate_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != (12,):
-            raise ValueError(f"action must have shape (12,), got {a.shape}")
+        if a.shape != (C.N_JOINTS,):
+            raise ValueError(f"action must have shape ({C.N_JOINTS},), got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
         return np.clip(a, -1.0, 1.0)
@@ -420,37 +452,11 @@ class SuralpWalkEnv(gym.Env):
         self._last_obs = obs
         return obs
 
-    def _tilt(self, truth: dict[str, np.ndarray]) -> float:
-        return float(tilt_from_quat(truth["base_quat"][-1]))
-
-    def _reward(self, truth, action, mean_power_w):
-        k = min(self._step - 1, len(self.plan) - 1)
-        target = self._planned_speed[k] if self.target_speed_mps is None else self.target_speed_mps
-        v_err = truth["com_vel"][-1, 0] - target
-        da = action - self._prev_action
-        tilt = self._tilt(truth)
-        self._last_tilt = tilt
-        w = self.weights
-        terms = {
-            "forward_velocity": w["forward_velocity"]
-            * math.exp(-((v_err / self.velocity_tolerance_mps) ** 2)),
-            "alive": w["alive"],
-            "upright": -w["upright"] * tilt**2,
-            "action_rate": -w["action_rate"] * float(np.dot(da, da)) / 12.0,
-            "energy": -w["energy"] * mean_power_w,
-        }
-        return float(sum(terms.values())), terms
-
-    def _fallen(self, truth) -> bool:
-        return bool(
-            truth["base_pos"][-1, 2] < self.min_trunk_height_m
-            or self._last_tilt > self.max_tilt_rad
-        )
-
     def _diverged_step(self, action):
         """The simulation blew up: end the episode, flag it, keep the process alive."""
         self._prev_action = action
         self._needs_reset = True
+        self.substeps = {}
         info = {"time_s": self.time_s, "diverged": True, "fell": False}
         info.update({f"reward_{k}": 0.0 for k in REWARD_TERMS})
         return self._last_obs.copy(), 0.0, True, False, info

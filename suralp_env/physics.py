@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 
 from suralp_env import constants as C
+from suralp_env.foot_wrench import foot_wrench
 
 MIN_NORMAL_FORCE_N = 1.0
 """A foot carrying less than this normal force counts as not in contact (truth)."""
@@ -124,30 +125,20 @@ class SuralpPhysics:
         """Ground truth from recorded rows (n, nsensordata) and pushes (n, 3) N.
 
         Returns a dict of arrays with a leading axis of n samples; see the module
-        docstring for definitions and `docs/env.md` for every key.
+        docstring for definitions and `docs/env.md` for every key. The wrench keys
+        come from the compiled `foot_wrench`; the others are views of ``rows``.
         """
         n = rows.shape[0]
-        fc = rows[:, self.foot_contact].reshape(n, 2, 10)  # found, force, torque, point
         frames = rows[:, self.foot_frames].reshape(n, 2, 16)
-        sole_pos = frames[..., 0:3]
-        axes = frames[..., 7:16].reshape(n, 2, 3, 3)  # axes[..., i, :]: foot axis i in world
-        force = -fc[..., 1:4]
-        # moment about the sole origin: -torque + (point - origin) x force
-        r = fc[..., 7:10] - sole_pos
-        moment_world = _cross(r, force) - fc[..., 4:7]
-        moment_foot = (axes * moment_world[..., None, :]).sum(axis=-1)
-        fz_foot = (axes[..., 2, :] * force).sum(axis=-1)
-        loaded = (fc[..., 0] > 0) & (fz_foot > MIN_NORMAL_FORCE_N)
-        inv = np.where(loaded, 1.0 / np.where(loaded, fz_foot, 1.0), 0.0)
-        cop = np.empty((n, 2, 2))
-        cop[..., 0] = -moment_foot[..., 1] * inv
-        cop[..., 1] = moment_foot[..., 0] * inv
-        com_acc = (force[:, 0] + force[:, 1] + push_force) / self.total_mass + self.gravity
+        force, moment_foot, cop, loaded, com_acc = foot_wrench(
+            rows, self.foot_contact, self.foot_frames, push_force, self.total_mass,
+            self.gravity, MIN_NORMAL_FORCE_N,
+        )  # fmt: skip
         return {
             "corner_forces": rows[:, self.touch],
             "foot_force_in_world": force,
             "foot_moment_in_foot": moment_foot,
-            "cop_in_foot": cop.reshape(n, 4),
+            "cop_in_foot": cop,
             "contact": loaded,
             "com_pos": rows[:, self.com_pos],
             "com_vel": rows[:, self.com_vel],
@@ -156,7 +147,7 @@ class SuralpPhysics:
             "base_quat": rows[:, self.trunk_quat],
             "base_linvel": rows[:, self.trunk_linvel],
             "base_angvel": rows[:, self.trunk_angvel],
-            "foot_pos": sole_pos,
+            "foot_pos": frames[..., 0:3],
             "foot_quat": frames[..., 3:7],
             "push_force": push_force,
         }
@@ -166,11 +157,3 @@ def tilt_from_quat(quat: np.ndarray) -> np.ndarray:
     """Angle (...,) rad between a body's z axis and the world's, from quats (..., 4) wxyz."""
     cos_tilt = 1 - 2 * (quat[..., 1] ** 2 + quat[..., 2] ** 2)
     return np.arccos(np.clip(cos_tilt, -1.0, 1.0))
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out

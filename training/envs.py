@@ -49,6 +49,9 @@ def push_distribution(task: TaskConfig, pushes_per_episode: int | None = None):
 def env_kwargs(feedback: str, task: TaskConfig, pushes_per_episode: int | None = None) -> dict:
     """`gymnasium.make` keyword arguments of the task (identical across conditions)."""
     kw = {
+        # the task's wrapper (`FootstepAnkleTask`) reads the 1 kHz arrays from info;
+        # `env_factory` drops them again before they cross a vector env's pipe
+        "info_level": "substeps",
         "action_mode": "residual",
         "action_scale_rad": RESIDUAL_SCALE_RAD,
         "pushes": push_distribution(task, pushes_per_episode),
@@ -119,12 +122,15 @@ def env_factory(
     rank: int = 0,
     pushes_per_episode: int | None = None,
 ) -> Callable[[], gym.Env]:
-    """A picklable thunk for `SubprocVecEnv` / `DummyVecEnv`: `make_env` + `Monitor`."""
+    """A picklable thunk for `SubprocVecEnv` / `DummyVecEnv`: `make_env`, its per-substep
+    info keys dropped (`suralp_env.StepLevelInfo`), then `Monitor`."""
 
     def _thunk() -> gym.Env:
         from stable_baselines3.common.monitor import Monitor
 
-        env = make_env(feedback, task, pushes_per_episode=pushes_per_episode)
+        env = suralp_env.StepLevelInfo(
+            make_env(feedback, task, pushes_per_episode=pushes_per_episode)
+        )
         path = None if monitor_dir is None else f"{monitor_dir}/{rank}"
         keys = wrappers.ACCURACY_KEYS if feedback == "estimated" else ()
         return Monitor(env, path, info_keywords=("fell", *keys))

@@ -7,6 +7,7 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
+from suralp_env.stepinfo import substeps
 from wrappers.features import cop_from_corner_forces
 
 ACCURACY_KEYS = (
@@ -85,23 +86,24 @@ class EstimationAccuracy(gym.Wrapper):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        if "estimated_corner_forces_substeps" in info:
-            est = info["estimated_corner_forces_substeps"]
-            true = info["truth"]["corner_forces"]
+        sub = substeps(self.env)
+        if "estimated_corner_forces_substeps" in sub:
+            est = sub["estimated_corner_forces_substeps"]
+            true = sub["truth"]["corner_forces"]
             k = est.shape[0]
             sq = np.sum((est - true) ** 2, axis=1)
             self._sq_corner += float(np.sum(sq))
-            self._count_quiet(sq, info["truth"].get("push_force"))
+            self._count_quiet(sq, sub["truth"].get("push_force"))
             n = self.points.shape[0]
             fz_e = est.reshape(k, 2, n).sum(axis=2)
             fz_t = true.reshape(k, 2, n).sum(axis=2)
             self._sq_fz += np.sum((fz_e - fz_t) ** 2, axis=0)
-            phase = info["planned_phase"]
+            phase = sub["planned_phase"]
             stance = np.where(phase == 1, 1, 0)  # LS: left foot (1) stands; RS: right (0)
             ss = (phase != 0) & (fz_t[np.arange(k), stance] > 20.0)
             if ss.any():
                 cop_e = cop_from_corner_forces(est[ss], self.points).reshape(-1, 2, 2)
-                cop_t = info["truth"]["cop_in_foot"][ss].reshape(-1, 2, 2)
+                cop_t = sub["truth"]["cop_in_foot"][ss].reshape(-1, 2, 2)
                 idx = np.arange(ss.sum())
                 d = cop_e[idx, stance[ss]] - cop_t[idx, stance[ss]]
                 self._sq_cop += float(np.sum(d**2))

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from estimator import ContactForceEstimator, EstimatorConfig, RobotDescription, Sample
+from suralp_env.stepinfo import publish_substeps, substeps
 from wrappers.base import ForceFeatureWrapper
 from wrappers.features import cop_from_corner_forces
 from wrappers.suralp import suralp_robot_description
@@ -16,7 +17,7 @@ from wrappers.suralp import suralp_robot_description
 class EstimatedForceObservation(ForceFeatureWrapper):
     """Appends corner forces and CoP estimated without force sensors.
 
-    The estimator runs on every 1 kHz substep sample of ``info["sensors"]`` (IMU,
+    The estimator runs on every 1 kHz substep sample of the step (`substeps`: IMU,
     encoders and the motor-current effort reading) with the env's planned contact
     flags as its prior; the last substep's estimate is appended.
 
@@ -45,8 +46,9 @@ class EstimatedForceObservation(ForceFeatureWrapper):
     ``estimated_cop`` (4,) m, ``estimation_error_corner_forces`` (8,) N (estimate
     minus truth), ``estimator_failures`` (int, substeps of this step with
     ``found=False``: a NaN sample or a failed solve; the previous estimate was held),
-    ``estimator_reason`` (str, the last failure's reason, "ok" if none),
-    ``estimated_corner_forces_substeps`` (k, 8) N every substep.
+    ``estimator_reason`` (str, the last failure's reason, "ok" if none). Per substep
+    (`suralp_env.stepinfo.substeps`, and ``info`` at ``info_level="substeps"``):
+    ``estimated_corner_forces_substeps`` (k, 8) N.
     """
 
     def __init__(
@@ -99,14 +101,14 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         return self.estimate_substeps(info)
 
     def estimate_substeps(self, info: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Run the estimator on every substep sample of a step's ``info``.
+        """Run the estimator on every substep sample of the step just taken.
 
         Adds the info keys listed in the class docstring and returns the last
         substep's (corner forces (8,) N, CoP (4,) m, contact flags used (2,) bool).
         Other wrappers that need the estimate (fault monitoring) call this.
         """
-        s = info["sensors"]
-        planned = info["planned_contact"]
+        sub = substeps(self.env)
+        s, planned = sub["sensors"], sub["planned_contact"]
         est = self.estimator
         if est.core is not None:  # the compiled core: every substep in one call
             with warnings.catch_warnings():
@@ -127,8 +129,8 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         cop = cop_from_corner_forces(forces, self.points)
         info["estimated_corner_forces"] = forces
         info["estimated_cop"] = cop
-        info["estimated_corner_forces_substeps"] = out
-        info["estimation_error_corner_forces"] = forces - info["truth"]["corner_forces"][-1]
+        publish_substeps(self.env, info, estimated_corner_forces_substeps=out)
+        info["estimation_error_corner_forces"] = forces - sub["truth"]["corner_forces"][-1]
         info["estimator_failures"] = failures
         info["estimator_reason"] = reason
         return forces, cop, last_contact

@@ -10,6 +10,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
+from suralp_env.stepinfo import substeps
 from wrappers.estimated import EstimatedForceObservation
 from wrappers.faults import FaultMonitor, FaultMonitorConfig, time_to_phase_end_s
 from wrappers.features import MIN_FOOT_FORCE_N, cop_from_corner_forces
@@ -38,7 +39,8 @@ class FaultTolerantForceObservation(SensorForceObservation):
     ``fault_flags`` (8,) bool, ``fault_kinds`` list of 8 str or None,
     ``fault_detected_at_s`` (8,) s (NaN: not flagged), ``fault_tolerant_corner_forces``
     (8,) N and ``fault_tolerant_cop`` (4,) m (what was appended; the raw readings
-    stay in ``sensed_corner_forces``), ``fault_monitor_invalid_samples`` (int).
+    stay in the per-substep ``sensed_corner_forces``), ``fault_monitor_invalid_samples``
+    (int).
     """
 
     def __init__(
@@ -71,13 +73,14 @@ class FaultTolerantForceObservation(SensorForceObservation):
     def _features(self, info):
         reading_last, _, _ = super()._features(info)
         self.estimated.estimate_substeps(info)
-        sensed = info["sensed_corner_forces"]
-        est = info["estimated_corner_forces_substeps"]
-        t = np.asarray(info["sensors"]["t_s"], dtype=float)
+        sub = substeps(self.env)
+        sensed = sub["sensed_corner_forces"]
+        est = sub["estimated_corner_forces_substeps"]
+        t = np.asarray(sub["sensors"]["t_s"], dtype=float)
         idx = np.clip(
             np.rint(t / self.monitor.config.dt_s).astype(int), 0, len(self._time_left) - 1
         )
-        flags = self.monitor.update(sensed, est, info["planned_phase"], t, self._time_left[idx])
+        flags = self.monitor.update(sensed, est, sub["planned_phase"], t, self._time_left[idx])
         forces = np.array(reading_last, dtype=float)
         if self.substitute:
             bad = flags | ~np.isfinite(forces)

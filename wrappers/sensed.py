@@ -1,7 +1,7 @@
 """`SensorForceObservation`: the same force features from simulated force sensors.
 
 Each contact point carries a load cell. `ForceSensorModel` turns the simulator's
-true normal force (``info["truth"]["corner_forces"]``, 1 kHz) into a reading:
+true normal force (the step's ``truth["corner_forces"]``, 1 kHz) into a reading:
 
     reading = quantise(saturate(lag(f_true) + bias + noise)) with faults on top
 
@@ -23,6 +23,7 @@ import gymnasium as gym
 import numpy as np
 
 from suralp_env.params import normalise_fields
+from suralp_env.stepinfo import publish_substeps, substeps
 from wrappers.base import ForceFeatureWrapper
 from wrappers.features import MIN_FOOT_FORCE_N, cop_from_corner_forces
 
@@ -211,9 +212,10 @@ class SensorForceObservation(ForceFeatureWrapper):
         include_contact: also append contact flags [right, left] (a foot whose
             sensed total exceeds `features.MIN_FOOT_FORCE_N`).
 
-    Info keys added: ``sensed_corner_forces`` (k, 8) N every substep of the step,
-    ``sensed_cop`` (4,) m at the last substep, ``sensor_faults_active`` (8,) bool,
-    ``sensor_glitches`` (int, non-finite inputs held this episode).
+    Info keys added: ``sensed_cop`` (4,) m at the last substep, ``sensor_faults_active``
+    (8,) bool, ``sensor_glitches`` (int, non-finite inputs held this episode). Per
+    substep (`suralp_env.stepinfo.substeps`, and ``info`` at ``info_level="substeps"``):
+    ``sensed_corner_forces`` (k, 8) N.
     """
 
     def __init__(
@@ -238,11 +240,12 @@ class SensorForceObservation(ForceFeatureWrapper):
         self.sensors.reset(self._rng, inner.plan.params.duration_s)
 
     def _features(self, info):
-        t = info["sensors"]["t_s"]
-        reading = self.sensors.read(info["truth"]["corner_forces"], t, self._rng)
+        sub = substeps(self.env)
+        t = sub["sensors"]["t_s"]
+        reading = self.sensors.read(sub["truth"]["corner_forces"], t, self._rng)
         cop = cop_from_corner_forces(reading[-1], self.points)
         contact = reading[-1].reshape(2, -1).sum(axis=1) > MIN_FOOT_FORCE_N
-        info["sensed_corner_forces"] = reading
+        publish_substeps(self.env, info, sensed_corner_forces=reading)
         info["sensed_cop"] = cop
         info["sensor_glitches"] = self.sensors.glitches
         info["sensor_faults_active"] = np.array(
