@@ -11,10 +11,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from gymnasium.envs.registration import register
 
-from suralp_env.env import OBSERVATION_TABLE, SuralpWalkEnv
+from suralp_env.env import SuralpWalkEnv
 from suralp_env.gait import GaitParams, Phase, WalkPlan, make_plan
 from suralp_env.kinematics import leg_ik
 from suralp_env.model import RobotParams, build_mjcf, build_model, export_xml
+from suralp_env.observation import OBSERVATION_TABLE
 from suralp_env.physics import tilt_from_quat
 from suralp_env.pushes import Push, PushDistribution, PushSchedule
 from suralp_env.sensors import EffortModel, SensorNoise

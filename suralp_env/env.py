@@ -13,58 +13,23 @@ from suralp_env import constants as C
 from suralp_env.display import available_render_modes, require_human_window
 from suralp_env.gait import GaitParams
 from suralp_env.model import RobotParams, build_model
+from suralp_env.observation import ObservationLayout
 from suralp_env.physics import SuralpPhysics, tilt_from_quat
 from suralp_env.pushes import PushDistribution, PushSchedule
 from suralp_env.rewards import REWARD_TERMS, RewardWeights, StepState, is_fallen, reward_terms
 from suralp_env.sensors import EffortModel, EffortSensor, SensorModel, SensorNoise
 from suralp_env.stepinfo import INFO_LEVELS
 from suralp_env.streams import EpisodeStreams
-from suralp_env.walker import make_reference
+from suralp_env.walker import make_reference, settled_state
 
-OBSERVATION_TABLE: tuple[tuple[str, int, str, str], ...] = (
-    ("accelerometer", 3, "m/s^2", "IMU site frame (specific force, reads +g standing)"),
-    ("gyro", 3, "rad/s", "IMU site frame"),
-    ("joint_pos", C.N_JOINTS, "rad", "joint encoders, JOINT_NAMES order"),
-    ("joint_vel", C.N_JOINTS, "rad/s", "joint encoders"),
-    ("gait_clock", 2, "-", "sin, cos of the gait-cycle phase (2 steps per cycle)"),
-    ("planned_contact", 2, "-", "planned contact [right, left] as 0/1"),
-    ("prev_action", C.N_JOINTS, "-", "previous action in [-1, 1]"),
+_BAD_STATE_WARNINGS = tuple(
+    int(w)
+    for w in (
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQACC,
+    )
 )
-"""(name, size, unit, frame/meaning) of each default observation slice, in order."""
-
-EFFORT_OBSERVATION = (
-    "joint_effort",
-    C.N_JOINTS,
-    "N m",
-    "motor-current effort reading (EffortModel)",
-)
-"""Inserted after ``joint_vel`` when ``observe_joint_effort=True``."""
-
-_BAD_STATE_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-)
-
-_SETTLED: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _settled_state(model: mujoco.MjModel, reference) -> tuple[np.ndarray, np.ndarray]:
-    """Initial (qpos, qvel): the t = 0 pose after 0.5 s of holding it on the floor.
-
-    Placed at zero penetration the robot would start by sinking into its soft
-    contacts; starting from the settled state makes t = 0 a true standstill.
-    Cached per (robot, gait) pair; the settling time does not count as episode time.
-    """
-    key = (reference.plan.params, model.nq, float(model.body_mass.sum()))
-    if key not in _SETTLED:
-        data = mujoco.MjData(model)
-        data.qpos[:] = reference.initial_qpos()
-        data.ctrl[:] = reference.servo_target[0]
-        for _ in range(int(round(0.5 / model.opt.timestep))):
-            mujoco.mj_step(model, data)
-        _SETTLED[key] = (data.qpos.copy(), data.qvel.copy())
-    return _SETTLED[key]
 
 
 class SuralpWalkEnv(gym.Env):
@@ -189,6 +154,9 @@ class SuralpWalkEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         self.physics = SuralpPhysics(self.model)
         self.n_substeps = control_substeps
+        self._substep_offsets = np.arange(control_substeps)
+        self._warnings = None
+        self._reward_keys = tuple(f"reward_{k}" for k in REWARD_TERMS)
         self.dt = control_substeps * self.robot.timestep_s
         self.action_mode = action_mode
         self.action_scale_rad = action_scale_rad
@@ -224,20 +192,16 @@ class SuralpWalkEnv(gym.Env):
         self.push_distribution = pushes
         self._nominal_trunk_mass = float(self.model.body_mass[self.physics.trunk_body])
         self._nominal_pose = self.reference.q[0].copy()
-        self._settled_qpos, self._settled_qvel = _settled_state(self.model, self.reference)
+        self._settled_qpos, self._settled_qvel = settled_state(self.model, self.reference)
         self._planned_speed = np.gradient(self.plan.com[:, 0], self.robot.timestep_s)
         self.info_level = info_level
         self.substeps: dict = {}  # the last step's per-substep arrays (stepinfo.substeps)
 
-        self.observation_table = list(OBSERVATION_TABLE)
-        if observe_joint_effort:
-            self.observation_table.insert(4, EFFORT_OBSERVATION)
-        self.observation_structure: dict[str, slice] = {}
-        start = 0
-        for name, size, _unit, _frame in self.observation_table:
-            self.observation_structure[name] = slice(start, start + size)
-            start += size
-        self.observation_space = spaces.Box(-np.inf, np.inf, (start,), dtype=np.float32)
+        self._layout = ObservationLayout(observe_joint_effort)
+        self.observation_table = self._layout.table
+        self.observation_structure = self._layout.structure
+        size = self._layout.size
+        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (C.N_JOINTS,), dtype=np.float32)
 
         self.render_mode = render_mode
@@ -247,7 +211,7 @@ class SuralpWalkEnv(gym.Env):
         self._prev_action = np.zeros(C.N_JOINTS)
         self._pushes = PushSchedule()
         self._streams = EpisodeStreams(0)
-        self._last_obs = np.zeros(start, dtype=np.float32)
+        self._last_obs = np.zeros(size, dtype=np.float32)
         self._needs_reset = True  # step() before the first reset() is an error too
 
     # ------------------------------------------------------------------ episode
@@ -324,10 +288,17 @@ class SuralpWalkEnv(gym.Env):
                 "never reset; call reset() first"
             )
         action = self._validate_action(action)
-        k0, n = self._step, self.n_substeps
-        plan_idx = np.minimum(np.arange(k0, k0 + n), len(self.plan) - 1)
+        k0, n, end = self._step, self.n_substeps, len(self.plan)
+        rows_k = k0 + self._substep_offsets  # plan sample of each substep
+        inside = k0 + n <= end
+        plan_idx = rows_k if inside else np.minimum(rows_k, end - 1)
         if self.action_mode == "residual":
-            targets = self.reference.servo_target[plan_idx] + self.action_scale_rad * action
+            ref = (
+                self.reference.servo_target[k0 : k0 + n]
+                if inside
+                else self.reference.servo_target[plan_idx]
+            )
+            targets = ref + self.action_scale_rad * action
         else:
             targets = np.broadcast_to(
                 self._nominal_pose + self.absolute_scale_rad * action, (n, C.N_JOINTS)
@@ -335,9 +306,10 @@ class SuralpWalkEnv(gym.Env):
         rows, push = self._simulate(targets, k0)
         self._step += n
         # MuJoCo resets the data itself when the state blows up; it says so in warnings.
-        d = self.data
-        if any(d.warning[w].number for w in _BAD_STATE_WARNINGS) or not (
-            np.isfinite(d.qpos).all() and np.isfinite(rows).all()
+        if self._warnings is None:  # a live view of MjData's warning counters
+            self._warnings = self.data.warning.number
+        if any(self._warnings[w] for w in _BAD_STATE_WARNINGS) or not (
+            np.isfinite(self.data.qpos).all() and np.isfinite(rows).all()
         ):
             return self._diverged_step(action)
 
@@ -355,7 +327,7 @@ class SuralpWalkEnv(gym.Env):
         # a continuous walk ends where its plan does (a "paper" walk rests in place)
         truncated = self.gait.mode == "continuous" and self._step >= len(self.plan) - 1
         self._prev_action = action
-        raw["t_s"] = np.arange(k0, k0 + n) * self.robot.timestep_s
+        raw["t_s"] = rows_k * self.robot.timestep_s
         self.substeps = {
             "sensors": raw,
             "planned_contact": self.plan.contact[plan_idx],
@@ -370,7 +342,7 @@ class SuralpWalkEnv(gym.Env):
             "diverged": False,
             "fell": terminated,
         }
-        info.update({f"reward_{k}": v for k, v in terms.items()})
+        info.update(zip(self._reward_keys, terms.values(), strict=True))
         if self.info_level == "substeps":
             info.update(self.substeps)
         if self.render_mode == "human":
@@ -384,26 +356,32 @@ class SuralpWalkEnv(gym.Env):
         n = targets.shape[0]
         rows = np.empty((n, m.nsensordata))
         push = np.zeros((n, 3))
-        pushes = len(self._pushes) > 0
-        ctrl, sensordata, dt = d.ctrl, d.sensordata, self.robot.timestep_s
-        for i in range(n):
-            if pushes:
+        ctrl, sensordata, mj_step = d.ctrl, d.sensordata, mujoco.mj_step
+        if len(self._pushes):
+            dt, trunk = self.robot.timestep_s, self.physics.trunk_body
+            for i in range(n):
                 push[i] = self._pushes.force_at((k0 + i) * dt)
-                d.xfrc_applied[self.physics.trunk_body, :3] = push[i]
-            ctrl[:] = targets[i]
-            mujoco.mj_step(m, d)
-            rows[i] = sensordata
+                d.xfrc_applied[trunk, :3] = push[i]
+                ctrl[:] = targets[i]
+                mj_step(m, d)
+                rows[i] = sensordata
+        else:
+            for i in range(n):
+                ctrl[:] = targets[i]
+                mj_step(m, d)
+                rows[i] = sensordata
         return rows, push
 
     def _step_state(self, rows: np.ndarray, truth: dict[str, np.ndarray]) -> StepState:
         """What the reward and the termination read (`suralp_env.rewards`)."""
         ph = self.physics
         power = np.abs(np.einsum("ij,ij->i", rows[:, ph.joint_effort], rows[:, ph.joint_vel]))
+        # sum / count is how ndarray.mean computes it, without its Python overhead
         return StepState(
             com_vel_x=truth["com_vel"][-1, 0],
             trunk_height=truth["base_pos"][-1, 2],
             tilt=float(tilt_from_quat(truth["base_quat"][-1])),
-            mean_power=float(power.mean()),
+            mean_power=float(power.sum() / power.shape[0]),
         )
 
     # ----------------------------------------------------------------- helpers
@@ -413,7 +391,7 @@ class SuralpWalkEnv(gym.Env):
             raise ValueError(f"action must have shape ({C.N_JOINTS},), got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
-        return np.clip(a, -1.0, 1.0)
+        return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip without its overhead
 
     def _read_sensors(self, rows: np.ndarray) -> dict[str, np.ndarray]:
         """Raw samples through the effort model (true joint speed) then the IMU/encoders."""
@@ -435,20 +413,10 @@ class SuralpWalkEnv(gym.Env):
         self._pushes = PushSchedule(pushes)
 
     def _observation(self, raw: dict[str, np.ndarray], plan_idx: int) -> np.ndarray:
-        phase = 2 * np.pi * self.plan.gait_phase[plan_idx]
-        effort = [raw["joint_effort"][-1]] if self.observe_joint_effort else []
-        obs = np.concatenate(
-            [
-                raw["accelerometer"][-1],
-                raw["gyro"][-1],
-                raw["joint_pos"][-1],
-                raw["joint_vel"][-1],
-                *effort,
-                [np.sin(phase), np.cos(phase)],
-                self.plan.contact[plan_idx].astype(float),
-                self._prev_action,
-            ]
-        ).astype(np.float32)
+        plan = self.plan
+        obs = self._layout.build(
+            raw, plan.gait_phase[plan_idx], plan.contact[plan_idx], self._prev_action
+        )
         self._last_obs = obs
         return obs
 
@@ -479,6 +447,7 @@ class SuralpWalkEnv(gym.Env):
         # a renderer holds a GL context: a copy opens its own on its first render()
         state = self.__dict__.copy()
         state["_renderer"] = None
+        state["_warnings"] = None  # a view into MjData: a copy takes one of its own data
         return state
 
     def close(self) -> None:

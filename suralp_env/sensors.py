@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from suralp_env.constants import N_JOINTS
+
 
 @dataclass(frozen=True)
 class SensorNoise:
@@ -97,6 +99,12 @@ class SensorModel:
         self.accel_const_bias = np.zeros(3)
         self.gyro_const_bias = np.zeros(3)
         self._draw = True
+        self._ideal = (None, True)  # (noise, noise.is_ideal): computed once per noise
+
+    def _is_ideal(self) -> bool:
+        if self._ideal[0] is not self.noise:
+            self._ideal = (self.noise, self.noise.is_ideal)
+        return self._ideal[1]
 
     def reset(self) -> None:
         """A new episode: random-walk bias to 0, constant bias drawn at the next reading."""
@@ -125,7 +133,7 @@ class SensorModel:
         and the encoders draw from their own generators."""
         nz = self.noise
         rng = imu_rng
-        if nz.is_ideal:
+        if self._is_ideal():
             return
         if self._draw:
             self._draw_constant_bias(rng)
@@ -212,9 +220,10 @@ class EffortModel:
 class EffortSensor:
     """Applies an `EffortModel`; holds the per-episode gain errors."""
 
-    def __init__(self, model: EffortModel, n_joints: int = 12) -> None:
+    def __init__(self, model: EffortModel, n_joints: int = N_JOINTS) -> None:
         self.model = model
         self.gain = np.ones(n_joints)
+        self._ideal = (None, True)  # (model, model.is_ideal): computed once per model
 
     def reset(self, rng: np.random.Generator) -> None:
         """Draw this episode's per-joint gain errors."""
@@ -224,14 +233,24 @@ class EffortSensor:
     def apply(self, raw: dict[str, np.ndarray], rng: np.random.Generator) -> None:
         """Turn ``raw["joint_effort"]`` (true torque, (n, 12)) into a reading, in place."""
         em = self.model
-        if em.is_ideal:
+        if self._ideal[0] is not em:
+            self._ideal = (em, em.is_ideal)
+        if self._ideal[1]:
             return
         tau = raw["joint_effort"]
         qd = raw["joint_vel"]  # apply before the encoder model: friction sees true speed
-        reading = tau + em.coulomb_nm * np.tanh(qd / em.velocity_epsilon) + em.viscous_nms * qd
-        reading = self.gain * reading
+        # gain * ((tau + c tanh(qd / eps)) + b qd), in place (a sum or product of two
+        # terms is the same in either order, so the values are those of that expression)
+        reading = qd / em.velocity_epsilon
+        np.tanh(reading, out=reading)
+        reading *= em.coulomb_nm
+        reading += tau
+        reading += em.viscous_nms * qd
+        reading *= self.gain
         if em.noise_std_nm > 0:
-            reading = reading + rng.normal(0.0, em.noise_std_nm, reading.shape)
+            reading += rng.normal(0.0, em.noise_std_nm, reading.shape)
         if em.quantum_nm > 0:
-            reading = np.round(reading / em.quantum_nm) * em.quantum_nm
+            reading /= em.quantum_nm
+            np.rint(reading, out=reading)  # np.round with decimals=0
+            reading *= em.quantum_nm
         raw["joint_effort"] = reading

@@ -123,3 +123,24 @@ def make_reference(
     for arr in (q, qd, trunk, com, servo):
         arr.setflags(write=False)
     return Reference(plan, q, qd, trunk, com, servo)
+
+
+_SETTLED: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def settled_state(model: mujoco.MjModel, reference) -> tuple[np.ndarray, np.ndarray]:
+    """Initial (qpos, qvel): the t = 0 pose after 0.5 s of holding it on the floor.
+
+    Placed at zero penetration the robot would start by sinking into its soft
+    contacts; starting from the settled state makes t = 0 a true standstill.
+    Cached per (robot, gait) pair; the settling time does not count as episode time.
+    """
+    key = (reference.plan.params, model.nq, float(model.body_mass.sum()))
+    if key not in _SETTLED:
+        data = mujoco.MjData(model)
+        data.qpos[:] = reference.initial_qpos()
+        data.ctrl[:] = reference.servo_target[0]
+        for _ in range(int(round(0.5 / model.opt.timestep))):
+            mujoco.mj_step(model, data)
+        _SETTLED[key] = (data.qpos.copy(), data.qvel.copy())
+    return _SETTLED[key]
