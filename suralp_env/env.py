@@ -63,7 +63,7 @@ class SuralpWalkEnv(gym.Env):
         max_tilt_rad (float): terminate beyond this trunk tilt [0.7 rad].
         sensor_noise (SensorNoise): IMU and encoder noise; ideal by default.
         effort_model (EffortModel): error model of the joint-effort (motor-current)
-            reading in ``info["sensors"]["joint_effort"]``; default
+            reading in ``substeps["sensors"]["joint_effort"]``; default
             `EffortModel.realistic()` (a current reading is never ideal); pass
             ``EffortModel()`` for the true actuator torque.
         observe_joint_effort (bool): also put the effort reading in the observation.
@@ -406,7 +406,7 @@ class SuralpWalkEnv(gym.Env):
         Args:
             pushes: sequence of `Push` or (start_s, force (3,) N in world axes,
                 duration_s); applied at the trunk's CoM from start_s for duration_s,
-                through the same path as drawn pushes (so ``info["truth"]["push_force"]``
+                through the same path as drawn pushes (so ``substeps["truth"]["push_force"]``
                 and Newton's law in the truth include them). Empty: no pushes.
                 ``reset(options={"pushes": ...})`` does the same from the start.
         """

@@ -17,8 +17,8 @@ class WalkRecord:
     """A recorded episode, one row per 1 kHz substep (n rows).
 
     Attributes:
-        sensors: raw samples (keys of ``info["sensors"]``), each (n, ...).
-        truth: ground truth (keys of ``info["truth"]``), each (n, ...).
+        sensors: raw samples (keys of ``substeps(env)["sensors"]``), each (n, ...).
+        truth: ground truth (keys of ``substeps(env)["truth"]``), each (n, ...).
         planned_contact: (n, 2) bool [right, left]; planned_phase: (n,) `Phase`.
         rewards: (steps,) per env step; fell, diverged: how the episode ended.
         env: the (unwrapped) env that produced it, for its model and plan.
@@ -80,7 +80,8 @@ class WalkRecord:
 def record_walk(
     seed: int = 0, policy=None, pushes=None, progress: bool = False, **env_kwargs
 ) -> WalkRecord:
-    """Run one episode of ``SuralpWalk-v0`` and stack every substep's info.
+    """Run one episode of ``SuralpWalk-v0`` and stack every substep's arrays
+    (`suralp_env.stepinfo.substeps`).
 
     Args:
         seed: reset seed.
@@ -108,10 +109,11 @@ def record_walk(
         if info.get("diverged"):
             diverged = True
             break
-        sensors.append(info["sensors"])
-        truth.append(info["truth"])
-        pc.append(info["planned_contact"])
-        pp.append(info["planned_phase"])
+        sub = env.unwrapped.substeps
+        sensors.append(sub["sensors"])
+        truth.append(sub["truth"])
+        pc.append(sub["planned_contact"])
+        pp.append(sub["planned_phase"])
         if terminated or truncated:
             fell = bool(info.get("fell", False))
             break
@@ -168,12 +170,20 @@ def stance_slip(rec: WalkRecord) -> np.ndarray:
 __all__ = ["Phase", "WalkRecord", "contact_agreement", "record_walk", "stance_slip"]
 
 
-def steps_per_second(env: str | gym.Env, steps: int, seed: int = 0, **kwargs) -> float:
+def steps_per_second(
+    env: str | gym.Env, steps: int, seed: int = 0, clock: str = "wall", **kwargs
+) -> float:
     """Env steps per second under zero action, time inside step() only.
 
     Args:
         env: an env id (made with ``kwargs``) or an env instance (closed afterwards).
+        clock: ``"wall"`` (elapsed time) or ``"cpu"`` (this thread's CPU time, which
+            leaves out the time other processes hold the core: steadier on a shared
+            machine, blind to waits).
     """
+    if clock not in ("wall", "cpu"):
+        raise ValueError(f"clock must be 'wall' or 'cpu', got {clock!r}")
+    now = time.perf_counter if clock == "wall" else time.thread_time
     env = gym.make(env, **kwargs) if isinstance(env, str) else env
     env.reset(seed=seed)
     action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
@@ -181,9 +191,9 @@ def steps_per_second(env: str | gym.Env, steps: int, seed: int = 0, **kwargs) ->
         env.step(action)
     spent = 0.0
     for _ in range(steps):
-        t0 = time.perf_counter()
+        t0 = now()
         _, _, term, trunc, _ = env.step(action)
-        spent += time.perf_counter() - t0
+        spent += now() - t0
         if term or trunc:
             env.reset()
     env.close()

@@ -314,7 +314,8 @@ def test_estimated_observation_uses_the_batch_path_and_matches_the_reference():
 
     envs = [
         EstimatedForceObservation(
-            suralp_env.SuralpWalkEnv(), EstimatorConfig.preset("effort-aware", core=core)
+            suralp_env.SuralpWalkEnv(info_level="substeps"),
+            EstimatorConfig.preset("effort-aware", core=core),
         )
         for core in ("compiled", "python")
     ]  # fmt: skip

@@ -1,5 +1,7 @@
 """SuralpWalk-v0: API, determinism, checkers, reward terms, bad input."""
 
+import pickle
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -29,8 +31,28 @@ def test_observation_structure_covers_table():
     assert obs[struct["accelerometer"]][2] == pytest.approx(9.81, abs=0.3)
 
 
+def test_step_info_by_level():
+    """Default info: one value per step; the 1 kHz arrays in substeps(env), and in info
+    too at info_level="substeps" (the same arrays). Small enough to cross a pipe."""
+    lean, full = make(), make(info_level="substeps")
+    lean.reset(seed=0)
+    full.reset(seed=0)
+    _, _, _, _, info = lean.step(np.zeros(12))
+    _, _, _, _, info_full = full.step(np.zeros(12))
+    assert not set(suralp_env.stepinfo.SUBSTEP_KEYS) & set(info)
+    assert set(info_full) == set(info) | set(suralp_env.stepinfo.SUBSTEP_KEYS)
+    for key in suralp_env.stepinfo.SUBSTEP_KEYS:
+        assert info_full[key] is suralp_env.substeps(full)[key]
+    np.testing.assert_array_equal(
+        suralp_env.substeps(lean)["truth"]["corner_forces"], info_full["truth"]["corner_forces"]
+    )
+    assert len(pickle.dumps(info)) < 1024 < 8 * 1024 < len(pickle.dumps(info_full))
+    with pytest.raises(ValueError, match="info_level"):
+        make(info_level="all")
+
+
 def test_step_info_substeps_and_truth():
-    env = make()
+    env = make(info_level="substeps")
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(12))
     n = env.unwrapped.n_substeps
@@ -148,12 +170,12 @@ def test_render_rgb_array():
 def test_effort_reading_models_motor_current():
     from suralp_env import EffortModel
 
-    ideal = make(effort_model=EffortModel())
+    ideal = make(effort_model=EffortModel(), info_level="substeps")
     ideal.reset(seed=0)
     _, _, _, _, info = ideal.step(np.zeros(12, dtype=np.float32))
     np.testing.assert_array_equal(info["sensors"]["joint_effort"], info["truth"]["joint_effort"])
 
-    env = make(observe_joint_effort=True)  # default: EffortModel.realistic()
+    env = make(observe_joint_effort=True, info_level="substeps")  # EffortModel.realistic()
     env.reset(seed=0)
     errs = []
     for _ in range(50):
@@ -173,7 +195,7 @@ def test_effort_reading_models_motor_current():
 
 
 def test_scheduled_pushes_enter_the_truth():
-    env = make()
+    env = make(info_level="substeps")
     env.reset(seed=0)
     env.unwrapped.schedule_pushes([(0.05, (0.0, 120.0, 0.0), 0.03)])
     pushes = []
@@ -222,7 +244,9 @@ def test_training_task_and_monitor_reset_after_a_fall():
 
     from training.actions import FootstepAnkleTask
 
-    task = FootstepAnkleTask(make(action_mode="residual", action_scale_rad=0.5))
+    task = FootstepAnkleTask(
+        make(action_mode="residual", action_scale_rad=0.5, info_level="substeps")
+    )
     env = Monitor(task)
     env.reset(seed=0)
     for rep in range(2):

@@ -11,7 +11,7 @@ import pytest
 
 import suralp_env
 import wrappers  # noqa: F401  (registers the force conditions)
-from suralp_env import Push, PushDistribution, PushSchedule, SensorNoise
+from suralp_env import Push, PushDistribution, PushSchedule, SensorNoise, substeps
 from suralp_env.streams import EpisodeStreams
 
 RANDOMISED = dict(
@@ -27,8 +27,9 @@ def _trajectory(env: gym.Env, seed: int, steps: int, action) -> tuple[np.ndarray
     pos, force = [], []
     for _ in range(steps):
         _, _, term, trunc, info = env.step(action)
-        pos.append(info["truth"]["base_pos"])
-        force.append(info["truth"]["corner_forces"])
+        truth = substeps(env)["truth"]  # the per-substep arrays, at any info level
+        pos.append(truth["base_pos"])
+        force.append(truth["corner_forces"])
         if term or trunc:
             break
     env.close()
@@ -151,10 +152,11 @@ def test_low_friction_slips_where_nominal_does_not():
         feet0 = None
         for _ in range(40):
             _, _, term, _, info = env.step(np.zeros(12, dtype=np.float32))
-            feet0 = info["truth"]["foot_pos"][0] if feet0 is None else feet0
+            feet = substeps(env)["truth"]["foot_pos"]
+            feet0 = feet[0] if feet0 is None else feet0
             if term:
                 break
-        return float(np.abs(info["truth"]["foot_pos"][-1, :, 1] - feet0[:, 1]).max())
+        return float(np.abs(feet[-1, :, 1] - feet0[:, 1]).max())
 
     assert slip(0.1) > 10 * max(slip(1.0), 1e-4)
 
@@ -166,7 +168,7 @@ def test_push_reaches_the_trunk_and_reset_options_set_it():
     _, _, _, _, info = env.step(np.zeros(12, dtype=np.float32))
     inner = env.unwrapped
     assert np.array_equal(info["push_force_n"], [50.0, -20.0, 0.0])
-    assert np.array_equal(info["truth"]["push_force"][0], [50.0, -20.0, 0.0])
+    assert np.array_equal(substeps(env)["truth"]["push_force"][0], [50.0, -20.0, 0.0])
     assert np.array_equal(inner.data.xfrc_applied[inner.physics.trunk_body, :3], [50, -20, 0])
     # a distribution through the options, and the next plain reset is back to none
     _, info = env.reset(seed=1, options={"pushes": PushDistribution.recovery()})

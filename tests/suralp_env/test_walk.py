@@ -113,7 +113,7 @@ def test_continuous_walk_does_not_stop_or_fall():
         if term or trunc:
             break
     assert not term and trunc and steps == 1500  # truncated where the 15 s plan ends
-    assert info["truth"]["com_pos"][-1, 0] > 2.0  # still walking at ~0.17 m/s
+    assert env.unwrapped.substeps["truth"]["com_pos"][-1, 0] > 2.0  # walking at ~0.17 m/s
 
 
 def test_pushes_enter_newtons_law():
@@ -140,7 +140,7 @@ def test_pushes_enter_newtons_law():
 def test_control_rate_is_configurable():
     import gymnasium as gym
 
-    env = gym.make("SuralpWalk-v0", control_substeps=5)
+    env = gym.make("SuralpWalk-v0", control_substeps=5, info_level="substeps")
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(12, dtype=np.float32))
     assert env.unwrapped.dt == pytest.approx(0.005)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import wrappers
-from suralp_env import SuralpWalkEnv
+from suralp_env import SuralpWalkEnv, substeps
 from wrappers import EstimatedForceObservation, suralp_robot_description
 
 ZERO = np.zeros(12, dtype=np.float32)
@@ -25,9 +25,10 @@ def _standing_fz_error(env, steps=30, seed=0):
     env.reset(seed=seed)
     err = []
     for _ in range(steps):
-        *_, info = env.step(ZERO)
-        est = info["estimated_corner_forces_substeps"].sum(axis=1)
-        err.append(est - info["truth"]["corner_forces"].sum(axis=1))
+        env.step(ZERO)
+        sub = substeps(env)  # the step's 1 kHz arrays, at any info level
+        est = sub["estimated_corner_forces_substeps"].sum(axis=1)
+        err.append(est - sub["truth"]["corner_forces"].sum(axis=1))
     return float(np.mean(np.concatenate(err)[100:]))  # after the smoother's zero start
 
 

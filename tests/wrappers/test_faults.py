@@ -21,7 +21,7 @@ POINTS = np.asarray(TABLE_I_CORNERS_IN_FOOT)
 
 @pytest.fixture(scope="module")
 def walk():
-    env = EstimatedForceObservation(suralp_env.SuralpWalkEnv(), "paper")
+    env = EstimatedForceObservation(suralp_env.SuralpWalkEnv(info_level="substeps"), "paper")
     env.reset(seed=0)
     rec = {"truth": [], "est": [], "phase": [], "t": []}
     for _ in range(400):
@@ -102,7 +102,8 @@ def test_nan_samples_are_skipped_not_raised():
 
 def run_wrapper(faults, steps, substitute=True):
     model = ForceSensorModel.realistic(faults=tuple(faults))
-    env = FaultTolerantForceObservation(suralp_env.SuralpWalkEnv(), model, substitute=substitute)
+    inner = suralp_env.SuralpWalkEnv(info_level="substeps")
+    env = FaultTolerantForceObservation(inner, model, substitute=substitute)
     obs, _ = env.reset(seed=0)
     out = []
     for _ in range(steps):

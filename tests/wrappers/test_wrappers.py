@@ -61,7 +61,7 @@ def test_ideal_sensors_read_the_truth():
 
 def test_realistic_sensor_errors_have_the_documented_size():
     model = ForceSensorModel.realistic(lag_s=0.0, bias_range_n=0.0)
-    env = gym.make("SuralpWalkSensedForces-v0", sensor_model=model)
+    env = gym.make("SuralpWalkSensedForces-v0", sensor_model=model, info_level="substeps")
     _, infos = run(env, 100)
     err = np.concatenate([i["sensed_corner_forces"] - i["truth"]["corner_forces"] for i in infos])
     loaded = np.concatenate([i["truth"]["corner_forces"] for i in infos]) > 20
@@ -75,7 +75,11 @@ def test_injected_faults():
         SensorFault("frozen", 6, 0.2),
         SensorFault("drift", 7, 0.2, 100.0),
     )
-    env = gym.make("SuralpWalkSensedForces-v0", sensor_model=ForceSensorModel(faults=faults))
+    env = gym.make(
+        "SuralpWalkSensedForces-v0",
+        sensor_model=ForceSensorModel(faults=faults),
+        info_level="substeps",
+    )
     _, infos = run(env, 60)
     late = [i for i in infos if i["time_s"] > 0.3]
     r = np.concatenate([i["sensed_corner_forces"] for i in late])
@@ -167,7 +171,7 @@ def test_sb3_subproc_vecnormalize():
 def test_accuracy_keys_match_an_independent_computation():
     from wrappers import ACCURACY_KEYS
 
-    env = gym.make("SuralpWalkEstimatedForces-v0", max_episode_steps=120)
+    env = gym.make("SuralpWalkEstimatedForces-v0", max_episode_steps=120, info_level="substeps")
     _, infos = run(env, 200)
     final = infos[-1]
     assert set(ACCURACY_KEYS) <= set(final)
@@ -181,7 +185,7 @@ def test_accuracy_keys_match_an_independent_computation():
 
 
 def _pushed_run(force_n, duration_s, steps):
-    env = gym.make("SuralpWalkEstimatedForces-v0", max_episode_steps=steps)
+    env = gym.make("SuralpWalkEstimatedForces-v0", max_episode_steps=steps, info_level="substeps")
     env.reset(seed=0)
     env.unwrapped.schedule_pushes([(0.5, np.array([force_n, 0.0, 0.0]), duration_s)])
     infos = []

@@ -1,17 +1,19 @@
 """Training throughput (env frames/s) per feedback condition, in one run.
 
     python -m training.tools.throughput [--algo ppo|sac] [--steps 4096] [--vec-env subproc,dummy]
-        [--feedback none,estimated,sensed] [key=value ...]
+        [--n-envs 1,2,4] [--feedback none,estimated,sensed] [key=value ...]
 
-For each condition and vec-env kind, builds the training setup of
+For each condition, vec-env kind and number of envs, builds the training setup of
 ``training/configs/<algo>.yml`` (same envs, `VecNormalize`, network; no evaluation
-callback) and times ``model.learn(steps)``: env stepping, policy inference and the
-gradient updates, after construction. Prints a Markdown table of frames/s.
+callback; ``n_envs`` overridden) and times ``model.learn(steps)``: env stepping,
+policy inference and the gradient updates, after construction. Prints a Markdown
+table of frames/s and the machine's load.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 from tqdm.auto import tqdm
@@ -54,6 +56,17 @@ def _choices(*allowed: str):
     return parse
 
 
+def _counts(text: str) -> list[int]:
+    """An argparse type: a comma-separated list of positive ints."""
+    try:
+        counts = [int(t) for t in text.split(",") if t]
+    except ValueError:
+        counts = []
+    if not counts or min(counts) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: give comma-separated ints >= 1, e.g. 1,2,4")
+    return counts
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (None: this process's); return the exit status."""
     ap = parser("training.tools.throughput", __doc__)
@@ -68,6 +81,12 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated vec-env kinds (default: subproc,dummy)",
     )
     ap.add_argument(
+        "--n-envs",
+        type=_counts,
+        default=[1, 2, 4],
+        help="comma-separated numbers of training envs",
+    )
+    ap.add_argument(
         "--feedback",
         type=_choices(*FEEDBACKS),
         default=argparse.SUPPRESS,
@@ -78,22 +97,28 @@ def main(argv: list[str] | None = None) -> int:
     args.vec_env = getattr(args, "vec_env", ["subproc", "dummy"])
     args.feedback = getattr(args, "feedback", list(FEEDBACKS))
     try:
-        cfgs = {k: load_config(args.algo, [*args.overrides, f"vec_env={k}"]) for k in args.vec_env}
+        cfgs = {
+            (k, n): load_config(args.algo, [*args.overrides, f"vec_env={k}", f"n_envs={n}"])
+            for k in args.vec_env
+            for n in args.n_envs
+        }
     except USER_ERRORS as e:
         fail(ap, e)
-    results: dict[tuple[str, str], float] = {}
-    cells = [(kind, fb) for kind in args.vec_env for fb in args.feedback]
+    results: dict[tuple[str, int, str], float] = {}
+    cells = [(kind, n, fb) for (kind, n) in cfgs for fb in args.feedback]
     with tqdm(cells, desc="throughput", unit="cell") as bar:
-        for kind, fb in bar:
-            cfg = cfgs[kind]
-            results[(kind, fb)] = measure(cfg, fb, args.steps)
-            bar.write(f"{kind:8s} {fb:10s} {results[(kind, fb)]:8.0f} frames/s")
-    print(f"\n{args.algo.upper()}, {cfg.n_envs} envs, {args.steps} steps per cell (frames/s)\n")
-    print("| vec env | " + " | ".join(args.feedback) + " |")
-    print("|---|" + "---|" * len(args.feedback))
-    for kind in args.vec_env:
-        row = " | ".join(f"{results[(kind, fb)]:.0f}" for fb in args.feedback)
-        print(f"| {kind} | {row} |")
+        for kind, n, fb in bar:
+            results[(kind, n, fb)] = fps = measure(cfgs[(kind, n)], fb, args.steps)
+            bar.write(f"{kind:8s} {n} envs {fb:10s} {fps:8.0f} frames/s")
+    print(
+        f"\n{args.algo.upper()}, {args.steps} steps per cell (frames/s), "
+        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} at the end\n"
+    )
+    print("| vec env | envs | " + " | ".join(args.feedback) + " |")
+    print("|---|---|" + "---|" * len(args.feedback))
+    for kind, n in cfgs:
+        row = " | ".join(f"{results[(kind, n, fb)]:.0f}" for fb in args.feedback)
+        print(f"| {kind} | {n} | {row} |")
     return 0
 
 

@@ -35,6 +35,7 @@ from tqdm import tqdm
 
 import wrappers
 from estimator import EstimatorConfig
+from suralp_env import substeps
 from suralp_env.cli import command_line, float_range, parser, positive_int, user_errors
 
 
@@ -54,13 +55,14 @@ def rollout_errors(preset: str, seed: int, push_range_n: tuple[float, float]) ->
         est, true, pushed, contact, planned = [], [], [], [], []
         while True:
             *_, terminated, truncated, info = env.step(zero)
-            if "estimated_corner_forces_substeps" not in info:  # diverged: no samples
+            sub = substeps(env)  # the step's 1 kHz arrays
+            if "estimated_corner_forces_substeps" not in sub:  # diverged: no samples
                 break
-            est.append(info["estimated_corner_forces_substeps"])
-            true.append(info["truth"]["corner_forces"])
-            pushed.append(np.any(info["truth"]["push_force"] != 0.0, axis=1))
-            contact.append(info["truth"]["contact"])
-            planned.append(info["planned_contact"])
+            est.append(sub["estimated_corner_forces_substeps"])
+            true.append(sub["truth"]["corner_forces"])
+            pushed.append(np.any(sub["truth"]["push_force"] != 0.0, axis=1))
+            contact.append(sub["truth"]["contact"])
+            planned.append(sub["planned_contact"])
             if terminated or truncated:
                 break
         dt = env.unwrapped.robot.timestep_s

@@ -32,7 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 import suralp_env
-from suralp_env import SensorNoise
+from suralp_env import SensorNoise, substeps
 from suralp_env.cli import command_line, parser, positive_int
 from wrappers.accuracy import EstimationAccuracy
 from wrappers.estimated import EstimatedForceObservation
@@ -44,8 +44,9 @@ KINDS = ("bare", "estimated", "sensed")
 
 class SensorGlitches(gym.Wrapper):
     """Corrupts, with probability ``p`` per step, one value of one substep row of one
-    of ``keys`` (``info["sensors"]`` fields, or ``"truth.corner_forces"``) with NaN,
-    inf or 1e30. Counts what it did in ``self.count``."""
+    of ``keys`` (``substeps(env)["sensors"]`` fields, or ``"truth.corner_forces"``)
+    with NaN, inf or 1e30, in place: the wrappers above read the corrupted arrays.
+    Counts what it did in ``self.count``."""
 
     def __init__(self, env: gym.Env, rng: np.random.Generator, p: float, keys) -> None:
         super().__init__(env)
@@ -54,10 +55,11 @@ class SensorGlitches(gym.Wrapper):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        if "sensors" in info and self.rng.random() < self.p:
+        sub = substeps(self.env)
+        if "sensors" in sub and self.rng.random() < self.p:
             key = self.keys[self.rng.integers(len(self.keys))]
             group, _, name = key.rpartition(".")
-            arr = info["truth" if group == "truth" else "sensors"][name]
+            arr = sub["truth" if group == "truth" else "sensors"][name]
             arr[self.rng.integers(arr.shape[0]), self.rng.integers(arr.shape[1])] = GLITCHES[
                 self.rng.integers(len(GLITCHES))
             ]

@@ -1,0 +1,137 @@
+"""Vector-env throughput and step-info cost: the ``--vector`` and ``--info`` tables of
+``python -m suralp_env.tools.bench``.
+
+`vector_table` times env steps/s of 1, 2 and 4 copies of each env under four
+vectorisations, in one run: Gymnasium's ``make_vec`` (``"sync"`` and
+``"async"`` with shared-memory observations) and stable-baselines3's
+``DummyVecEnv`` and ``SubprocVecEnv``; ratios are against one copy stepped
+alone in this process (``gym-sync`` with 1 env). Zero actions, episodes reset
+by the vector env itself; only the stepping loop after a warm-up counts, not
+the start of the workers.
+
+`info_cost` measures what one step's ``info`` costs to cross a process
+boundary: its pickled size and a pickle round trip, at ``info_level="step"``
+(the default) and ``"substeps"`` (everything, the info of every step before
+the levels existed).
+
+Env ids are strings: ``"wrappers:SuralpWalkEstimatedForces-v0"`` is made in
+each worker by Gymnasium's ``module:id`` form (the ``wrappers`` package must
+be importable); nothing here imports it.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import pickle
+import time
+
+import gymnasium as gym
+import numpy as np
+
+MODES = ("gym-sync", "gym-async", "sb3-dummy", "sb3-subproc")
+"""Vectorisations timed by `vector_table`."""
+
+ENV_IDS = {"bare": "SuralpWalk-v0", "estimated": "wrappers:SuralpWalkEstimatedForces-v0"}
+"""Default envs of the tables (label -> Gymnasium id)."""
+
+
+def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
+    """``n`` copies of ``env_id`` (made with ``env_kwargs``) vectorised by ``mode``."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if mode.startswith("gym-"):
+        kind = mode.removeprefix("gym-")
+        vector_kwargs = {"shared_memory": True} if kind == "async" else {}
+        return gym.make_vec(
+            env_id, n, vectorization_mode=kind, vector_kwargs=vector_kwargs, **env_kwargs
+        )
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    fns = [functools.partial(gym.make, env_id, **env_kwargs) for _ in range(n)]
+    return DummyVecEnv(fns) if mode == "sb3-dummy" else SubprocVecEnv(fns)
+
+
+def throughput(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kwargs):
+    """Env steps/s (summed over the ``n`` copies) of ``steps`` vector steps after
+    ``warmup`` ones, zero actions."""
+    venv = make_vector(mode, env_id, n, **env_kwargs)
+    try:
+        space = venv.single_action_space if mode.startswith("gym-") else venv.action_space
+        actions = np.zeros((n, *space.shape), dtype=space.dtype)
+        if mode.startswith("gym-"):
+            venv.reset(seed=list(range(n)))
+        else:
+            venv.seed(0)
+            venv.reset()
+        for _ in range(warmup):
+            venv.step(actions)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            venv.step(actions)
+        return n * steps / (time.perf_counter() - t0)
+    finally:
+        venv.close()
+
+
+def vector_table(
+    env_ids: dict[str, str] | None = None,
+    counts: tuple[int, ...] = (1, 2, 4),
+    modes: tuple[str, ...] = MODES,
+    steps: int = 300,
+    log=print,
+) -> dict[tuple[str, str, int], float]:
+    """Steps/s of every (env label, mode, count); prints a Markdown table (via ``log``)
+    with each cell's ratio to one env alone in this process."""
+    env_ids = ENV_IDS if env_ids is None else env_ids
+    out: dict[tuple[str, str, int], float] = {}
+    for label, env_id in env_ids.items():
+        one = throughput("gym-sync", env_id, 1, steps)
+        out[(label, "gym-sync", 1)] = one
+        for mode in modes:
+            for n in counts:
+                if (label, mode, n) not in out:
+                    out[(label, mode, n)] = throughput(mode, env_id, n, steps)
+                log(f"{label:10s} {mode:12s} {n} envs {out[(label, mode, n)]:8.0f} steps/s")
+    log(
+        f"\nenv steps/s (x one env alone), {steps} vector steps after 20, zero actions, "
+        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} at the end\n"
+    )
+    log("| env | vectorisation | " + " | ".join(f"{n} envs" for n in counts) + " |")
+    log("|---|---|" + "---|" * len(counts))
+    for label in env_ids:
+        one = out[(label, "gym-sync", 1)]
+        for mode in modes:
+            cells = " | ".join(
+                f"{out[(label, mode, n)]:.0f} ({out[(label, mode, n)] / one:.2f}x)" for n in counts
+            )
+            log(f"| {label} | {mode} | {cells} |")
+    return out
+
+
+def info_cost(env_id: str, steps: int = 200, **env_kwargs) -> dict[str, tuple[float, float]]:
+    """{info_level: (mean pickled bytes per step, pickle round trip us per step)}."""
+    out = {}
+    for level in ("step", "substeps"):
+        env = gym.make(env_id, info_level=level, **env_kwargs)
+        env.reset(seed=0)
+        zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+        infos = [env.step(zero)[4] for _ in range(steps)]
+        env.close()
+        blobs = [pickle.dumps(i, protocol=pickle.HIGHEST_PROTOCOL) for i in infos]
+        t0 = time.perf_counter()
+        for i in infos:
+            pickle.loads(pickle.dumps(i, protocol=pickle.HIGHEST_PROTOCOL))
+        spent = time.perf_counter() - t0
+        out[level] = (float(np.mean([len(b) for b in blobs])), 1e6 * spent / steps)
+    return out
+
+
+def info_table(env_ids: dict[str, str] | None = None, log=print) -> None:
+    """Prints `info_cost` of each env as a Markdown table."""
+    env_ids = ENV_IDS if env_ids is None else env_ids
+    log("| env | info_level | bytes per step | pickle round trip |")
+    log("|---|---|---|---|")
+    for label, env_id in env_ids.items():
+        for level, (size, us) in info_cost(env_id).items():
+            log(f"| {label} | {level} | {size:.0f} | {us:.0f} us |")
