@@ -66,6 +66,50 @@ def require_human_window() -> None:
         )
 
 
+class TrackingRenderer:
+    """Gymnasium's MuJoCo renderer on the tracking camera, opened on the first frame.
+
+    A copy (pickle, deepcopy) holds no GL context: it opens its own when it renders.
+    """
+
+    def __init__(self, model, data, width: int, height: int, camera: str) -> None:
+        self.args = (model, data, width, height, camera)
+        self._renderer = None
+
+    def render(self, mode: str):
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            model, data, width, height, camera = self.args
+            self._renderer = MujocoRenderer(
+                model, data, width=width, height=height, camera_name=camera
+            )
+        return self._renderer.render(mode)
+
+    @property
+    def viewer(self):
+        """The open viewer (its GLFW window in "human" mode), or None before a frame."""
+        return None if self._renderer is None else self._renderer.viewer
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_renderer": None}
+
+
+def render_modes_for(render_mode: str | None, modes: list[str]) -> list[str]:
+    """Check an env's ``render_mode`` against its ``modes`` (and, for "human", that a
+    window can open: a clean error, not a GLFW abort); returns `available_render_modes`."""
+    if render_mode is not None and render_mode not in modes:
+        raise ValueError(f"render_mode must be one of {modes}, got {render_mode!r}")
+    if render_mode == "human":
+        require_human_window()
+    return available_render_modes(modes)
+
+
 def available_render_modes(modes: list[str]) -> list[str]:
     """``modes`` without "human" where `display_variable_missing` says no window can
     open, so `gymnasium.utils.env_checker.check_env` skips it on a headless machine."""

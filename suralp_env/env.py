@@ -10,26 +10,22 @@ import numpy as np
 from gymnasium import spaces
 
 from suralp_env import constants as C
-from suralp_env.display import available_render_modes, require_human_window
+from suralp_env.display import TrackingRenderer, render_modes_for
 from suralp_env.gait import GaitParams
 from suralp_env.model import RobotParams, build_model
 from suralp_env.observation import ObservationLayout
-from suralp_env.physics import SuralpPhysics, tilt_from_quat
+from suralp_env.params import check_ranges
+from suralp_env.physics import SuralpPhysics
 from suralp_env.pushes import PushDistribution, PushSchedule
-from suralp_env.rewards import REWARD_TERMS, RewardWeights, StepState, is_fallen, reward_terms
+from suralp_env.rewards import REWARD_TERMS, RewardWeights, is_fallen, reward_terms, step_state
 from suralp_env.sensors import EffortModel, EffortSensor, SensorModel, SensorNoise
 from suralp_env.stepinfo import INFO_LEVELS
 from suralp_env.streams import EpisodeStreams
 from suralp_env.walker import make_reference, settled_state
 
-_BAD_STATE_WARNINGS = tuple(
-    int(w)
-    for w in (
-        mujoco.mjtWarning.mjWARN_BADQPOS,
-        mujoco.mjtWarning.mjWARN_BADQVEL,
-        mujoco.mjtWarning.mjWARN_BADQACC,
-    )
-)
+# MuJoCo resets a blown-up state itself and counts it in these warnings
+_W = mujoco.mjtWarning
+_BAD_STATE_WARNINGS = (int(_W.mjWARN_BADQPOS), int(_W.mjWARN_BADQVEL), int(_W.mjWARN_BADQACC))
 
 
 class SuralpWalkEnv(gym.Env):
@@ -129,23 +125,15 @@ class SuralpWalkEnv(gym.Env):
             raise ValueError(f"control_substeps must be >= 1, got {control_substeps}")
         if info_level not in INFO_LEVELS:
             raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
-        if render_mode == "human":
-            require_human_window()  # a clean error, not a GLFW abort, without a display
         # what this machine can render (check_env tries every listed mode)
-        self.metadata = {
-            **self.metadata,
-            "render_modes": available_render_modes(self.metadata["render_modes"]),
-        }
-        for name, rng_ in (
-            ("friction_range", friction_range),
-            ("payload_mass_range_kg", payload_mass_range_kg),
-            ("push_force_range_n", push_force_range_n),
-            ("push_interval_s", push_interval_s),
-        ):
-            if rng_ is not None and not (len(rng_) == 2 and 0 <= rng_[0] <= rng_[1]):
-                raise ValueError(f"{name} must be (lo, hi) with 0 <= lo <= hi, got {rng_}")
+        modes = render_modes_for(render_mode, self.metadata["render_modes"])
+        self.metadata = {**self.metadata, "render_modes": modes}
+        check_ranges(
+            friction_range=friction_range,
+            payload_mass_range_kg=payload_mass_range_kg,
+            push_force_range_n=push_force_range_n,
+            push_interval_s=push_interval_s,
+        )
         self.robot = robot or RobotParams()
         self.gait = gait or GaitParams(dt_s=self.robot.timestep_s)
         self.reference = make_reference(self.robot, self.gait)
@@ -173,45 +161,31 @@ class SuralpWalkEnv(gym.Env):
         self.min_trunk_height_m = min_trunk_height_m
         self.max_tilt_rad = max_tilt_rad
         self.sensor_model = SensorModel(sensor_noise or SensorNoise())
-        self.effort_sensor = EffortSensor(
-            EffortModel.realistic() if effort_model is None else effort_model
-        )
+        self.effort_sensor = EffortSensor(effort_model or EffortModel.realistic())
         self.observe_joint_effort = observe_joint_effort
         self.friction_range = friction_range
         self.payload_mass_range_kg = payload_mass_range_kg
-        if push_force_range_n is not None:
-            if pushes is not None:
-                raise ValueError("give pushes= or push_force_range_n=, not both")
-            pushes = PushDistribution(
-                force_range_n=push_force_range_n,
-                duration_s=push_duration_s,
-                interval_s=push_interval_s,
-            )
-        if pushes is not None and not isinstance(pushes, PushDistribution):
-            raise TypeError(f"pushes must be a PushDistribution or None, got {pushes!r}")
-        self.push_distribution = pushes
-        self._nominal_trunk_mass = float(self.model.body_mass[self.physics.trunk_body])
+        self.push_distribution = PushDistribution.from_env_kwargs(
+            pushes, push_force_range_n, push_duration_s, push_interval_s
+        )
         self._nominal_pose = self.reference.q[0].copy()
         self._settled_qpos, self._settled_qvel = settled_state(self.model, self.reference)
         self._planned_speed = np.gradient(self.plan.com[:, 0], self.robot.timestep_s)
         self.info_level = info_level
         self.substeps: dict = {}  # the last step's per-substep arrays (stepinfo.substeps)
-
         self._layout = ObservationLayout(observe_joint_effort)
         self.observation_table = self._layout.table
         self.observation_structure = self._layout.structure
-        size = self._layout.size
-        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self._layout.size,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (C.N_JOINTS,), dtype=np.float32)
 
         self.render_mode = render_mode
-        self._renderer = None
-        self._render_size = (width, height)
+        self._renderer = TrackingRenderer(self.model, self.data, width, height, C.TRACKING_CAMERA)
         self._step = 0
         self._prev_action = np.zeros(C.N_JOINTS)
         self._pushes = PushSchedule()
         self._streams = EpisodeStreams(0)
-        self._last_obs = np.zeros(size, dtype=np.float32)
+        self._last_obs = np.zeros(self._layout.size, dtype=np.float32)
         self._needs_reset = True  # step() before the first reset() is an error too
 
     # ------------------------------------------------------------------ episode
@@ -236,7 +210,7 @@ class SuralpWalkEnv(gym.Env):
     @property
     def payload_kg(self) -> float:
         """This episode's extra trunk mass [kg] (0 without ``payload_mass_range_kg``)."""
-        return float(self.model.body_mass[self.physics.trunk_body] - self._nominal_trunk_mass)
+        return self.physics.payload_kg
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode. ``options={"pushes": ...}`` sets its pushes: a
@@ -251,13 +225,9 @@ class SuralpWalkEnv(gym.Env):
         mujoco.mj_resetData(m, d)
         # the only draw from np_random: every stream of the episode derives from it
         self._streams = EpisodeStreams(int(self.np_random.integers(2**63)))
-        physics = self.episode_rng("physics")
-        if self.friction_range is not None:
-            self.physics.set_friction(m, physics.uniform(*self.friction_range))
-        if self.payload_mass_range_kg is not None:
-            extra = physics.uniform(*self.payload_mass_range_kg)
-            m.body_mass[self.physics.trunk_body] = self._nominal_trunk_mass + extra
-            mujoco.mj_setConst(m, d)
+        self.physics.randomise(
+            d, self.episode_rng("physics"), self.friction_range, self.payload_mass_range_kg
+        )
         d.qpos[:] = self._settled_qpos
         d.qvel[:] = self._settled_qvel
         d.ctrl[:] = self.reference.servo_target[0]
@@ -305,7 +275,6 @@ class SuralpWalkEnv(gym.Env):
             )
         rows, push = self._simulate(targets, k0)
         self._step += n
-        # MuJoCo resets the data itself when the state blows up; it says so in warnings.
         if self._warnings is None:  # a live view of MjData's warning counters
             self._warnings = self.data.warning.number
         if any(self._warnings[w] for w in _BAD_STATE_WARNINGS) or not (
@@ -317,7 +286,8 @@ class SuralpWalkEnv(gym.Env):
         truth = self.physics.truth(rows, push)
         truth["joint_effort"] = rows[:, self.physics.joint_effort]
         obs = self._observation(raw, plan_idx[-1])
-        state = self._step_state(rows, truth)
+        ph = self.physics
+        state = step_state(truth, rows[:, ph.joint_effort], rows[:, ph.joint_vel])
         k = min(self._step - 1, len(self.plan) - 1)
         target = self._planned_speed[k] if self.target_speed_mps is None else self.target_speed_mps
         terms = reward_terms(self.weights, state, target, action, self._prev_action)
@@ -372,19 +342,6 @@ class SuralpWalkEnv(gym.Env):
                 rows[i] = sensordata
         return rows, push
 
-    def _step_state(self, rows: np.ndarray, truth: dict[str, np.ndarray]) -> StepState:
-        """What the reward and the termination read (`suralp_env.rewards`)."""
-        ph = self.physics
-        power = np.abs(np.einsum("ij,ij->i", rows[:, ph.joint_effort], rows[:, ph.joint_vel]))
-        # sum / count is how ndarray.mean computes it, without its Python overhead
-        return StepState(
-            com_vel_x=truth["com_vel"][-1, 0],
-            trunk_height=truth["base_pos"][-1, 2],
-            tilt=float(tilt_from_quat(truth["base_quat"][-1])),
-            mean_power=float(power.sum() / power.shape[0]),
-        )
-
-    # ----------------------------------------------------------------- helpers
     def _validate_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (C.N_JOINTS,):
@@ -426,7 +383,7 @@ class SuralpWalkEnv(gym.Env):
         self._needs_reset = True
         self.substeps = {}
         info = {"time_s": self.time_s, "diverged": True, "fell": False}
-        info.update({f"reward_{k}": 0.0 for k in REWARD_TERMS})
+        info.update(dict.fromkeys(self._reward_keys, 0.0))
         return self._last_obs.copy(), 0.0, True, False, info
 
     # ---------------------------------------------------------------- render
@@ -434,23 +391,11 @@ class SuralpWalkEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode=...")
             return None
-        if self._renderer is None:
-            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
-
-            w, h = self._render_size
-            self._renderer = MujocoRenderer(
-                self.model, self.data, width=w, height=h, camera_name=C.TRACKING_CAMERA
-            )
         return self._renderer.render(self.render_mode)
 
     def __getstate__(self) -> dict:
-        # a renderer holds a GL context: a copy opens its own on its first render()
-        state = self.__dict__.copy()
-        state["_renderer"] = None
-        state["_warnings"] = None  # a view into MjData: a copy takes one of its own data
-        return state
+        # a view into MjData: a copy takes one of its own data's at its next step
+        return {**self.__dict__, "_warnings": None}
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._renderer.close()

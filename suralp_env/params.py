@@ -17,6 +17,14 @@ Shape = tuple[int | None, ...]
 """Expected shape: an int per fixed axis, None for an axis of any length >= 1."""
 
 
+def check_ranges(**ranges: tuple[float, float] | None) -> None:
+    """Raise a ValueError naming the first keyword that is neither None nor (lo, hi)
+    with 0 <= lo <= hi."""
+    for name, value in ranges.items():
+        if value is not None and not (len(value) == 2 and 0 <= value[0] <= value[1]):
+            raise ValueError(f"{name} must be (lo, hi) with 0 <= lo <= hi, got {value}")
+
+
 def describe(shape: Shape) -> str:
     """What a value of ``shape`` is: "a scalar", or "of shape (n, 2)"-style text."""
     if not shape:

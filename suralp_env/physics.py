@@ -91,6 +91,7 @@ class SuralpPhysics:
         )
         self.floor_geom = model.geom(C.FLOOR_GEOM).id
         self.total_mass = float(model.body_subtreemass[self.trunk_body])
+        self._nominal_trunk_mass = float(model.body_mass[self.trunk_body])
         self.gravity = np.array(model.opt.gravity)
 
     def set_friction(self, model: mujoco.MjModel, mu: float) -> None:
@@ -104,6 +105,27 @@ class SuralpPhysics:
             raise ValueError(f"friction must be finite and > 0, got {mu}")
         model.geom_friction[self.corner_geoms, 0] = mu
         model.geom_friction[self.floor_geom, 0] = mu
+
+    @property
+    def payload_kg(self) -> float:
+        """Extra trunk mass set by `randomise` [kg] (0: the model as built)."""
+        return float(self.model.body_mass[self.trunk_body] - self._nominal_trunk_mass)
+
+    def randomise(
+        self,
+        data: mujoco.MjData,
+        rng: np.random.Generator,
+        friction_range: tuple[float, float] | None,
+        payload_mass_range_kg: tuple[float, float] | None,
+    ) -> None:
+        """Draw an episode's friction U(friction_range) and extra trunk mass
+        U(payload_mass_range_kg) [kg] from ``rng``, in that order (None: left as is)."""
+        if friction_range is not None:
+            self.set_friction(self.model, rng.uniform(*friction_range))
+        if payload_mass_range_kg is not None:
+            extra = rng.uniform(*payload_mass_range_kg)
+            self.model.body_mass[self.trunk_body] = self._nominal_trunk_mass + extra
+            mujoco.mj_setConst(self.model, data)
 
     def raw_samples(self, rows: np.ndarray) -> dict[str, np.ndarray]:
         """The raw signals a real robot has, from recorded rows (n, nsensordata).

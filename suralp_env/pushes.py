@@ -139,6 +139,24 @@ class PushDistribution:
         kw.update(overrides)
         return cls(**kw)
 
+    @classmethod
+    def from_env_kwargs(
+        cls,
+        pushes: PushDistribution | None,
+        force_range_n: tuple[float, float] | None,
+        duration_s: float,
+        interval_s: tuple[float, float],
+    ) -> PushDistribution | None:
+        """The env's ``pushes=``, or the distribution its ``push_force_range_n=`` shorthand
+        means (a push every U(``interval_s``) s); not both."""
+        if force_range_n is not None:
+            if pushes is not None:
+                raise ValueError("give pushes= or push_force_range_n=, not both")
+            return cls(force_range_n=force_range_n, duration_s=duration_s, interval_s=interval_s)
+        if pushes is not None and not isinstance(pushes, cls):
+            raise TypeError(f"pushes must be a PushDistribution or None, got {pushes!r}")
+        return pushes
+
     def draw(self, rng: np.random.Generator, dt_s: float, horizon_s: float) -> PushSchedule:
         """The pushes of one episode of ``horizon_s`` s, starts rounded to ``dt_s``.
 

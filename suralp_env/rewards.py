@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from suralp_env.constants import N_JOINTS
+from suralp_env.physics import tilt_from_quat
 
 REWARD_TERMS = ("forward_velocity", "alive", "upright", "action_rate", "energy")
 """Reward terms, in the order they are summed; each is in ``info["reward_<term>"]``."""
@@ -25,7 +26,7 @@ class StepState(NamedTuple):
         com_vel_x: whole-robot CoM velocity along world x, m/s.
         trunk_height: trunk origin height, m.
         tilt: angle between the trunk's z axis and the world's, rad.
-        mean_power: mean over the step's substeps of sum_j |tau_j qdot_j|, W
+        mean_power: mean over the step's substeps of |sum_j tau_j qdot_j|, W
             (true actuator torques and joint speeds).
     """
 
@@ -71,6 +72,21 @@ def reward_terms(
         "action_rate": -w.action_rate * float(np.dot(da, da)) / N_JOINTS,
         "energy": -w.energy * state.mean_power,
     }
+
+
+def step_state(
+    truth: dict[str, np.ndarray], joint_effort: np.ndarray, joint_vel: np.ndarray
+) -> StepState:
+    """The `StepState` of a step from its truth (`SuralpPhysics.truth`) and the true
+    joint torques (n, 12) N m and speeds (n, 12) rad/s of its substeps."""
+    power = np.abs(np.einsum("ij,ij->i", joint_effort, joint_vel))
+    return StepState(
+        com_vel_x=truth["com_vel"][-1, 0],
+        trunk_height=truth["base_pos"][-1, 2],
+        tilt=float(tilt_from_quat(truth["base_quat"][-1])),
+        # sum / count is how ndarray.mean computes it, without its Python overhead
+        mean_power=float(power.sum() / power.shape[0]),
+    )
 
 
 def is_fallen(state: StepState, min_trunk_height_m: float, max_tilt_rad: float) -> bool:
