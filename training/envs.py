@@ -12,6 +12,7 @@ selection (EvalCallback) and test episodes use their own, far-apart seeds.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import gymnasium as gym
@@ -146,14 +147,51 @@ def make_vec_env(
     vec_env: str = "subproc",
     monitor_dir: str | None = None,
 ):
-    """``n_envs`` copies in a `SubprocVecEnv` or `DummyVecEnv`, env ``i`` seeded ``seed + i``."""
+    """``n_envs`` copies in a `SubprocVecEnv` or `DummyVecEnv`, env ``i`` seeded ``seed + i``.
+
+    ``vec_env="auto"`` measures both here (`pick_vec_env`) and takes the faster. Which
+    wins depends on the condition and the machine: a worker process pays off when an
+    env step costs much more than the pipe round trip and the main process's share
+    of the cores, so for the estimated condition (the estimator runs in the worker),
+    rarely for the bare env on 2 cores (figures: ``python -m training.throughput``
+    and ``docs/env.md``, section "Vector envs").
+    """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    if vec_env not in ("subproc", "dummy"):
-        raise ValueError(f"vec_env must be 'subproc' or 'dummy', got {vec_env!r}")
+    if vec_env not in ("subproc", "dummy", "auto"):
+        raise ValueError(f"vec_env must be 'subproc', 'dummy' or 'auto', got {vec_env!r}")
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+    if vec_env == "auto":
+        vec_env, rates = pick_vec_env(feedback, task, n_envs)
+        said = ", ".join(f"{k} {v:.0f}" for k, v in rates.items())
+        print(f"make_vec_env: env steps/s measured here: {said}; using {vec_env}", flush=True)
     fns = [env_factory(feedback, task, monitor_dir, i) for i in range(n_envs)]
     venv = SubprocVecEnv(fns) if vec_env == "subproc" else DummyVecEnv(fns)
     venv.seed(seed)
     return venv
+
+
+def pick_vec_env(
+    feedback: str, task: TaskConfig, n_envs: int, steps: int = 50
+) -> tuple[str, dict[str, float]]:
+    """The faster of "dummy" and "subproc" for ``n_envs`` envs of the condition, by timing
+    ``steps`` zero-action vector steps of each here (after 5); and the rates measured
+    (env steps/s). One env: "dummy", not measured (a worker only adds a pipe)."""
+    if n_envs == 1:
+        return "dummy", {}
+    rates = {}
+    for kind in ("dummy", "subproc"):
+        venv = make_vec_env(feedback, task, n_envs, seed=0, vec_env=kind)
+        try:
+            venv.reset()
+            zero = np.zeros((n_envs, *venv.action_space.shape), dtype=venv.action_space.dtype)
+            for _ in range(5):
+                venv.step(zero)
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                venv.step(zero)
+            rates[kind] = n_envs * steps / (time.perf_counter() - t0)
+        finally:
+            venv.close()
+    return max(rates, key=rates.get), rates
