@@ -20,28 +20,21 @@ pickled size and pickle round trip of one step's info at each ``info_level``.
 
 from __future__ import annotations
 
-import argparse
 import os
 
+from suralp_env.cli import parser, positive_int
 from suralp_env.rollout import steps_per_second
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m suralp_env.tools.bench",
-        description=__doc__,
-        formatter_class=argparse.RawTextHelpFormatter,
-    )
-    ap.add_argument("--steps", type=int, default=3000, help="steps per timed run (default 3000)")
-    ap.add_argument("--repeats", type=int, default=3, help="interleaved runs per env (default 3)")
-    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="default wall")
+    ap = parser("suralp_env.tools.bench", __doc__)
+    ap.add_argument("--steps", type=positive_int, default=3000, help="steps per timed run")
+    ap.add_argument("--repeats", type=positive_int, default=3, help="interleaved runs per env")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what is timed")
     ap.add_argument("--vector", action="store_true", help="the vector-env table instead")
-    ap.add_argument("--vector-steps", type=int, default=300, help="vector steps per cell")
+    ap.add_argument("--vector-steps", type=positive_int, default=300, help="vector steps a cell")
     ap.add_argument("--info", action="store_true", help="the step-info cost table instead")
     args = ap.parse_args(argv)
-    for name in ("steps", "repeats", "vector_steps"):
-        if getattr(args, name) < 1:
-            ap.error(f"--{name.replace('_', '-')} must be >= 1")
     import suralp_env  # noqa: F401
 
     if args.vector or args.info:
