@@ -2,7 +2,7 @@
 vector envs and the cost of step info.
 
     python -m suralp_env.tools.bench [--steps 3000] [--repeats 3] [--clock wall|cpu]
-    python -m suralp_env.tools.bench --vector [--vector-steps 300]
+    python -m suralp_env.tools.bench --vector [--vector-steps 300] [--vector-repeats 3]
     python -m suralp_env.tools.bench --info
 
 Default: both envs take zero actions on one core; only the time inside ``step()``
@@ -33,6 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what is timed")
     ap.add_argument("--vector", action="store_true", help="the vector-env table instead")
     ap.add_argument("--vector-steps", type=positive_int, default=300, help="vector steps a cell")
+    ap.add_argument("--vector-repeats", type=positive_int, default=3, help="rounds, best kept")
     ap.add_argument("--info", action="store_true", help="the step-info cost table instead")
     args = ap.parse_args(argv)
     import suralp_env  # noqa: F401
@@ -43,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.info:
             info_table()
         if args.vector:
-            vector_table(steps=args.vector_steps)
+            vector_table(steps=args.vector_steps, repeats=args.vector_repeats)
         return 0
     best = {"SuralpWalk-v0": 0.0, "Humanoid-v5": 0.0}
     for _ in range(args.repeats):

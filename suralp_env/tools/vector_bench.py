@@ -7,7 +7,8 @@ vectorisations, in one run: Gymnasium's ``make_vec`` (``"sync"`` and
 ``DummyVecEnv`` and ``SubprocVecEnv``; ratios are against one copy stepped
 alone in this process (``gym-sync`` with 1 env). Zero actions, episodes reset
 by the vector env itself; only the stepping loop after a warm-up counts, not
-the start of the workers.
+the start of the workers. Every cell is measured ``repeats`` times, the rounds
+interleaved, and the best is kept (a shared machine only ever slows a run down).
 
 `info_cost` measures what one step's ``info`` costs to cross a process
 boundary: its pickled size and a pickle round trip, at ``info_level="step"``
@@ -79,23 +80,26 @@ def vector_table(
     counts: tuple[int, ...] = (1, 2, 4),
     modes: tuple[str, ...] = MODES,
     steps: int = 300,
+    repeats: int = 3,
     log=print,
 ) -> dict[tuple[str, str, int], float]:
-    """Steps/s of every (env label, mode, count); prints a Markdown table (via ``log``)
-    with each cell's ratio to one env alone in this process."""
+    """Best steps/s of every (env label, mode, count) over ``repeats`` rounds; prints a
+    Markdown table (via ``log``) with each cell's ratio to one env alone in this process."""
     env_ids = ENV_IDS if env_ids is None else env_ids
+    modes = ("gym-sync", *(m for m in modes if m != "gym-sync"))  # the baseline first
     out: dict[tuple[str, str, int], float] = {}
-    for label, env_id in env_ids.items():
-        one = throughput("gym-sync", env_id, 1, steps)
-        out[(label, "gym-sync", 1)] = one
-        for mode in modes:
-            for n in counts:
-                if (label, mode, n) not in out:
-                    out[(label, mode, n)] = throughput(mode, env_id, n, steps)
-                log(f"{label:10s} {mode:12s} {n} envs {out[(label, mode, n)]:8.0f} steps/s")
+    load = [os.getloadavg()[0]]
+    for r in range(repeats):
+        for label, env_id in env_ids.items():
+            for mode in modes:
+                for n in counts:
+                    key = (label, mode, n)
+                    out[key] = max(out.get(key, 0.0), throughput(mode, env_id, n, steps))
+                    log(f"round {r + 1}: {label:10s} {mode:12s} {n} envs {out[key]:8.0f} steps/s")
+        load.append(os.getloadavg()[0])
     log(
-        f"\nenv steps/s (x one env alone), {steps} vector steps after 20, zero actions, "
-        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} at the end\n"
+        f"\nenv steps/s (x one env alone), best of {repeats}, {steps} vector steps after 20, "
+        f"zero actions, {os.cpu_count()} cores, 1-min load {min(load):.2f}-{max(load):.2f}\n"
     )
     log("| env | vectorisation | " + " | ".join(f"{n} envs" for n in counts) + " |")
     log("|---|---|" + "---|" * len(counts))
