@@ -282,12 +282,12 @@ class SuralpWalkEnv(gym.Env):
         ):
             return self._diverged_step(action)
 
-        raw = self._read_sensors(rows)
-        truth = self.physics.truth(rows, push)
-        truth["joint_effort"] = rows[:, self.physics.joint_effort]
-        obs = self._observation(raw, plan_idx[-1])
         ph = self.physics
-        state = step_state(truth, rows[:, ph.joint_effort], rows[:, ph.joint_vel])
+        raw = self._read_sensors(rows)
+        truth = ph.truth(rows, push)
+        truth["joint_effort"] = rows[:, ph.joint_effort]
+        obs = self._observation(raw, plan_idx[-1])
+        state = step_state(truth, truth["joint_effort"], rows[:, ph.joint_vel])
         k = min(self._step - 1, len(self.plan) - 1)
         target = self._planned_speed[k] if self.target_speed_mps is None else self.target_speed_mps
         terms = reward_terms(self.weights, state, target, action, self._prev_action)
