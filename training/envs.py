@@ -153,7 +153,7 @@ def make_vec_env(
     wins depends on the condition and the machine: a worker process pays off when an
     env step costs much more than the pipe round trip and the main process's share
     of the cores, so for the estimated condition (the estimator runs in the worker),
-    rarely for the bare env on 2 cores (figures: ``python -m training.throughput``
+    rarely for the bare env on 2 cores (figures: ``python -m training.tools.throughput``
     and ``docs/env.md``, section "Vector envs").
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
