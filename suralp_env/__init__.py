@@ -11,13 +11,15 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from gymnasium.envs.registration import register
 
-from suralp_env.env import OBSERVATION_TABLE, SuralpWalkEnv
+from suralp_env.env import SuralpWalkEnv
 from suralp_env.gait import GaitParams, Phase, WalkPlan, make_plan
 from suralp_env.kinematics import leg_ik
 from suralp_env.model import RobotParams, build_mjcf, build_model, export_xml
+from suralp_env.observation import OBSERVATION_TABLE
 from suralp_env.physics import tilt_from_quat
 from suralp_env.pushes import Push, PushDistribution, PushSchedule
 from suralp_env.sensors import EffortModel, SensorNoise
+from suralp_env.stepinfo import INFO_LEVELS, StepLevelInfo, publish_substeps, substeps
 from suralp_env.walker import hip_offsets
 
 PAPER_WALK_STEPS = 1010
@@ -38,7 +40,9 @@ __all__ = [
     "PushSchedule",
     "RobotParams",
     "EffortModel",
+    "INFO_LEVELS",
     "SensorNoise",
+    "StepLevelInfo",
     "SuralpWalkEnv",
     "WalkPlan",
     "build_mjcf",
@@ -47,5 +51,7 @@ __all__ = [
     "hip_offsets",
     "leg_ik",
     "make_plan",
+    "publish_substeps",
+    "substeps",
     "tilt_from_quat",
 ]

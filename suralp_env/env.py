@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import gymnasium as gym
@@ -11,57 +10,22 @@ import numpy as np
 from gymnasium import spaces
 
 from suralp_env import constants as C
-from suralp_env.display import available_render_modes, require_human_window
+from suralp_env.display import TrackingRenderer, render_modes_for
 from suralp_env.gait import GaitParams
 from suralp_env.model import RobotParams, build_model
-from suralp_env.physics import SuralpPhysics, tilt_from_quat
+from suralp_env.observation import ObservationLayout
+from suralp_env.params import check_ranges
+from suralp_env.physics import SuralpPhysics
 from suralp_env.pushes import PushDistribution, PushSchedule
+from suralp_env.rewards import REWARD_TERMS, RewardWeights, is_fallen, reward_terms, step_state
 from suralp_env.sensors import EffortModel, EffortSensor, SensorModel, SensorNoise
+from suralp_env.stepinfo import INFO_LEVELS
 from suralp_env.streams import EpisodeStreams
-from suralp_env.walker import make_reference
+from suralp_env.walker import make_reference, settled_state
 
-OBSERVATION_TABLE: tuple[tuple[str, int, str, str], ...] = (
-    ("accelerometer", 3, "m/s^2", "IMU site frame (specific force, reads +g standing)"),
-    ("gyro", 3, "rad/s", "IMU site frame"),
-    ("joint_pos", 12, "rad", "joint encoders, JOINT_NAMES order"),
-    ("joint_vel", 12, "rad/s", "joint encoders"),
-    ("gait_clock", 2, "-", "sin, cos of the gait-cycle phase (2 steps per cycle)"),
-    ("planned_contact", 2, "-", "planned contact [right, left] as 0/1"),
-    ("prev_action", 12, "-", "previous action in [-1, 1]"),
-)
-"""(name, size, unit, frame/meaning) of each default observation slice, in order."""
-
-EFFORT_OBSERVATION = ("joint_effort", 12, "N m", "motor-current effort reading (EffortModel)")
-"""Inserted after ``joint_vel`` when ``observe_joint_effort=True``."""
-
-REWARD_TERMS = ("forward_velocity", "alive", "upright", "action_rate", "energy")
-
-
-_BAD_STATE_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-)
-
-_SETTLED: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _settled_state(model: mujoco.MjModel, reference) -> tuple[np.ndarray, np.ndarray]:
-    """Initial (qpos, qvel): the t = 0 pose after 0.5 s of holding it on the floor.
-
-    Placed at zero penetration the robot would start by sinking into its soft
-    contacts; starting from the settled state makes t = 0 a true standstill.
-    Cached per (robot, gait) pair; the settling time does not count as episode time.
-    """
-    key = (reference.plan.params, model.nq, float(model.body_mass.sum()))
-    if key not in _SETTLED:
-        data = mujoco.MjData(model)
-        data.qpos[:] = reference.initial_qpos()
-        data.ctrl[:] = reference.servo_target[0]
-        for _ in range(int(round(0.5 / model.opt.timestep))):
-            mujoco.mj_step(model, data)
-        _SETTLED[key] = (data.qpos.copy(), data.qvel.copy())
-    return _SETTLED[key]
+# MuJoCo resets a blown-up state itself and counts it in these warnings
+_W = mujoco.mjtWarning
+_BAD_STATE_WARNINGS = (int(_W.mjWARN_BADQPOS), int(_W.mjWARN_BADQVEL), int(_W.mjWARN_BADQACC))
 
 
 class SuralpWalkEnv(gym.Env):
@@ -70,7 +34,8 @@ class SuralpWalkEnv(gym.Env):
     Observation (float32, see `OBSERVATION_TABLE` and `observation_structure`): the
     latest raw sample of the trunk IMU and the 12 joint encoders, the gait clock,
     the planned contact flags and the previous action. No privileged state: the
-    ground truth goes to ``info`` (see ``docs/env.md`` for every key).
+    ground truth goes to ``info`` (see ``docs/env.md`` for every key) and, every
+    1 kHz sample of the step, to `substeps` (`suralp_env.stepinfo`).
 
     Action: float32 Box [-1, 1]^12, in `constants.JOINT_NAMES` order. With
     ``action_mode="residual"`` it offsets the scripted walker's joint targets by
@@ -94,7 +59,7 @@ class SuralpWalkEnv(gym.Env):
         max_tilt_rad (float): terminate beyond this trunk tilt [0.7 rad].
         sensor_noise (SensorNoise): IMU and encoder noise; ideal by default.
         effort_model (EffortModel): error model of the joint-effort (motor-current)
-            reading in ``info["sensors"]["joint_effort"]``; default
+            reading in ``substeps["sensors"]["joint_effort"]``; default
             `EffortModel.realistic()` (a current reading is never ideal); pass
             ``EffortModel()`` for the true actuator torque.
         observe_joint_effort (bool): also put the effort reading in the observation.
@@ -110,6 +75,9 @@ class SuralpWalkEnv(gym.Env):
             (a push every U(interval) s) [N]; not together with ``pushes``.
         push_duration_s (float): length of each push of the shorthand [s].
         push_interval_s (tuple): time between push starts of the shorthand [s].
+        info_level ("step" | "substeps"): ``info`` with per-step values only
+            (default; light to pickle across vector-env workers) or also every
+            per-substep array (`suralp_env.stepinfo`).
         render_mode ("rgb_array" | "depth_array" | "human" | None), width, height.
 
     Once a step returns ``terminated=True`` (a fall or a diverged simulation), every
@@ -146,6 +114,7 @@ class SuralpWalkEnv(gym.Env):
         push_force_range_n: tuple[float, float] | None = None,
         push_duration_s: float = 0.1,
         push_interval_s: tuple[float, float] = (2.0, 4.0),
+        info_level: Literal["step", "substeps"] = "step",
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -154,23 +123,17 @@ class SuralpWalkEnv(gym.Env):
             raise ValueError(f"action_mode must be 'residual' or 'absolute', got {action_mode!r}")
         if control_substeps < 1:
             raise ValueError(f"control_substeps must be >= 1, got {control_substeps}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
-        if render_mode == "human":
-            require_human_window()  # a clean error, not a GLFW abort, without a display
+        if info_level not in INFO_LEVELS:
+            raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
         # what this machine can render (check_env tries every listed mode)
-        self.metadata = {
-            **self.metadata,
-            "render_modes": available_render_modes(self.metadata["render_modes"]),
-        }
-        for name, rng_ in (
-            ("friction_range", friction_range),
-            ("payload_mass_range_kg", payload_mass_range_kg),
-            ("push_force_range_n", push_force_range_n),
-            ("push_interval_s", push_interval_s),
-        ):
-            if rng_ is not None and not (len(rng_) == 2 and 0 <= rng_[0] <= rng_[1]):
-                raise ValueError(f"{name} must be (lo, hi) with 0 <= lo <= hi, got {rng_}")
+        modes = render_modes_for(render_mode, self.metadata["render_modes"])
+        self.metadata = {**self.metadata, "render_modes": modes}
+        check_ranges(
+            friction_range=friction_range,
+            payload_mass_range_kg=payload_mass_range_kg,
+            push_force_range_n=push_force_range_n,
+            push_interval_s=push_interval_s,
+        )
         self.robot = robot or RobotParams()
         self.gait = gait or GaitParams(dt_s=self.robot.timestep_s)
         self.reference = make_reference(self.robot, self.gait)
@@ -179,64 +142,50 @@ class SuralpWalkEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         self.physics = SuralpPhysics(self.model)
         self.n_substeps = control_substeps
+        self._substep_offsets = np.arange(control_substeps)
+        self._warnings = None
+        self._reward_keys = tuple(f"reward_{k}" for k in REWARD_TERMS)
         self.dt = control_substeps * self.robot.timestep_s
         self.action_mode = action_mode
         self.action_scale_rad = action_scale_rad
         self.absolute_scale_rad = absolute_scale_rad
         self.target_speed_mps = target_speed_mps
-        self.weights = {
-            "forward_velocity": forward_velocity_weight,
-            "alive": alive_weight,
-            "upright": upright_weight,
-            "action_rate": action_rate_weight,
-            "energy": energy_weight,
-        }
-        self.velocity_tolerance_mps = velocity_tolerance_mps
+        self.weights = RewardWeights(
+            forward_velocity=forward_velocity_weight,
+            alive=alive_weight,
+            upright=upright_weight,
+            action_rate=action_rate_weight,
+            energy=energy_weight,
+            velocity_tolerance_mps=velocity_tolerance_mps,
+        )
         self.min_trunk_height_m = min_trunk_height_m
         self.max_tilt_rad = max_tilt_rad
         self.sensor_model = SensorModel(sensor_noise or SensorNoise())
-        self.effort_sensor = EffortSensor(
-            EffortModel.realistic() if effort_model is None else effort_model
-        )
+        self.effort_sensor = EffortSensor(effort_model or EffortModel.realistic())
         self.observe_joint_effort = observe_joint_effort
         self.friction_range = friction_range
         self.payload_mass_range_kg = payload_mass_range_kg
-        if push_force_range_n is not None:
-            if pushes is not None:
-                raise ValueError("give pushes= or push_force_range_n=, not both")
-            pushes = PushDistribution(
-                force_range_n=push_force_range_n,
-                duration_s=push_duration_s,
-                interval_s=push_interval_s,
-            )
-        if pushes is not None and not isinstance(pushes, PushDistribution):
-            raise TypeError(f"pushes must be a PushDistribution or None, got {pushes!r}")
-        self.push_distribution = pushes
-        self._nominal_trunk_mass = float(self.model.body_mass[self.physics.trunk_body])
+        self.push_distribution = PushDistribution.from_env_kwargs(
+            pushes, push_force_range_n, push_duration_s, push_interval_s
+        )
         self._nominal_pose = self.reference.q[0].copy()
-        self._settled_qpos, self._settled_qvel = _settled_state(self.model, self.reference)
-        com_vel = np.gradient(self.plan.com[:, 0], self.robot.timestep_s)
-        self._planned_speed = com_vel
-
-        self.observation_table = list(OBSERVATION_TABLE)
-        if observe_joint_effort:
-            self.observation_table.insert(4, EFFORT_OBSERVATION)
-        self.observation_structure: dict[str, slice] = {}
-        start = 0
-        for name, size, _unit, _frame in self.observation_table:
-            self.observation_structure[name] = slice(start, start + size)
-            start += size
-        self.observation_space = spaces.Box(-np.inf, np.inf, (start,), dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (12,), dtype=np.float32)
+        self._settled_qpos, self._settled_qvel = settled_state(self.model, self.reference)
+        self._planned_speed = np.gradient(self.plan.com[:, 0], self.robot.timestep_s)
+        self.info_level = info_level
+        self.substeps: dict = {}  # the last step's per-substep arrays (stepinfo.substeps)
+        self._layout = ObservationLayout(observe_joint_effort)
+        self.observation_table = self._layout.table
+        self.observation_structure = self._layout.structure
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self._layout.size,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (C.N_JOINTS,), dtype=np.float32)
 
         self.render_mode = render_mode
-        self._renderer = None
-        self._render_size = (width, height)
+        self._renderer = TrackingRenderer(self.model, self.data, width, height, C.TRACKING_CAMERA)
         self._step = 0
-        self._prev_action = np.zeros(12)
+        self._prev_action = np.zeros(C.N_JOINTS)
         self._pushes = PushSchedule()
         self._streams = EpisodeStreams(0)
-        self._last_obs = np.zeros(start, dtype=np.float32)
+        self._last_obs = np.zeros(self._layout.size, dtype=np.float32)
         self._needs_reset = True  # step() before the first reset() is an error too
 
     # ------------------------------------------------------------------ episode
@@ -261,7 +210,7 @@ class SuralpWalkEnv(gym.Env):
     @property
     def payload_kg(self) -> float:
         """This episode's extra trunk mass [kg] (0 without ``payload_mass_range_kg``)."""
-        return float(self.model.body_mass[self.physics.trunk_body] - self._nominal_trunk_mass)
+        return self.physics.payload_kg
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode. ``options={"pushes": ...}`` sets its pushes: a
@@ -276,13 +225,9 @@ class SuralpWalkEnv(gym.Env):
         mujoco.mj_resetData(m, d)
         # the only draw from np_random: every stream of the episode derives from it
         self._streams = EpisodeStreams(int(self.np_random.integers(2**63)))
-        physics = self.episode_rng("physics")
-        if self.friction_range is not None:
-            self.physics.set_friction(m, physics.uniform(*self.friction_range))
-        if self.payload_mass_range_kg is not None:
-            extra = physics.uniform(*self.payload_mass_range_kg)
-            m.body_mass[self.physics.trunk_body] = self._nominal_trunk_mass + extra
-            mujoco.mj_setConst(m, d)
+        self.physics.randomise(
+            d, self.episode_rng("physics"), self.friction_range, self.payload_mass_range_kg
+        )
         d.qpos[:] = self._settled_qpos
         d.qvel[:] = self._settled_qvel
         d.ctrl[:] = self.reference.servo_target[0]
@@ -292,7 +237,8 @@ class SuralpWalkEnv(gym.Env):
         self.effort_sensor.reset(self.episode_rng("effort"))
         self._step = 0
         self._needs_reset = False
-        self._prev_action = np.zeros(12)
+        self._prev_action = np.zeros(C.N_JOINTS)
+        self.substeps = {}
         pushes = opts.get("pushes", self.push_distribution)
         if isinstance(pushes, PushDistribution):
             horizon = len(self.plan) * self.robot.timestep_s
@@ -312,76 +258,97 @@ class SuralpWalkEnv(gym.Env):
                 "never reset; call reset() first"
             )
         action = self._validate_action(action)
-        m, d = self.model, self.data
-        n = self.n_substeps
-        rows = np.empty((n, m.nsensordata))
-        push = np.zeros((n, 3))
-        k0 = self._step
-        plan_idx = np.minimum(np.arange(k0, k0 + n), len(self.plan) - 1)
+        k0, n, end = self._step, self.n_substeps, len(self.plan)
+        rows_k = k0 + self._substep_offsets  # plan sample of each substep
+        inside = k0 + n <= end
+        plan_idx = rows_k if inside else np.minimum(rows_k, end - 1)
         if self.action_mode == "residual":
-            targets = self.reference.servo_target[plan_idx] + self.action_scale_rad * action
+            ref = (
+                self.reference.servo_target[k0 : k0 + n]
+                if inside
+                else self.reference.servo_target[plan_idx]
+            )
+            targets = ref + self.action_scale_rad * action
         else:
             targets = np.broadcast_to(
-                self._nominal_pose + self.absolute_scale_rad * action, (n, 12)
+                self._nominal_pose + self.absolute_scale_rad * action, (n, C.N_JOINTS)
             )
-        pushes = len(self._pushes) > 0
-        ctrl, sensordata = d.ctrl, d.sensordata
-        for i in range(n):
-            if pushes:
-                push[i] = self._pushes.force_at((k0 + i) * self.robot.timestep_s)
-                d.xfrc_applied[self.physics.trunk_body, :3] = push[i]
-            ctrl[:] = targets[i]
-            mujoco.mj_step(m, d)
-            rows[i] = sensordata
+        rows, push = self._simulate(targets, k0)
         self._step += n
-        # MuJoCo resets the data itself when the state blows up; it says so in warnings.
-        if any(d.warning[w].number for w in _BAD_STATE_WARNINGS) or not (
-            np.isfinite(d.qpos).all() and np.isfinite(rows).all()
+        if self._warnings is None:  # a live view of MjData's warning counters
+            self._warnings = self.data.warning.number
+        if any(self._warnings[w] for w in _BAD_STATE_WARNINGS) or not (
+            np.isfinite(self.data.qpos).all() and np.isfinite(rows).all()
         ):
             return self._diverged_step(action)
 
+        ph = self.physics
         raw = self._read_sensors(rows)
-        truth = self.physics.truth(rows, push)
-        truth["joint_effort"] = rows[:, self.physics.joint_effort]
+        truth = ph.truth(rows, push)
+        truth["joint_effort"] = rows[:, ph.joint_effort]
         obs = self._observation(raw, plan_idx[-1])
-        power = np.abs(
-            np.einsum(
-                "ij,ij->i", rows[:, self.physics.joint_effort], rows[:, self.physics.joint_vel]
-            )
-        ).mean()
-        reward, terms = self._reward(truth, action, float(power))
-        terminated = self._fallen(truth)
+        state = step_state(truth, truth["joint_effort"], rows[:, ph.joint_vel])
+        k = min(self._step - 1, len(self.plan) - 1)
+        target = self._planned_speed[k] if self.target_speed_mps is None else self.target_speed_mps
+        terms = reward_terms(self.weights, state, target, action, self._prev_action)
+        reward = float(sum(terms.values()))
+        terminated = is_fallen(state, self.min_trunk_height_m, self.max_tilt_rad)
         self._needs_reset = terminated
         # a continuous walk ends where its plan does (a "paper" walk rests in place)
         truncated = self.gait.mode == "continuous" and self._step >= len(self.plan) - 1
         self._prev_action = action
-        sensors = dict(raw)
-        sensors["t_s"] = np.arange(k0, k0 + n) * self.robot.timestep_s
-        info = {
-            "time_s": self.time_s,
-            "sensors": sensors,
+        raw["t_s"] = rows_k * self.robot.timestep_s
+        self.substeps = {
+            "sensors": raw,
             "planned_contact": self.plan.contact[plan_idx],
             "planned_phase": self.plan.phase[plan_idx],
             "truth": truth,
+        }
+        info = {
+            "time_s": self.time_s,
             "true_corner_forces": truth["corner_forces"][-1],
             "true_cop": truth["cop_in_foot"][-1],
             "push_force_n": push[0],
             "diverged": False,
             "fell": terminated,
         }
-        info.update({f"reward_{k}": v for k, v in terms.items()})
+        info.update(zip(self._reward_keys, terms.values(), strict=True))
+        if self.info_level == "substeps":
+            info.update(self.substeps)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
 
-    # ----------------------------------------------------------------- helpers
+    def _simulate(self, targets: np.ndarray, k0: int) -> tuple[np.ndarray, np.ndarray]:
+        """Run the step's substeps from plan sample ``k0`` with servo ``targets`` (n, 12)
+        rad; returns the sensordata rows (n, nsensordata) and the pushes (n, 3) N."""
+        m, d = self.model, self.data
+        n = targets.shape[0]
+        rows = np.empty((n, m.nsensordata))
+        push = np.zeros((n, 3))
+        ctrl, sensordata, mj_step = d.ctrl, d.sensordata, mujoco.mj_step
+        if len(self._pushes):
+            dt, trunk = self.robot.timestep_s, self.physics.trunk_body
+            for i in range(n):
+                push[i] = self._pushes.force_at((k0 + i) * dt)
+                d.xfrc_applied[trunk, :3] = push[i]
+                ctrl[:] = targets[i]
+                mj_step(m, d)
+                rows[i] = sensordata
+        else:
+            for i in range(n):
+                ctrl[:] = targets[i]
+                mj_step(m, d)
+                rows[i] = sensordata
+        return rows, push
+
     def _validate_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != (12,):
-            raise ValueError(f"action must have shape (12,), got {a.shape}")
+        if a.shape != (C.N_JOINTS,):
+            raise ValueError(f"action must have shape ({C.N_JOINTS},), got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
-        return np.clip(a, -1.0, 1.0)
+        return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip without its overhead
 
     def _read_sensors(self, rows: np.ndarray) -> dict[str, np.ndarray]:
         """Raw samples through the effort model (true joint speed) then the IMU/encoders."""
@@ -396,63 +363,27 @@ class SuralpWalkEnv(gym.Env):
         Args:
             pushes: sequence of `Push` or (start_s, force (3,) N in world axes,
                 duration_s); applied at the trunk's CoM from start_s for duration_s,
-                through the same path as drawn pushes (so ``info["truth"]["push_force"]``
+                through the same path as drawn pushes (so ``substeps["truth"]["push_force"]``
                 and Newton's law in the truth include them). Empty: no pushes.
                 ``reset(options={"pushes": ...})`` does the same from the start.
         """
         self._pushes = PushSchedule(pushes)
 
     def _observation(self, raw: dict[str, np.ndarray], plan_idx: int) -> np.ndarray:
-        phase = 2 * np.pi * self.plan.gait_phase[plan_idx]
-        effort = [raw["joint_effort"][-1]] if self.observe_joint_effort else []
-        obs = np.concatenate(
-            [
-                raw["accelerometer"][-1],
-                raw["gyro"][-1],
-                raw["joint_pos"][-1],
-                raw["joint_vel"][-1],
-                *effort,
-                [np.sin(phase), np.cos(phase)],
-                self.plan.contact[plan_idx].astype(float),
-                self._prev_action,
-            ]
-        ).astype(np.float32)
+        plan = self.plan
+        obs = self._layout.build(
+            raw, plan.gait_phase[plan_idx], plan.contact[plan_idx], self._prev_action
+        )
         self._last_obs = obs
         return obs
-
-    def _tilt(self, truth: dict[str, np.ndarray]) -> float:
-        return float(tilt_from_quat(truth["base_quat"][-1]))
-
-    def _reward(self, truth, action, mean_power_w):
-        k = min(self._step - 1, len(self.plan) - 1)
-        target = self._planned_speed[k] if self.target_speed_mps is None else self.target_speed_mps
-        v_err = truth["com_vel"][-1, 0] - target
-        da = action - self._prev_action
-        tilt = self._tilt(truth)
-        self._last_tilt = tilt
-        w = self.weights
-        terms = {
-            "forward_velocity": w["forward_velocity"]
-            * math.exp(-((v_err / self.velocity_tolerance_mps) ** 2)),
-            "alive": w["alive"],
-            "upright": -w["upright"] * tilt**2,
-            "action_rate": -w["action_rate"] * float(np.dot(da, da)) / 12.0,
-            "energy": -w["energy"] * mean_power_w,
-        }
-        return float(sum(terms.values())), terms
-
-    def _fallen(self, truth) -> bool:
-        return bool(
-            truth["base_pos"][-1, 2] < self.min_trunk_height_m
-            or self._last_tilt > self.max_tilt_rad
-        )
 
     def _diverged_step(self, action):
         """The simulation blew up: end the episode, flag it, keep the process alive."""
         self._prev_action = action
         self._needs_reset = True
+        self.substeps = {}
         info = {"time_s": self.time_s, "diverged": True, "fell": False}
-        info.update({f"reward_{k}": 0.0 for k in REWARD_TERMS})
+        info.update(dict.fromkeys(self._reward_keys, 0.0))
         return self._last_obs.copy(), 0.0, True, False, info
 
     # ---------------------------------------------------------------- render
@@ -460,22 +391,11 @@ class SuralpWalkEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode=...")
             return None
-        if self._renderer is None:
-            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
-
-            w, h = self._render_size
-            self._renderer = MujocoRenderer(
-                self.model, self.data, width=w, height=h, camera_name=C.TRACKING_CAMERA
-            )
         return self._renderer.render(self.render_mode)
 
     def __getstate__(self) -> dict:
-        # a renderer holds a GL context: a copy opens its own on its first render()
-        state = self.__dict__.copy()
-        state["_renderer"] = None
-        return state
+        # a view into MjData: a copy takes one of its own data's at its next step
+        return {**self.__dict__, "_warnings": None}
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._renderer.close()
