@@ -37,7 +37,7 @@ import numpy as np
 from gymnasium import spaces
 
 from estimator import MahonyFilter
-from suralp_env import Phase, hip_offsets, leg_ik, tilt_from_quat
+from suralp_env import Phase, hip_offsets, leg_ik, substeps, tilt_from_quat
 
 RESIDUAL_SCALE_RAD = 0.5
 """``action_scale_rad`` the inner env needs: the largest joint offset the IK may ask."""
@@ -73,7 +73,8 @@ class FootstepAnkleTask(gym.Wrapper):
         com_weight, upright_weight, action_weight, fall_penalty: reward weights.
         gravity_source: where the observed gravity direction comes from: ``"truth"``
             (the simulated trunk orientation) or ``"imu"`` (`MahonyFilter` on the
-            IMU samples of ``info["sensors"]``, the IMU being aligned with the trunk).
+            IMU samples of ``suralp_env.substeps(env)["sensors"]``, the IMU being aligned
+            with the trunk).
         attitude_kp: the Mahony filter's accelerometer gain [rad/s per unit error]
             with ``gravity_source="imu"``; its tilt follows the accelerometer with a
             time constant ~1/kp s. Walking accelerations tilt the measured specific
@@ -263,22 +264,25 @@ class FootstepAnkleTask(gym.Wrapper):
         obs, _, terminated, truncated, info = self.env.step(
             np.clip(residual, -1.0, 1.0).astype(np.float32)
         )
-        if self._attitude is not None and "sensors" in info:
-            sensors, dt = info["sensors"], self._inner.robot.timestep_s
+        sub = substeps(self.env)  # the step's 1 kHz arrays at any info level ({} if diverged)
+        if self._attitude is not None and "sensors" in sub:
+            sensors, dt = sub["sensors"], self._inner.robot.timestep_s
             for gyro, accel in zip(sensors["gyro"], sensors["accelerometer"], strict=True):
                 self._attitude.update(gyro, accel, dt)
-        terms = self._reward_terms(info, a, terminated)
+        terms = self._reward_terms(info, sub, a, terminated)
         for name in [key for key in info if key.startswith("reward_")]:
             del info[name]
         info.update({f"reward_{t}": v for t, v in terms.items()})
         return self._task_obs(obs), float(sum(terms.values())), terminated, truncated, info
 
-    def _reward_terms(self, info: dict, a: np.ndarray, terminated: bool) -> dict[str, float]:
+    def _reward_terms(
+        self, info: dict, sub: dict, a: np.ndarray, terminated: bool
+    ) -> dict[str, float]:
         w = self.weights
         fell = bool(info.get("fell", False)) or bool(info.get("diverged", False))
         if info.get("diverged"):
             return {"alive": 0.0, "com": 0.0, "upright": 0.0, "action": 0.0, "fall": -w["fall"]}
-        truth = info["truth"]
+        truth = sub["truth"]
         k = self._plan_index()
         err = np.linalg.norm(truth["com_pos"][-1, :2] - self._inner.plan.com[k, :2])
         tilt = float(tilt_from_quat(truth["base_quat"][-1]))

@@ -15,6 +15,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 
+from suralp_env import substeps
 from training.config import TaskConfig
 from training.envs import TEST_SEED, make_env
 from training.policy import Policy
@@ -59,12 +60,13 @@ def run_episode(
             on_step()
         if frames is not None and steps % frame_every == 0:
             frames.append(env.render())
-        if "truth" in info:
-            com = info["truth"]["com_pos"]
+        truth = substeps(env).get("truth")  # at any info level; None after a diverged step
+        if truth is not None:
+            com = truth["com_pos"]
             x0 = com[0, 0] if x0 is None else x0
             x1 = com[-1, 0]
             k = inner.plan.index(inner.time_s)
-            sq_vel.append((info["truth"]["com_vel"][-1, 0] - planned_speed[k]) ** 2)
+            sq_vel.append((truth["com_vel"][-1, 0] - planned_speed[k]) ** 2)
         if terminated or truncated:
             break
     row = {
