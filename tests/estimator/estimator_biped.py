@@ -135,8 +135,11 @@ def contact_wrench_about(model: mujoco.MjModel, data: mujoco.MjData, point: np.n
 def simulate(model: mujoco.MjModel, steps: int, settle: int = 800, targets=None):
     """Run the biped ``settle`` + ``steps`` steps; record after ``settle``.
 
-    ``targets(t_s) -> (12,)`` joint position targets [rad] (default zeros). After each
-    ``mj_step`` an ``mj_forward`` makes sensors, contacts and state consistent.
+    ``targets(t_s) -> (12,)`` joint position targets [rad] (default zeros). A sample is
+    the state a step starts from and what that step computed from it (sensors, efforts,
+    contacts, CoM: ``mj_step`` leaves them in MjData), as a robot measures it and as
+    the env records. Not an ``mj_forward`` after the step: that pairs the new state with
+    the previous step's control.
 
     Returns:
         list of dicts with ``accelerometer``, ``gyro``, ``imu_quat``, ``joint_pos``,
@@ -151,11 +154,10 @@ def simulate(model: mujoco.MjModel, steps: int, settle: int = 800, targets=None)
     for k in range(settle + steps):
         t = k * model.opt.timestep
         data.ctrl[:] = 0.0 if targets is None or k < settle else targets(t - settle * 1e-3)
+        q, qd = joint_state(model, data)  # the state the step starts from
         mujoco.mj_step(model, data)
-        mujoco.mj_forward(model, data)
         if k < settle:
             continue
-        q, qd = joint_state(model, data)
         com = np.array(data.subtree_com[root])
         force, moment = contact_wrench_about(model, data, com)
         out.append(dict(

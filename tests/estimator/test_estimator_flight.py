@@ -41,9 +41,8 @@ def _drop(height_m: float = 0.2, steps: int = 700):
     data.qpos[2] += height_m
     out = []
     for _ in range(steps):
+        q, qd = joint_state(model, data)  # the state the step starts from, as the env records
         mujoco.mj_step(model, data)
-        mujoco.mj_forward(model, data)
-        q, qd = joint_state(model, data)
         out.append((
             Sample(accelerometer=sensor(model, data, "accelerometer"),
                    gyro=sensor(model, data, "gyro"), joint_pos=q, joint_vel=qd,
