@@ -12,7 +12,13 @@ Quick start::
 
 from .batch import EstimateBatch
 from .config import PRESETS, EstimatorConfig
-from .errors import ConfigError, EstimatorError, EstimatorWarning, ShapeError
+from .errors import (
+    ConfigError,
+    EstimatorError,
+    EstimatorWarning,
+    MissingInputError,
+    ShapeError,
+)
 from .orientation import MahonyFilter
 from .pipeline import ContactForceEstimator
 from .robot import FootFrame, FootKinematics, Kinematics, MujocoKinematics, RobotDescription
@@ -29,6 +35,7 @@ from .sample import (
 __all__ = [
     "PRESETS",
     "ConfigError",
+    "MissingInputError",
     "ContactForceEstimator",
     "Estimate",
     "EstimateBatch",

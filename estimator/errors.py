@@ -24,6 +24,11 @@ class ShapeError(EstimatorError):
         super().__init__(f"{name}: expected shape {self.expected}, got {self.actual}")
 
 
+class MissingInputError(EstimatorError):
+    """A sample lacks a field the configuration needs (e.g. ``joint_effort`` for
+    ``effort-aware``): the caller's mistake, raised rather than held as a glitch."""
+
+
 class ConfigError(EstimatorError):
     """An invalid configuration value, model element name, or robot description."""
 

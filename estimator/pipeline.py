@@ -23,7 +23,7 @@ from .constraints import foot_constraints
 from .contact import ContactEstimator
 from .dynamics import InverseDynamicsWrench
 from .effort import EffortRows
-from .errors import ConfigError, EstimatorWarning, ShapeError
+from .errors import ConfigError, EstimatorWarning, MissingInputError, ShapeError
 from .geometry import hull_halfplanes, project_into_hull
 from .kalman import CornerKalman
 from .orientation import MahonyFilter
@@ -34,6 +34,8 @@ from .solvers import make_solver
 from .views import RebindsViews
 
 _NAMES = ("right", "left")
+_NO_EFFORT = ("dynamics='effort-aware' needs joint_effort in every sample (got None); give "
+              "the joint efforts [N*m], or use the 'paper' / 'full-dynamics' preset")  # fmt: skip
 
 
 class ContactForceEstimator(RebindsViews):
@@ -46,9 +48,11 @@ class ContactForceEstimator(RebindsViews):
             (the default).
 
     Use :meth:`update` once per sample (in time order) and :meth:`reset` between runs.
-    Bad shapes raise :class:`~estimator.errors.ShapeError`. A sample holding NaN or inf
-    in any field, or a value beyond the config's `InputLimits`, or missing a field the
-    config needs (``joint_effort``, a known ``orientation``), returns the previous
+    Bad shapes raise :class:`~estimator.errors.ShapeError`; an ``effort-aware``
+    estimator given a sample without ``joint_effort`` raises
+    :class:`~estimator.errors.MissingInputError`. A sample holding NaN or inf in any
+    field, or a value beyond the config's `InputLimits`, or without the ``orientation``
+    that ``orientation_source='known'`` needs, returns the previous
     estimate with ``found=False`` and a reason naming the field, and leaves every filter
     state as if the sample had never come. A failed QP or a non-finite result (warned,
     never raised) also returns the previous estimate with ``found=False``; the Kalman
@@ -174,7 +178,10 @@ class ContactForceEstimator(RebindsViews):
         Raises:
             ConfigError: the configuration runs on the Python path (``core``).
             ShapeError: an array of the wrong shape.
+            MissingInputError: ``effort-aware`` and ``joint_effort`` None.
         """
+        if self.config.dynamics == "effort-aware" and joint_effort is None:
+            raise MissingInputError(_NO_EFFORT)
         if self.core is None:
             raise ConfigError("update_arrays needs the compiled core (config core='python' "
                               f"or unsupported: {self.core_unsupported})")  # fmt: skip
@@ -189,6 +196,10 @@ class ContactForceEstimator(RebindsViews):
     def update(self, sample: Sample) -> Estimate:
         """Estimate for one sample.
 
+        Stages: validate -> orientation -> kinematics -> ground wrench (`_target`) ->
+        contact flags (`_contact_flags`, `_check_flags`) -> QP 1 (`_foot_wrenches`) ->
+        CoPs (`_cops`) -> QP 2 or the pseudo-inverse (`_corner_forces`) -> smoothing.
+
         Args:
             sample: a :class:`Sample` with ``joint_pos`` of shape (n_joints,).
 
@@ -197,11 +208,15 @@ class ContactForceEstimator(RebindsViews):
 
         Raises:
             ShapeError: the sample's joint arrays do not match the robot's joint count.
+            MissingInputError: ``dynamics='effort-aware'`` and no ``joint_effort`` in the
+                sample (a caller's mistake, not a sensor glitch: a glitch is NaN).
         """
         t0 = time.perf_counter()
         nj = self.n_joints
         if sample.joint_pos.shape != (nj,):
             raise ShapeError("joint_pos", (nj,), sample.joint_pos.shape)
+        if self.config.dynamics == "effort-aware" and sample.joint_effort is None:
+            raise MissingInputError(_NO_EFFORT)
         bad = sample.problem(self._limits)
         if bad is not None:
             return self._hold(bad, t0)
@@ -210,40 +225,17 @@ class ContactForceEstimator(RebindsViews):
             if est.found:
                 self.last = est
             return est
-        cfg = self.config
-        efforts = sample.joint_effort
-        if cfg.dynamics == "effort-aware" and efforts is None:
-            return self._hold("dynamics='effort-aware' needs joint_effort in the sample", t0)
         quat = self._orientation(sample)  # the first call that moves a filter state
         if quat is None:
             return self._hold("no orientation in sample (orientation_source='known')", t0)
         kin = self.robot.kinematics.forward(quat, sample.joint_pos)
-        target = self._target
-        if self.dynamics is not None:
-            mujoco.mju_quat2Mat(self._rot9, quat)
-            id_target = self.dynamics.target(
-                quat, self._rot9.reshape(3, 3), sample.gyro, sample.accelerometer,
-                sample.joint_pos, sample.joint_vel, sample.dt_s, self.robot.gravity,
-            )  # fmt: skip
-        if cfg.dynamics == "com":  # m (c_ddot - g) = m R a_imu, H_dot = 0
-            mujoco.mju_rotVecQuat(self._force3, sample.accelerometer, quat)
-            self._force3 *= self.robot.mass
-            target[3:] = 0.0
-        else:
-            target[:] = id_target
+        target = self._target_wrench(sample, quat)
         rows = None
-        if self.effort_rows is not None and efforts is not None:
-            rows = self.effort_rows.build(efforts)
-        c = sample.contact
+        if self.effort_rows is not None and sample.joint_effort is not None:
+            rows = self.effort_rows.build(sample.joint_effort)
         heights = self.contact_estimator.lowest_point_heights(kin.feet_pos_rel_com, kin.feet_rot)
-        if cfg.contact_source == "estimated":
-            leg_fz = self.effort_rows.leg_wrenches()[:, 2] if rows is not None else None
-            ground = math.sqrt(float(target[:3] @ target[:3]))
-            loaded = self.last.force_in_foot[:, 2] if cfg.dynamics == "effort-aware" else None
-            c = self.contact_estimator.update(
-                leg_fz, heights, c, ground_force_n=ground, loaded_fz=loaded
-            )
-        contact, notes = self._check_flags(c, heights)
+        flags = self._contact_flags(sample.contact, rows, target, heights)
+        contact, notes = self._check_flags(flags, heights)
         n = self.n_corners
         wrench_f = np.zeros((2, 6))  # foot-frame [F, M] per foot
         cop = np.zeros(4)
@@ -251,79 +243,22 @@ class ContactForceEstimator(RebindsViews):
         active: list[str] = []
         violated: list[str] = []
         solve_us = 0.0
-        reason = "; ".join(notes) if notes else "ok"
-        if not (contact[0] or contact[1]):
-            reason = "flight"
-        else:
-            if cfg.dynamics == "effort-aware":
-                prob, feet = self.qp1.build_from_rows(contact, *rows)
-            else:
-                share = (
-                    _com_share_left(kin.feet_pos_rel_com)
-                    if cfg.ds_com_share_weight > 0 and contact == (True, True)
-                    else None
-                )
-                prob, feet = self.qp1.build(
-                    contact, kin.feet_pos_rel_com, kin.feet_rot, target, share,
-                    cfg.ds_com_share_weight,
-                )  # fmt: skip
-            if cfg.method == "pinv":
-                x = self.qp1.unconstrained(prob)
-            else:
-                res = self.solver.solve(prob)
-                solve_us += res.solve_time_us
-                if not res.found:
-                    return self._fail(f"QP 1 failed: {res.status}", t0)
-                x = res.x
-                _add_active(active, res, prob)
-            loaded: list[int] = []
-            xs = x.tolist()
-            for k, i in enumerate(feet):
-                if not contact[i]:
-                    continue
-                w = xs[6 * k : 6 * k + 6]
-                wrench_f[i] = w
-                fz = w[2]
-                if cfg.method == "pinv":
-                    violated += self._violations(i, wrench_f[i])
-                if abs(fz) <= cfg.min_force_n:
-                    notes.append(f"{_NAMES[i]} foot flagged in contact but unloaded")
-                    reason = "; ".join(notes)
-                    continue
-                if cfg.paper_cop_sign:
-                    cop[2 * i], cop[2 * i + 1] = w[4] / fz, -w[3] / fz
-                else:
-                    cop[2 * i], cop[2 * i + 1] = -w[4] / fz, w[3] / fz
-                loaded.append(i)
-            if not loaded:  # every flagged foot unloaded: nothing pushes on the robot
-                reason = "flight"
-                wrench_f[:] = 0.0
-                contact = (False, False)
-            elif cfg.method == "pinv":
-                for i in loaded:
-                    f = self.qp2.pseudo_inverse(i, float(wrench_f[i, 2]), cop[2 * i : 2 * i + 2])
-                    corners[n * i : n * i + n] = f
-                    violated += [
-                        f"{SIDE[i]}.corner{j + 1}>=0"
-                        for j in np.flatnonzero(f < -cfg.violation_tol)
-                    ]
-            elif loaded:
-                feet2 = tuple(loaded)
-                cop2 = self._project(cop, loaded) if cfg.project_cop_into_hull else cop
-                prob2 = self.qp2.build(feet2, wrench_f[:, 2], cop2)
-                f = self.qp2.equality_solution(feet2) if cfg.qp2_fast_path else None
-                if f is None or min(f.tolist()) < 0.0:  # bounds matter: solve the QP
-                    res2 = self.solver.solve(prob2)
-                    solve_us += res2.solve_time_us
-                    if not res2.found:
-                        return self._fail(f"QP 2 failed: {res2.status}", t0)
-                    f = res2.x
-                    _add_active(active, res2, prob2)
-                if len(loaded) == 2:
-                    corners[:] = f
-                else:
-                    i = loaded[0]
-                    corners[n * i : n * i + n] = f
+        loaded: list[int] = []
+        if contact[0] or contact[1]:
+            x, feet, solve_us, failed = self._foot_wrenches(contact, kin, target, rows, active)
+            if failed:
+                return self._fail(failed, t0)
+            loaded = self._cops(contact, x, feet, wrench_f, cop, notes, violated)
+            if loaded:
+                us, failed = self._corner_forces(loaded, wrench_f, cop, corners, active,
+                                                 violated)  # fmt: skip
+                if failed:
+                    return self._fail(failed, t0)
+                solve_us += us
+        if not loaded:  # no foot flagged, or every flagged foot unloaded: nothing pushes
+            wrench_f[:] = 0.0
+            contact = (False, False)
+        reason = "flight" if not loaded else ("; ".join(notes) if notes else "ok")
         if not math.isfinite(sum(corners.tolist()) + sum(target.tolist()) + sum(cop.tolist())):
             return self._fail("non-finite result (corner forces, CoP or ground wrench)", t0)
         smoothed = self.kalman.update(corners)
@@ -340,6 +275,128 @@ class ContactForceEstimator(RebindsViews):
         )  # fmt: skip
         self.last = est
         return est
+
+    # ----------------------------------------------------------------- stages
+    def _target_wrench(self, sample: Sample, quat: np.ndarray) -> np.ndarray:
+        """The ground wrench d (6,) [N, N*m] world axes: ``m R a_imu`` with ``H_dot = 0``
+        (``dynamics='com'``) or inverse dynamics. Feeds the differentiation filters
+        whenever the estimator has inverse dynamics (the contact estimator needs them)."""
+        target = self._target
+        if self.dynamics is not None:
+            mujoco.mju_quat2Mat(self._rot9, quat)
+            id_target = self.dynamics.target(
+                quat, self._rot9.reshape(3, 3), sample.gyro, sample.accelerometer,
+                sample.joint_pos, sample.joint_vel, sample.dt_s, self.robot.gravity,
+            )  # fmt: skip
+        if self.config.dynamics == "com":  # m (c_ddot - g) = m R a_imu, H_dot = 0
+            mujoco.mju_rotVecQuat(self._force3, sample.accelerometer, quat)
+            self._force3 *= self.robot.mass
+            target[3:] = 0.0
+        else:
+            target[:] = id_target
+        return target
+
+    def _contact_flags(
+        self, flags: np.ndarray, rows, target: np.ndarray, heights: np.ndarray
+    ) -> np.ndarray:
+        """Contact flags (2,) bool: the sample's (``contact_source='plan'``) or the
+        contact estimator's, fed the legs' implied forces, the feet heights (2,) [m], the
+        ground force |d[:3]| [N] and (``effort-aware``) the last estimate's foot loads."""
+        if self.config.contact_source != "estimated":
+            return flags
+        leg_fz = self.effort_rows.leg_wrenches()[:, 2] if rows is not None else None
+        ground = math.sqrt(float(target[:3] @ target[:3]))
+        loaded = self.last.force_in_foot[:, 2] if self.config.dynamics == "effort-aware" else None
+        return self.contact_estimator.update(
+            leg_fz, heights, flags, ground_force_n=ground, loaded_fz=loaded
+        )
+
+    def _foot_wrenches(
+        self, contact: tuple[bool, bool], kin, target: np.ndarray, rows, active: list[str]
+    ) -> tuple[list[float], tuple[int, ...], float, str | None]:
+        """QP 1 (or its unconstrained minimiser for ``method='pinv'``).
+
+        Returns the solution's values (6 per foot in the problem), the problem's feet,
+        the solver time [us] and None, or a failure reason in place of None. Appends the
+        active rows' names to ``active``."""
+        cfg = self.config
+        if cfg.dynamics == "effort-aware":
+            prob, feet = self.qp1.build_from_rows(contact, *rows)
+        else:
+            share = (
+                _com_share_left(kin.feet_pos_rel_com)
+                if cfg.ds_com_share_weight > 0 and contact == (True, True)
+                else None
+            )
+            prob, feet = self.qp1.build(
+                contact, kin.feet_pos_rel_com, kin.feet_rot, target, share,
+                cfg.ds_com_share_weight,
+            )  # fmt: skip
+        if cfg.method == "pinv":
+            return self.qp1.unconstrained(prob).tolist(), feet, 0.0, None
+        res = self.solver.solve(prob)
+        if not res.found:
+            return [], feet, res.solve_time_us, f"QP 1 failed: {res.status}"
+        _add_active(active, res, prob)
+        return res.x.tolist(), feet, res.solve_time_us, None
+
+    def _cops(
+        self, contact: tuple[bool, bool], x: list[float], feet: tuple[int, ...],
+        wrench_f: np.ndarray, cop: np.ndarray, notes: list[str], violated: list[str],
+    ) -> list[int]:  # fmt: skip
+        """Write each flagged foot's wrench from QP 1's solution ``x`` into ``wrench_f``
+        (2, 6) and its CoP into ``cop`` (4,) [m, foot frame]; a flagged foot carrying at
+        most ``min_force_n`` gets a note instead. Returns the loaded feet."""
+        cfg = self.config
+        loaded: list[int] = []
+        for k, i in enumerate(feet):
+            if not contact[i]:
+                continue
+            w = x[6 * k : 6 * k + 6]
+            wrench_f[i] = w
+            if cfg.method == "pinv":
+                violated += self._violations(i, wrench_f[i])
+            if abs(w[2]) <= cfg.min_force_n:
+                notes.append(f"{_NAMES[i]} foot flagged in contact but unloaded")
+                continue
+            cop[2 * i], cop[2 * i + 1] = cop_of(w, cfg.paper_cop_sign)
+            loaded.append(i)
+        return loaded
+
+    def _corner_forces(
+        self, loaded: list[int], wrench_f: np.ndarray, cop: np.ndarray, corners: np.ndarray,
+        active: list[str], violated: list[str],
+    ) -> tuple[float, str | None]:  # fmt: skip
+        """Corner normal forces of the loaded feet into ``corners`` (2 n,) [N]: QP 2 (its
+        equality solution when no bound binds), or the pseudo-inverse for ``pinv``.
+        Returns the solver time [us] and None, or a failure reason in place of None."""
+        cfg, n = self.config, self.n_corners
+        if cfg.method == "pinv":
+            for i in loaded:
+                f = self.qp2.pseudo_inverse(i, float(wrench_f[i, 2]), cop[2 * i : 2 * i + 2])
+                corners[n * i : n * i + n] = f
+                violated += [
+                    f"{SIDE[i]}.corner{j + 1}>=0" for j in np.flatnonzero(f < -cfg.violation_tol)
+                ]
+            return 0.0, None
+        feet2 = tuple(loaded)
+        cop2 = self._project(cop, loaded) if cfg.project_cop_into_hull else cop
+        prob2 = self.qp2.build(feet2, wrench_f[:, 2], cop2)
+        f = self.qp2.equality_solution(feet2) if cfg.qp2_fast_path else None
+        us = 0.0
+        if f is None or min(f.tolist()) < 0.0:  # bounds matter: solve the QP
+            res2 = self.solver.solve(prob2)
+            us = res2.solve_time_us
+            if not res2.found:
+                return us, f"QP 2 failed: {res2.status}"
+            f = res2.x
+            _add_active(active, res2, prob2)
+        if len(loaded) == 2:
+            corners[:] = f
+        else:
+            i = loaded[0]
+            corners[n * i : n * i + n] = f
+        return us, None
 
     # ----------------------------------------------------------------- helpers
     def _check_flags(
@@ -381,9 +438,8 @@ class ContactForceEstimator(RebindsViews):
         g = rows.matrix @ w
         out = [f"{SIDE[i]}.{rows.names[j]}" for j in np.flatnonzero(g > tol)]
         normals, offsets, _ = self._hulls[i]
-        fz = float(w[2])
-        if fz > tol:
-            p = np.array([-w[4] / fz, w[3] / fz])
+        if float(w[2]) > tol:
+            p = np.array(cop_of(w.tolist(), self.config.paper_cop_sign))
             if np.any(normals @ p > offsets + tol):
                 out.append(f"{SIDE[i]}.cop_in_hull")
         return out
@@ -411,6 +467,16 @@ class ContactForceEstimator(RebindsViews):
         warnings.warn(f"estimator: {reason}; holding the previous estimate", EstimatorWarning,
                       stacklevel=3)  # fmt: skip
         return self._hold(reason, t0)
+
+
+def cop_of(w: list[float], paper_sign: bool = False) -> tuple[float, float]:
+    """CoP (x, y) [m] in the foot frame of the foot-frame wrench ``w`` = [F, M] (6,)
+    about the foot origin: ``(-M_y / F_z, M_x / F_z)``, or the paper's (14)
+    ``(M_y / F_z, -M_x / F_z)`` with ``paper_sign`` (correction 2 undone). Needs F_z != 0."""
+    fz = w[2]
+    if paper_sign:
+        return w[4] / fz, -w[3] / fz
+    return -w[4] / fz, w[3] / fz
 
 
 def _add_active(active: list[str], res, prob) -> None:

@@ -99,7 +99,6 @@ class FootWrenchQP(RebindsViews):
         self.linear_factor = 1.0 if literal_cost else 2.0
         self.swing_as_equalities = swing_as_equalities
         self._cache: dict[tuple[bool, bool], tuple] = {}
-        self._skew = np.zeros((3, 3))
 
     def feet_in_problem(self, contact: tuple[bool, bool]) -> tuple[int, ...]:
         """Feet (0 right, 1 left) whose variables the problem holds, in order."""

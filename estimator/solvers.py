@@ -8,7 +8,7 @@ Backends (``make_solver(name)``):
     overhead (measured: ~2x the solver call itself).
   * ``"osqp"``: persistent OSQP: ``osqp.OSQP`` set up once per problem structure
     (dense sparsity pattern, explicit zeros kept), then ``update(q, l, u, Px, Ax)`` and
-    the solver's own warm start; ``eps_abs = eps_rel = 1e-7`` and polishing.
+    the solver's own warm start; ``eps_abs = eps_rel = 1e-9`` and polishing.
   * ``"qpsolvers:<name>"``: any qpsolvers backend (``daqp``, ``quadprog``, ``osqp``, ...)
     through ``qpsolvers.solve_problem``, rebuilding the problem every call.
 """

@@ -176,8 +176,8 @@ def _bad(s: Sample, k: int) -> Sample:
         return dataclasses.replace(s, dt_s=np.inf)
     if kind == 6:
         return dataclasses.replace(s, joint_pos=np.full_like(s.joint_pos, 1e308))  # overflows
-    if kind == 7:
-        return dataclasses.replace(s, joint_effort=None)  # effort-aware: needs it
+    if kind == 7:  # (a missing joint_effort raises before either path: not a glitch)
+        return dataclasses.replace(s, joint_effort=np.full_like(s.joint_pos, np.inf))
     return dataclasses.replace(s, joint_effort=np.full_like(s.joint_pos, np.nan))  # QP fails
 
 

@@ -8,7 +8,7 @@ contacts agree with the truth on 99.1% of samples, touchdowns found within 1 ms.
 import numpy as np
 import pytest
 
-from estimator import ContactForceEstimator, EstimatorConfig, Sample
+from estimator import ContactForceEstimator, EstimatorConfig, MissingInputError, Sample
 from estimator.tools.contact_accuracy import touchdown_delays_ms
 from estimator.tools.walk_accuracy import accuracy, run_variant
 from wrappers.suralp import suralp_robot
@@ -102,10 +102,14 @@ def test_defined_results_for_impossible_contact_input(paper_walk, robot):
     e = est.update(Sample(contact=[False, False], **base))
     assert e.found and e.reason == "flight"
     assert np.all(e.corner_forces == 0) and np.isfinite(e.force_in_world).all()
-    # efforts required but missing -> held, with the reason
+    # efforts required but missing: the caller's mistake, raised with the field named,
+    # and no filter moved (the next complete sample is as if it had never come)
     eff = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))
-    e = eff.update(Sample(contact=[True, True], **base))
-    assert not e.found and "joint_effort" in e.reason
+    ref = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))
+    with pytest.raises(MissingInputError, match="joint_effort"):
+        eff.update(Sample(contact=[True, True], **base))
+    full = Sample(contact=[True, True], joint_effort=s["joint_effort"][2000], **base)
+    assert eff.update(full).corner_forces.tolist() == ref.update(full).corner_forces.tolist()
 
 
 def test_estimated_contacts_ignore_a_foot_flagged_in_the_air(paper_walk, robot):

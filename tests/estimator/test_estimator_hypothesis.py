@@ -5,7 +5,8 @@ Truth: a run over the same simulated samples without the bad ones. Properties:
   (``found=False``, reason names the field, the previous estimate returned) and every
   later output is bit-identical to the run that never saw it;
 - any sequence of arbitrary samples raises nothing but the documented `ShapeError` /
-  `ValueError` and never puts NaN or inf in any output.
+  `ValueError` (and `MissingInputError` for `effort-aware` without efforts) and never
+  puts NaN or inf in any output.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from hypothesis import strategies as st
 from estimator import (
     ContactForceEstimator,
     EstimatorConfig,
+    MissingInputError,
     RobotDescription,
     Sample,
     ShapeError,
@@ -157,6 +159,9 @@ def test_arbitrary_samples_raise_only_documented_errors_and_never_nan(preset, ov
                 s = Sample(**kw)
                 e = est.update(s)
             except ShapeError:
+                continue
+            except MissingInputError as err:  # effort-aware without joint_effort
+                assert "joint_effort" in str(err) and kw.get("joint_effort") is None
                 continue
             except ValueError as err:
                 assert "dt_s" in str(err)
