@@ -78,7 +78,9 @@ class EstimatorConfig:
         solver: ``"daqp"``, ``"osqp"`` (persistent) or ``"qpsolvers:<backend>"``.
         kalman_q: [N^2], kalman_r: [N^2], kalman_p0: [N^2] of the corner smoother.
         joint_acc_cutoff_hz, angular_acc_cutoff_hz: [Hz] low-pass cut-offs of the
-            differentiated encoder velocities and gyro (inverse dynamics only).
+            differentiated encoder velocities and gyro (inverse dynamics only); 0 for
+            none; None (default): scaled to the robot's legs
+            (`scaling.differentiation_cutoff_hz`: 40 Hz on SURALP).
         min_force_n: [N] below this a foot counts as unloaded (CoP and corners 0).
         violation_tol: tolerance for reporting violated constraints [N, N*m].
         core: ``"auto"`` (default: the numba-compiled core, ``compiled.py``, where it
@@ -116,8 +118,8 @@ class EstimatorConfig:
     kalman_q: float = 1.0
     kalman_r: float = 100.0
     kalman_p0: float = 0.0
-    joint_acc_cutoff_hz: float = 40.0
-    angular_acc_cutoff_hz: float = 40.0
+    joint_acc_cutoff_hz: float | None = None
+    angular_acc_cutoff_hz: float | None = None
     min_force_n: float = 1e-6
     violation_tol: float = 1e-6
     core: str = "auto"
@@ -129,6 +131,10 @@ class EstimatorConfig:
         for name in ("qp1_weight", "qp2_weight", "kalman_r"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("joint_acc_cutoff_hz", "angular_acc_cutoff_hz"):
+            v = getattr(self, name)
+            if v is not None and not v >= 0:
+                raise ConfigError(f"{name} must be >= 0 (0: no low-pass) or None, got {v}")
 
     @classmethod
     def preset(cls, name: str, **overrides) -> EstimatorConfig:

@@ -52,9 +52,19 @@ class ContactThresholds:
             ``effort-aware``, whose QP 1 fuses every row and follows a foot unloading
             far better than that leg's rows alone).
         off_leg_samples: with ``off_qp_n`` in use, a foot in contact also switches off
-            once its leg's own implied force has stayed below ``off`` for this many
-            samples in a row (a push on the trunk is an external force QP 1 can only
-            spread over the flagged feet; a leg's rows do not see it).
+            on its leg's own implied force (a push on the trunk is an external force
+            QP 1 can only spread over the flagged feet; a leg's rows do not see it):
+            once the mean of the last ``off_leg_samples`` samples of it since the foot
+            switched on is below ``off_leg_mean_share`` x ``off`` (``off_leg_rule=
+            "mean"``), or once it has stayed below ``off`` for that many samples in a
+            row (``"run"``, the first rule of issue 13, which one sample above
+            ``off`` restarts: a foot leaving the ground under load reads -100..+45 N
+            for tens of ms and kept it down 15-30 ms too long).
+        on_max_height_m: with efforts, a foot off the ground switches on only while its
+            lowest point is less than this above the other foot's (None: up to
+            ``max_height_m``): the implied force of a swinging leg braking its foot
+            before touchdown can exceed ``on`` (measured on pushed walks: 6-19 mm up;
+            true touchdowns read below 10 mm).
     """
 
     on_planned_n: float = 60.0
@@ -66,6 +76,9 @@ class ContactThresholds:
     flight_force_share: float = 0.25
     off_qp_n: float = 15.0
     off_leg_samples: int = 15
+    off_leg_rule: str = "mean"
+    off_leg_mean_share: float = 0.5
+    on_max_height_m: float | None = 0.01
 
     def __post_init__(self) -> None:
         if not (self.off_planned_n < self.on_planned_n and
@@ -75,13 +88,24 @@ class ContactThresholds:
             raise ConfigError("contact thresholds: need 0 < touch_height_m < max_height_m")
         if not 0 <= self.flight_force_share < 1:
             raise ConfigError("contact thresholds: need 0 <= flight_force_share < 1")
+        if self.off_leg_rule not in ("mean", "run"):
+            raise ConfigError(f"contact thresholds: off_leg_rule={self.off_leg_rule!r}, "
+                              "expected 'mean' or 'run'")  # fmt: skip
+        if not (int(self.off_leg_samples) >= 1 and 0 < self.off_leg_mean_share <= 1):
+            raise ConfigError("contact thresholds: need off_leg_samples >= 1 and "
+                              "0 < off_leg_mean_share <= 1")  # fmt: skip
+        h = self.on_max_height_m
+        if h is not None and not self.touch_height_m < h <= self.max_height_m:
+            raise ConfigError("contact thresholds: need touch_height_m < on_max_height_m "
+                              "<= max_height_m (or None)")  # fmt: skip
 
 
 class ContactEstimator:
     """Per-foot contact flags [right, left] from implied forces, kinematics and the plan.
 
     Args:
-        points: (2, n, 2) [m] contact points of [right, left] in the foot frames.
+        points: [m] contact points of [right, left] in the foot frames: (2, n, 2), or a
+            pair of (n_right, 2) and (n_left, 2) arrays (kept as the pair).
         thresholds: `ContactThresholds` (None: the defaults).
         weight_n: m |g| of the robot [N], the scale of the flight test (None: no
             flight detection, some foot always stays down).
@@ -93,7 +117,8 @@ class ContactEstimator:
         thresholds: ContactThresholds | None = None,
         weight_n: float | None = None,
     ) -> None:
-        self.points = np.asarray(points, dtype=float)  # (2, n, 2) foot-frame points
+        feet = [np.asarray(p, dtype=float) for p in points]  # foot-frame points
+        self.points = np.stack(feet) if feet[0].shape == feet[1].shape else tuple(feet)
         self.th = thresholds or ContactThresholds()
         self.flight_force_n = (
             None if weight_n is None else self.th.flight_force_share * float(weight_n)
@@ -101,11 +126,15 @@ class ContactEstimator:
         self.state = np.zeros(2, dtype=bool)
         self._low = [0, 0]  # samples in a row with the leg's implied force below "off"
         self._fresh = True
+        self._win = np.zeros((2, int(self.th.off_leg_samples)))  # last leg forces while on [N]
+        self._on_n = [0, 0]  # samples since the foot switched on
 
     def reset(self) -> None:
         self._fresh = True
         self.state[:] = False
         self._low = [0, 0]
+        self._win[:] = 0.0
+        self._on_n = [0, 0]
 
     def lowest_point_heights(self, feet_pos: np.ndarray, feet_rot: np.ndarray) -> np.ndarray:
         """(2,) height of each foot's lowest contact point above the other foot's [m].
@@ -156,13 +185,23 @@ class ContactEstimator:
             on, off = ((th.on_planned_n, th.off_planned_n) if planned[i]
                        else (th.on_unplanned_n, th.off_unplanned_n))  # fmt: skip
             self._low[i] = self._low[i] + 1 if leg_fz[i] < off else 0
+            k = self._win.shape[1]
+            if s[i]:
+                self._win[i, self._on_n[i] % k] = leg_fz[i]
+                self._on_n[i] += 1
             if high:
                 s[i] = False
             elif s[i] and loaded_fz is not None:
-                s[i] = loaded_fz[i] >= th.off_qp_n and self._low[i] < th.off_leg_samples
+                if th.off_leg_rule == "mean":
+                    leg_low = (self._on_n[i] >= k
+                               and self._win[i].mean() < th.off_leg_mean_share * off)  # fmt: skip
+                else:
+                    leg_low = self._low[i] >= k
+                s[i] = loaded_fz[i] >= th.off_qp_n and not leg_low
             elif leg_fz[i] < off:
                 s[i] = False
-            elif leg_fz[i] > on:
+            elif leg_fz[i] > on and (th.on_max_height_m is None
+                                     or heights[i] < th.on_max_height_m):  # fmt: skip
                 s[i] = True
         flight = (
             ground_force_n is not None
@@ -175,4 +214,7 @@ class ContactEstimator:
         elif not s.any():  # the weight is carried: keep the more loaded / lower foot down
             i = int(np.argmax(leg_fz)) if leg_fz is not None else int(np.argmin(heights))
             s[i] = True
+        for i in range(2):
+            if not s[i]:
+                self._on_n[i] = 0  # the window restarts at the next switch on
         return s.copy()

@@ -24,16 +24,16 @@ from .contact import ContactEstimator
 from .dynamics import InverseDynamicsWrench
 from .effort import EffortRows
 from .errors import ConfigError, EstimatorWarning, MissingInputError, ShapeError
-from .geometry import hull_halfplanes, project_into_hull
+from .feet import FeetGeometry, check_flags
 from .kalman import CornerKalman
 from .orientation import MahonyFilter
-from .qp import SIDE, CornerForceQP, FootWrenchQP
+from .qp import CornerForceQP, FootWrenchQP
 from .robot import MujocoKinematics, RobotDescription
 from .sample import Estimate, InputLimits, Sample
 from .solvers import make_solver
+from .stages import corner_forces, foot_cops, foot_wrenches
 from .views import RebindsViews
 
-_NAMES = ("right", "left")
 _NO_EFFORT = ("dynamics='effort-aware' needs joint_effort in every sample (got None); give "
               "the joint efforts [N*m], or use the 'paper' / 'full-dynamics' preset")  # fmt: skip
 
@@ -68,11 +68,14 @@ class ContactForceEstimator(RebindsViews):
     def __init__(self, robot: RobotDescription, config: EstimatorConfig | None = None) -> None:
         self.robot = robot
         self.config = cfg = config if config is not None else EstimatorConfig.preset("paper")
-        pts = robot.contact_points
-        self.n_corners = n = robot.n_corners
+        pts = robot.foot_points
+        self.feet = feet = FeetGeometry(pts)
+        self.corner_counts = feet.counts
+        # per-foot count (the compiled core's layout); None when the feet differ
+        self.n_corners = feet.counts[0] if feet.counts[0] == feet.counts[1] else None
         box = None
         if cfg.symmetric_cop_box:
-            ext = pts.max(axis=(0, 1)) - pts.min(axis=(0, 1))
+            ext = feet.extent()
             box = tuple(cfg.cop_box_size_m) if cfg.cop_box_size_m else (ext[0], ext[1])
         rows = foot_constraints(pts[0], robot.friction, cfg.qp1_constraints, box)
         if not np.array_equal(pts[0], pts[1]):  # feet that differ: one row set per foot
@@ -82,26 +85,21 @@ class ContactForceEstimator(RebindsViews):
             swing_as_equalities=cfg.swing_as_equalities,
         )  # fmt: skip
         self.qp2 = CornerForceQP(pts, cfg.qp2_mode, cfg.qp2_weight)
-        self._hulls = []
-        for i in (0, 1):
-            normals, offsets = hull_halfplanes(pts[i])
-            self._hulls.append((normals, offsets, _hull_vertices(normals, offsets)))
-        self._hull_rows = [
-            [(float(a), float(b), float(o)) for (a, b), o in zip(h[0], h[1], strict=True)]
-            for h in self._hulls
-        ]
+        self._hulls = feet.hulls  # (read by the compiled core)
         self.solver = make_solver(cfg.solver)
         self.orientation = MahonyFilter(
             cfg.mahony_kp, cfg.mahony_ki, float(np.linalg.norm(robot.gravity)),
             cfg.mahony_accel_gate,
         )  # fmt: skip
-        self.kalman = CornerKalman(2 * n, cfg.kalman_q, cfg.kalman_r, cfg.kalman_p0)
+        self.kalman = CornerKalman(feet.total, cfg.kalman_q, cfg.kalman_r, cfg.kalman_p0)
         self.dynamics: InverseDynamicsWrench | None = None
         self.effort_rows: EffortRows | None = None
         needs_id = cfg.dynamics != "com" or cfg.contact_source == "estimated"
         if needs_id and isinstance(robot.kinematics, MujocoKinematics):
             self.dynamics = InverseDynamicsWrench(
-                robot.kinematics, cfg.joint_acc_cutoff_hz, cfg.angular_acc_cutoff_hz
+                robot.kinematics,
+                scaling.differentiation_cutoff_hz(robot, cfg.joint_acc_cutoff_hz),
+                scaling.differentiation_cutoff_hz(robot, cfg.angular_acc_cutoff_hz),
             )
             self.effort_rows = EffortRows(
                 self.dynamics, *scaling.effort_row_sigmas(robot, cfg),
@@ -110,7 +108,7 @@ class ContactForceEstimator(RebindsViews):
         elif cfg.dynamics != "com":
             raise ConfigError(f"dynamics={cfg.dynamics!r} needs MujocoKinematics")
         self.contact_estimator = ContactEstimator(
-            pts,
+            robot.contact_points,
             cfg.contact_thresholds
             or scaling.contact_thresholds(robot.weight_n, robot.foot_length_m),
             weight_n=robot.weight_n,
@@ -122,12 +120,26 @@ class ContactForceEstimator(RebindsViews):
         self._quat = np.empty(4)
         self._target = np.zeros(6)
         self._bind_views()
-        from .compiled import make_core  # imports numba: only when an estimator is built
-
-        self.core = make_core(self)  # the compiled core, or None (core_unsupported: why)
+        self.core = self._make_core()  # the compiled core, or None (core_unsupported: why)
         self.reset()
 
     _VIEWS = ("_force3",)
+
+    def _make_core(self):
+        """The compiled core where it runs this estimator; None on the Python path.
+
+        Features of the Python reference the core does not mirror are refused here,
+        before the core sees the estimator (`python_only_reason`)."""
+        why = python_only_reason(self)
+        if why is None:
+            from .compiled import make_core  # imports numba: only when one is built
+
+            return make_core(self)
+        if self.config.core == "compiled":
+            raise ConfigError(f"core='compiled' cannot run this configuration: {why}")
+        self._last_batch = None
+        self.core_unsupported = "core='python'" if self.config.core == "python" else why
+        return None
 
     def _bind_views(self) -> None:
         self._force3 = self._target[:3]  # a view, written in place
@@ -143,7 +155,7 @@ class ContactForceEstimator(RebindsViews):
             self.dynamics.reset()
         if self.core is not None:
             self.core.reset()
-        self.last = Estimate.zeros(self.n_corners)
+        self.last = Estimate.zeros(self.corner_counts)
 
     # --------------------------------------------------------------- compiled
     @property
@@ -235,22 +247,21 @@ class ContactForceEstimator(RebindsViews):
             rows = self.effort_rows.build(sample.joint_effort)
         heights = self.contact_estimator.lowest_point_heights(kin.feet_pos_rel_com, kin.feet_rot)
         flags = self._contact_flags(sample.contact, rows, target, heights)
-        contact, notes = self._check_flags(flags, heights)
-        n = self.n_corners
+        contact, notes = check_flags(flags, heights, self.max_flag_height_m)
         wrench_f = np.zeros((2, 6))  # foot-frame [F, M] per foot
         cop = np.zeros(4)
-        corners = np.zeros(2 * n)
+        corners = np.zeros(self.feet.total)
         active: list[str] = []
         violated: list[str] = []
         solve_us = 0.0
         loaded: list[int] = []
         if contact[0] or contact[1]:
-            x, feet, solve_us, failed = self._foot_wrenches(contact, kin, target, rows, active)
+            x, feet, solve_us, failed = foot_wrenches(self, contact, kin, target, rows, active)
             if failed:
                 return self._fail(failed, t0)
-            loaded = self._cops(contact, x, feet, wrench_f, cop, notes, violated)
+            loaded = foot_cops(self, contact, x, feet, wrench_f, cop, notes, violated)
             if loaded:
-                us, failed = self._corner_forces(loaded, wrench_f, cop, corners, active,
+                us, failed = corner_forces(self, loaded, wrench_f, cop, corners, active,
                                                  violated)  # fmt: skip
                 if failed:
                     return self._fail(failed, t0)
@@ -311,112 +322,6 @@ class ContactForceEstimator(RebindsViews):
             leg_fz, heights, flags, ground_force_n=ground, loaded_fz=loaded
         )
 
-    def _foot_wrenches(
-        self, contact: tuple[bool, bool], kin, target: np.ndarray, rows, active: list[str]
-    ) -> tuple[list[float], tuple[int, ...], float, str | None]:
-        """QP 1 (or its unconstrained minimiser for ``method='pinv'``).
-
-        Returns the solution's values (6 per foot in the problem), the problem's feet,
-        the solver time [us] and None, or a failure reason in place of None. Appends the
-        active rows' names to ``active``."""
-        cfg = self.config
-        if cfg.dynamics == "effort-aware":
-            prob, feet = self.qp1.build_from_rows(contact, *rows)
-        else:
-            share = (
-                _com_share_left(kin.feet_pos_rel_com)
-                if cfg.ds_com_share_weight > 0 and contact == (True, True)
-                else None
-            )
-            prob, feet = self.qp1.build(
-                contact, kin.feet_pos_rel_com, kin.feet_rot, target, share,
-                cfg.ds_com_share_weight,
-            )  # fmt: skip
-        if cfg.method == "pinv":
-            return self.qp1.unconstrained(prob).tolist(), feet, 0.0, None
-        res = self.solver.solve(prob)
-        if not res.found:
-            return [], feet, res.solve_time_us, f"QP 1 failed: {res.status}"
-        _add_active(active, res, prob)
-        return res.x.tolist(), feet, res.solve_time_us, None
-
-    def _cops(
-        self, contact: tuple[bool, bool], x: list[float], feet: tuple[int, ...],
-        wrench_f: np.ndarray, cop: np.ndarray, notes: list[str], violated: list[str],
-    ) -> list[int]:  # fmt: skip
-        """Write each flagged foot's wrench from QP 1's solution ``x`` into ``wrench_f``
-        (2, 6) and its CoP into ``cop`` (4,) [m, foot frame]; a flagged foot carrying at
-        most ``min_force_n`` gets a note instead. Returns the loaded feet."""
-        cfg = self.config
-        loaded: list[int] = []
-        for k, i in enumerate(feet):
-            if not contact[i]:
-                continue
-            w = x[6 * k : 6 * k + 6]
-            wrench_f[i] = w
-            if cfg.method == "pinv":
-                violated += self._violations(i, wrench_f[i])
-            if abs(w[2]) <= cfg.min_force_n:
-                notes.append(f"{_NAMES[i]} foot flagged in contact but unloaded")
-                continue
-            cop[2 * i], cop[2 * i + 1] = cop_of(w, cfg.paper_cop_sign)
-            loaded.append(i)
-        return loaded
-
-    def _corner_forces(
-        self, loaded: list[int], wrench_f: np.ndarray, cop: np.ndarray, corners: np.ndarray,
-        active: list[str], violated: list[str],
-    ) -> tuple[float, str | None]:  # fmt: skip
-        """Corner normal forces of the loaded feet into ``corners`` (2 n,) [N]: QP 2 (its
-        equality solution when no bound binds), or the pseudo-inverse for ``pinv``.
-        Returns the solver time [us] and None, or a failure reason in place of None."""
-        cfg, n = self.config, self.n_corners
-        if cfg.method == "pinv":
-            for i in loaded:
-                f = self.qp2.pseudo_inverse(i, float(wrench_f[i, 2]), cop[2 * i : 2 * i + 2])
-                corners[n * i : n * i + n] = f
-                violated += [
-                    f"{SIDE[i]}.corner{j + 1}>=0" for j in np.flatnonzero(f < -cfg.violation_tol)
-                ]
-            return 0.0, None
-        feet2 = tuple(loaded)
-        cop2 = self._project(cop, loaded) if cfg.project_cop_into_hull else cop
-        prob2 = self.qp2.build(feet2, wrench_f[:, 2], cop2)
-        f = self.qp2.equality_solution(feet2) if cfg.qp2_fast_path else None
-        us = 0.0
-        if f is None or min(f.tolist()) < 0.0:  # bounds matter: solve the QP
-            res2 = self.solver.solve(prob2)
-            us = res2.solve_time_us
-            if not res2.found:
-                return us, f"QP 2 failed: {res2.status}"
-            f = res2.x
-            _add_active(active, res2, prob2)
-        if len(loaded) == 2:
-            corners[:] = f
-        else:
-            i = loaded[0]
-            corners[n * i : n * i + n] = f
-        return us, None
-
-    # ----------------------------------------------------------------- helpers
-    def _check_flags(
-        self, flags: np.ndarray, heights: np.ndarray
-    ) -> tuple[tuple[bool, bool], list[str]]:
-        """Contact flags (2,) against the kinematics: a flagged foot whose lowest point
-        is more than ``max_flag_height_m`` above the other foot's (``heights`` (2,) m)
-        is unloaded. Returns the flags used and a note per foot unflagged."""
-        out = [bool(flags[0]), bool(flags[1])]
-        notes: list[str] = []
-        hmax = self.max_flag_height_m
-        for i in (0, 1):
-            if out[i] and heights[i] > hmax:
-                out[i] = False
-                notes.append(
-                    f"{_NAMES[i]} foot flagged in contact but {heights[i]:.3f} m above the "
-                    f"{_NAMES[1 - i]} foot (> {hmax} m): unloaded"
-                )
-        return (out[0], out[1]), notes
-
     def _orientation(self, sample: Sample) -> np.ndarray | None:
         src = self.config.orientation_source
         if src == "known" or (src == "auto" and sample.orientation is not None):
@@ -431,31 +336,6 @@ class ContactForceEstimator(RebindsViews):
             return q
         return self.orientation.update(sample.gyro, sample.accelerometer, sample.dt_s)
 
-    def _violations(self, i: int, w: np.ndarray) -> list[str]:
-        """QP 1 rows the foot-frame wrench ``w`` (6,) violates (pinv baseline only)."""
-        tol = self.config.violation_tol
-        rows = self.qp1.foot_rows[i]
-        g = rows.matrix @ w
-        out = [f"{SIDE[i]}.{rows.names[j]}" for j in np.flatnonzero(g > tol)]
-        normals, offsets, _ = self._hulls[i]
-        if float(w[2]) > tol:
-            p = np.array(cop_of(w.tolist(), self.config.paper_cop_sign))
-            if np.any(normals @ p > offsets + tol):
-                out.append(f"{SIDE[i]}.cop_in_hull")
-        return out
-
-    def _project(self, cop: np.ndarray, feet: list[int]) -> np.ndarray:
-        """``cop`` (4,) with each listed foot's CoP moved into its contact hull."""
-        out = cop
-        for i in feet:
-            x, y = float(cop[2 * i]), float(cop[2 * i + 1])
-            if all(a * x + b * y <= o for a, b, o in self._hull_rows[i]):
-                continue
-            if out is cop:
-                out = cop.copy()
-            out[2 * i : 2 * i + 2] = project_into_hull(cop[2 * i : 2 * i + 2], *self._hulls[i])
-        return out
-
     def _hold(self, reason: str, t0: float) -> Estimate:
         """The previous estimate with ``found=False``; no state was touched."""
         return dataclasses.replace(
@@ -469,37 +349,26 @@ class ContactForceEstimator(RebindsViews):
         return self._hold(reason, t0)
 
 
-def cop_of(w: list[float], paper_sign: bool = False) -> tuple[float, float]:
-    """CoP (x, y) [m] in the foot frame of the foot-frame wrench ``w`` = [F, M] (6,)
-    about the foot origin: ``(-M_y / F_z, M_x / F_z)``, or the paper's (14)
-    ``(M_y / F_z, -M_x / F_z)`` with ``paper_sign`` (correction 2 undone). Needs F_z != 0."""
-    fz = w[2]
-    if paper_sign:
-        return w[4] / fz, -w[3] / fz
-    return -w[4] / fz, w[3] / fz
+def python_only_reason(est: ContactForceEstimator) -> str | None:
+    """Why ``est`` runs only on the Python path, or None.
 
+    The compiled core (``compiled.py``) mirrors this module's stages; what the
+    reference does and the core does not yet mirror is listed here, so
+    ``core="auto"`` falls back to Python for it and ``core="compiled"`` refuses it:
 
-def _add_active(active: list[str], res, prob) -> None:
-    """Append the names of the rows active at the solution ``res`` of ``prob``."""
-    idx = res.active.nonzero()[0]
-    if idx.size:
-        active += [prob.names[j] for j in idx.tolist()]
-
-
-def _com_share_left(feet_pos_rel_com: np.ndarray) -> float:
-    """Share of the load on the left foot implied by where the CoM's ground projection
-    lies on the segment from the right foot origin (0) to the left one (1)."""
-    r = feet_pos_rel_com[0, :2]
-    d = feet_pos_rel_com[1, :2] - r
-    den = float(d @ d)
-    return 0.5 if den < 1e-12 else min(max(float(-r @ d) / den, 0.0), 1.0)
-
-
-def _hull_vertices(normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """Vertices (k,2) of the polygon ``normals @ p <= offsets`` (edges in order)."""
-    k = len(offsets)
-    v = np.empty((k, 2))
-    for j in range(k):
-        a = np.array([normals[j - 1], normals[j]])
-        v[j] = np.linalg.solve(a, [offsets[j - 1], offsets[j]])
-    return v
+    - feet with different numbers of contact points (the core's tables hold one
+      count per foot pair);
+    - the contact estimator's windowed lift-off test and its touchdown height gate
+      (`ContactThresholds` ``off_leg_rule="mean"``, ``on_max_height_m``; the core
+      mirrors ``off_leg_rule="run"`` with ``on_max_height_m=None``).
+    """
+    nr, nl = est.corner_counts
+    if nr != nl:
+        return f"feet with different numbers of contact points ({nr} and {nl})"
+    th = est.contact_estimator.th
+    if est.config.contact_source == "estimated" and (
+        th.off_leg_rule != "run" or th.on_max_height_m is not None
+    ):
+        return (f"contact rules off_leg_rule={th.off_leg_rule!r}, on_max_height_m="
+                f"{th.on_max_height_m} (the core mirrors 'run' and None)")  # fmt: skip
+    return None

@@ -237,7 +237,9 @@ class CornerForceQP:
     """Builder of QP 2 for the loaded feet, one cached problem per pattern.
 
     Args:
-        points: (2,n,2) [m] contact points of [right, left] feet, foot frames.
+        points: [m] contact points of [right, left] feet, foot frames: a (2,n,2) array
+            or a pair of (n_right,2) and (n_left,2) arrays; the variables of a problem
+            are the corner forces of its feet in order, ``n_i`` per foot.
         mode: ``"weighted"`` (paper: min ||C f - d||^2 + w ||f||^2 s.t. sum f = F_z and
             f >= 0, C the x/y rows of (18)), ``"scaled"`` (the same, the moment rows
             divided by the half extents of the contact points) or ``"exact"`` (sum,
@@ -252,26 +254,29 @@ class CornerForceQP:
             raise ConfigError(f"unknown QP 2 mode {mode!r}; expected one of {self.MODES}")
         if not weight > 0:
             raise ConfigError(f"QP 2 weight must be > 0, got {weight}")
-        self.points = np.asarray(points, dtype=float)
-        self.n = self.points.shape[1]
+        self.points = (np.asarray(points[0], dtype=float), np.asarray(points[1], dtype=float))
+        self.counts = (len(self.points[0]), len(self.points[1]))
         self.mode, self.weight = mode, float(weight)
         self._cache: dict[tuple[int, ...], tuple] = {}
         self._pinv: list[np.ndarray] = []
         for pts in self.points:
-            self._pinv.append(np.linalg.pinv(np.vstack([np.ones(self.n), pts.T])))
+            self._pinv.append(np.linalg.pinv(np.vstack([np.ones(len(pts)), pts.T])))
 
     def _make(self, feet: tuple[int, ...]) -> tuple:
-        n, nf, w = self.n, len(feet), self.weight
-        nv = n * nf
+        nf, w = len(feet), self.weight
+        nv = sum(self.counts[i] for i in feet)
         p = np.zeros((nv, nv))
         ct = np.zeros((nv, 2 * nf))  # C^T (weighted / scaled)
         scale = np.ones((nf, 2))
         meq = 3 if self.mode == "exact" else 1
         a = np.zeros((meq * nf, nv))
-        names: list[str] = [f"{SIDE[i]}.corner{j + 1}>=0" for i in feet for j in range(n)]
+        names = [f"{SIDE[i]}.corner{j + 1}>=0" for i in feet for j in range(self.counts[i])]
+        v0 = 0
         for k, i in enumerate(feet):
             pts = self.points[i]
-            blk = slice(n * k, n * k + n)
+            n = len(pts)
+            blk = slice(v0, v0 + n)
+            v0 += n
             if self.mode == "scaled":
                 scale[k] = 2.0 / (pts.max(axis=0) - pts.min(axis=0))
             cm = pts.T * scale[k][:, None]
@@ -291,7 +296,7 @@ class CornerForceQP:
         prob = QuadraticProblem(
             P=p, q=np.zeros(nv), A=a, lower=lower, upper=upper, sense=sense, nb=nv,
             key=("qp2", feet, self.mode, id(self)), names=tuple(names),
-            var_names=tuple(f"{SIDE[i]}.f{j + 1}" for i in feet for j in range(n)),
+            var_names=tuple(f"{SIDE[i]}.f{j + 1}" for i in feet for j in range(self.counts[i])),
         )  # fmt: skip
         # Equality-constrained minimiser (bounds ignored) as one linear map of
         # rhs = [d (weighted/scaled) or nothing, equality right-hand sides]: from the KKT
@@ -308,7 +313,8 @@ class CornerForceQP:
         return entry
 
     def equality_solution(self, feet: tuple[int, ...]) -> np.ndarray:
-        """Minimiser (n_feet * n,) of the last built QP 2 without its ``f >= 0`` bounds.
+        """Minimiser (sum of the feet's n_i,) of the last built QP 2 without its ``f >= 0``
+        bounds.
 
         If it has no negative entry it is the QP's solution (the KKT conditions hold
         with zero bound multipliers), which saves a solver call.
@@ -320,7 +326,7 @@ class CornerForceQP:
         """Fill QP 2.
 
         Args:
-            feet: loaded feet (0 right, 1 left), in order; variables ``n`` per foot.
+            feet: loaded feet (0 right, 1 left), in order; variables ``n_i`` per foot.
             fz: (2,) [N] normal force per foot [right, left]; cop: (4,) [m] foot frames.
         """
         entry = self._cache.get(feet)
@@ -347,5 +353,5 @@ class CornerForceQP:
 
     def pseudo_inverse(self, foot: int, fz: float, cop: np.ndarray) -> np.ndarray:
         """Baseline of the paper's ref. [18]: ``f = pinv([1; x; y]) F_z [1, x_cop, y_cop]``
-        (n,) [N] for one foot, without f >= 0."""
+        (n_i,) [N] for one foot, without f >= 0."""
         return self._pinv[foot] @ np.array([fz, fz * cop[0], fz * cop[1]])

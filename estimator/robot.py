@@ -40,9 +40,13 @@ class RobotDescription:
 
     Attributes:
         mass: total mass [kg].
-        contact_points: (2, n, 2) [m] contact points (x, y) of [right, left] foot in its
-            foot frame (the sole plane is z = 0); the feet may differ, with the same n;
-            an (n, 2) array serves both feet.
+        contact_points: [m] contact points (x, y) of [right, left] foot in its foot
+            frame (the sole plane is z = 0): an (n, 2) array for both feet, a (2, n, 2)
+            array, or a pair of (n_right, 2) and (n_left, 2) arrays (feet that differ,
+            in their points and in how many). After construction: a (2, n, 2) array
+            when both feet have n points, else the pair. `foot_points` is always the
+            pair; the estimator's corner vectors hold the right foot's points, then
+            the left's (`corner_counts`).
         friction: Coulomb friction coefficient (dimensionless).
         gravity: (3,) [m/s^2] in world axes, default (0, 0, -9.81).
         kinematics: a :class:`Kinematics` object (e.g. :class:`MujocoKinematics`).
@@ -57,19 +61,21 @@ class RobotDescription:
     def __post_init__(self) -> None:
         raw = self.contact_points
         if isinstance(raw, (list, tuple)) and len(raw) == 2 and np.ndim(raw[0]) == 2:
-            counts = [len(p) for p in raw]
-            if counts[0] != counts[1]:
-                raise ConfigError(
-                    f"contact_points: both feet need the same number of points, got {counts}"
-                )
-        pts = np.asarray(raw, dtype=float)
-        if pts.ndim == 2:
-            pts = np.stack([pts, pts])
-        if pts.ndim != 3 or pts.shape[0] != 2 or pts.shape[2] != 2:
-            raise ShapeError("contact_points", ("n", 2), np.shape(self.contact_points))
-        for foot in pts:
+            feet = [np.asarray(p, dtype=float) for p in raw]
+        else:
+            pts = np.asarray(raw, dtype=float)
+            if pts.ndim == 2:
+                pts = np.stack([pts, pts])
+            if pts.ndim != 3 or pts.shape[0] != 2:
+                raise ShapeError("contact_points", ("n", 2), np.shape(raw))
+            feet = [pts[0], pts[1]]
+        for i, foot in enumerate(feet):
+            if foot.ndim != 2 or foot.shape[1] != 2:
+                raise ShapeError(f"contact_points[{i}]", ("n", 2), foot.shape)
             convex_hull(foot)  # raises ConfigError if degenerate
-        self.contact_points = pts
+        self.foot_points: tuple[np.ndarray, np.ndarray] = (feet[0], feet[1])
+        same = feet[0].shape == feet[1].shape
+        self.contact_points = np.stack(feet) if same else self.foot_points
         self.gravity = np.asarray(self.gravity, dtype=float)
         if self.gravity.shape != (3,):
             raise ShapeError("gravity", (3,), self.gravity.shape)
@@ -79,9 +85,23 @@ class RobotDescription:
             raise ConfigError(f"friction must be > 0, got {self.friction}")
 
     @property
+    def corner_counts(self) -> tuple[int, int]:
+        """Number of contact points of the [right, left] foot."""
+        return (len(self.foot_points[0]), len(self.foot_points[1]))
+
+    @property
     def n_corners(self) -> int:
-        """Number of contact points per foot."""
-        return int(self.contact_points.shape[1])
+        """Number of contact points per foot (feet with the same count; else see
+        `corner_counts`).
+
+        Raises:
+            ConfigError: the feet have different numbers of contact points.
+        """
+        nr, nl = self.corner_counts
+        if nr != nl:
+            raise ConfigError(f"the feet have {nr} and {nl} contact points: no single "
+                              "n_corners, use corner_counts")  # fmt: skip
+        return nr
 
     @property
     def weight_n(self) -> float:
@@ -91,8 +111,7 @@ class RobotDescription:
     @property
     def foot_length_m(self) -> float:
         """Largest x extent of a foot's contact points [m], the scale of the height defaults."""
-        x = self.contact_points[:, :, 0]
-        return float((x.max(axis=1) - x.min(axis=1)).max())
+        return float(max(p[:, 0].max() - p[:, 0].min() for p in self.foot_points))
 
     def describe(self) -> str:
         """A readable summary of what the description holds and what was found in the
@@ -119,7 +138,8 @@ class RobotDescription:
         gravity (``model.opt.gravity``) are read from the model.
 
         Args:
-            contact_points_in_foot: (n,2) for both feet, or (2,n,2) [right, left], [m].
+            contact_points_in_foot: [m] (n,2) for both feet, (2,n,2) [right, left], or
+                a pair of (n_right,2) and (n_left,2) arrays.
             root_joint: the free joint's name; None finds the only free joint.
             Others: see :class:`MujocoKinematics`.
         """

@@ -171,8 +171,9 @@ class Estimate:
         force_in_foot: (2,3) [N] the same force in each foot's frame.
         moment_in_foot: (2,3) [N*m] the same moment in each foot's frame.
         cop_in_foot: (4,) [m] [x_R, y_R, x_L, y_L]; 0 for an unloaded foot.
-        corner_forces: (2n,) [N] raw QP 2 normal forces [right corners, left corners].
-        corner_forces_smoothed: (2n,) [N] after the per-corner Kalman smoother.
+        corner_forces: (n_right + n_left,) [N] raw QP 2 normal forces [right corners,
+            left corners] (2n when both feet have n contact points).
+        corner_forces_smoothed: the same [N] after the per-corner Kalman smoother.
         contact: (2,) bool contact flags used.
         target_wrench: (6,) [N, N*m] wrench the ground must supply: force (world) and
             moment about the CoM (world axes), the ``d`` of eq. (4).
@@ -204,13 +205,16 @@ class Estimate:
 
     @classmethod
     def zeros(
-        cls, n_corners: int, reason: str = "no estimate yet", found: bool = False
-    ) -> Estimate:
-        """An all-zero estimate for ``n_corners`` contact points per foot."""
+        cls, n_corners: int | tuple[int, int], reason: str = "no estimate yet",
+        found: bool = False,
+    ) -> Estimate:  # fmt: skip
+        """An all-zero estimate for ``n_corners`` contact points per foot, or per foot
+        (n_right, n_left)."""
         z = np.zeros
+        k = 2 * n_corners if isinstance(n_corners, int) else int(sum(n_corners))
         return cls(
-            z((2, 3)), z((2, 3)), z((2, 3)), z((2, 3)), z(4), z(2 * n_corners),
-            z(2 * n_corners), np.zeros(2, dtype=bool), z(6), found=found, reason=reason,
+            z((2, 3)), z((2, 3)), z((2, 3)), z((2, 3)), z(4), z(k), z(k),
+            np.zeros(2, dtype=bool), z(6), found=found, reason=reason,
         )  # fmt: skip
 
 

@@ -9,12 +9,19 @@ The reference robot gets exactly the tuned numbers back.
 - Contact force thresholds (``ContactThresholds``): 60 / 30 N (planned down) and
   80 / 40 N (planned swing) at 1118.34 N, i.e. 5.37 / 2.68 / 7.15 / 3.58% of m g, and
   the 15 N QP-1 "off" threshold (1.34%);
-  height thresholds 20 mm and 3 mm at a 0.232 m foot, i.e. 8.6% and 1.3% of its length.
+  height thresholds 20, 10 and 3 mm at a 0.232 m foot, i.e. 8.6%, 4.3% and 1.3% of its
+  length (``max_height_m``, ``on_max_height_m``, ``touch_height_m``).
 - Effort-row noise: 1/300 of the joint's actuator force limit (2 N*m for 600 N*m;
   ``forcerange``, the joint's ``actuatorfrcrange``, or a motor's ``ctrlrange * gear``),
   else 2 N*m scaled by the weight; or given (one value, or one per joint).
 - Free-joint row noise: 5 N and 2 N*m at 1118.34 N (0.45% of m g, 0.18% of m g x 1 m).
 - Prior of an unknown push force (``external_force_sigma_n`` None): 10 N at 1118.34 N.
+- Low-pass cut-offs of the differentiated encoder velocities and gyro
+  (``joint_acc_cutoff_hz`` / ``angular_acc_cutoff_hz`` None): 40 Hz on SURALP's legs
+  (hip to sole 0.674 m, `leg_length_m`), scaled by dynamic similarity: a robot whose
+  legs are L long moves on time scales ``sqrt(L / g)``, so the frequencies of its
+  motions, and the cut-off that passes them with the same lag, scale as
+  ``f_c = 40 Hz * sqrt(0.674 m / L)`` (a 0.4 m leg: 52 Hz).
 """
 
 from __future__ import annotations
@@ -35,6 +42,10 @@ _REF_EFFORT_SIGMA_NM = 2.0
 _REF_BASE_FORCE_SIGMA_N = 5.0
 _REF_BASE_MOMENT_SIGMA_NM = 2.0
 _REF_EXTERNAL_FORCE_SIGMA_N = 10.0
+REFERENCE_CUTOFF_HZ = 40.0
+"""Differentiation low-pass cut-off tuned on the reference robot [Hz]."""
+REFERENCE_LEG_LENGTH_M = 0.674
+"""Its legs' hip-to-sole length at the reference pose (`leg_length_m`) [m]."""
 
 
 def contact_thresholds(weight_n: float, foot_length_m: float) -> ContactThresholds:
@@ -49,7 +60,7 @@ def contact_thresholds(weight_n: float, foot_length_m: float) -> ContactThreshol
         on_planned_n=ref.on_planned_n * f, off_planned_n=ref.off_planned_n * f,
         on_unplanned_n=ref.on_unplanned_n * f, off_unplanned_n=ref.off_unplanned_n * f,
         max_height_m=ref.max_height_m * h, touch_height_m=ref.touch_height_m * h,
-        off_qp_n=ref.off_qp_n * f,
+        off_qp_n=ref.off_qp_n * f, on_max_height_m=ref.on_max_height_m * h,
     )  # fmt: skip
 
 
@@ -131,3 +142,36 @@ def effort_row_sigmas(robot, cfg) -> tuple[float, float, np.ndarray]:
         moment = float(cfg.base_moment_sigma_nm)
     sig = effort_sigmas(kin.model, kin.joint_ids, robot.weight_n, cfg.effort_sigma_nm)
     return force, moment, sig
+
+
+def leg_length_m(kin) -> float:
+    """Mean hip-to-sole length [m] of the two legs of ``kin`` (`MujocoKinematics`) at its
+    reference pose (base at the origin, joints at their reference values): from the
+    anchor of each leg's first own joint to its foot-frame origin."""
+    from .effort import leg_chains_of  # local: effort imports dynamics imports robot
+
+    m = kin.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = kin.qpos_ref
+    mujoco.mj_kinematics(m, d)
+    pos, rot = np.zeros((2, 3)), np.zeros((2, 3, 3))
+    kin.foot_frames(d, pos, rot)
+    chains = leg_chains_of(kin)
+    out = []
+    for i in (0, 1):
+        own = chains.own[i]
+        if not len(own):
+            raise ConfigError(f"leg {i} has no joint of its own: no leg length")
+        hip = int(m.dof_jntid[int(own[0])])
+        out.append(float(np.linalg.norm(pos[i] - d.xanchor[hip])))
+    return round(float(np.mean(out)), 6)  # (to the micrometre: the reference gets 40 Hz exactly)
+
+
+def differentiation_cutoff_hz(robot, value: float | None) -> float:
+    """Low-pass cut-off [Hz] of a differentiated signal: ``value``, or for None the
+    reference 40 Hz scaled by ``sqrt(REFERENCE_LEG_LENGTH_M / L)`` for legs L long."""
+    if value is not None:
+        return float(value)
+    ratio = REFERENCE_LEG_LENGTH_M / leg_length_m(robot.kinematics)
+    return REFERENCE_CUTOFF_HZ * float(np.sqrt(ratio))
+

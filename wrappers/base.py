@@ -6,25 +6,34 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from wrappers.features import feature_bounds, feature_vector
+from wrappers.features import feature_bounds, feature_vector, foot_points
 
 
 class ForceFeatureWrapper(gym.Wrapper):
-    """Appends [8 corner forces, 4 CoP (, 2 contact flags)] to a SuralpWalk observation.
+    """Appends [corner forces, 4 CoP (, 2 contact flags)] to a SuralpWalk observation.
 
     Subclasses implement `_reset_source()` and `_features(info) -> (forces, cop, contact)`
     for the last substep of a step; the layout, bounds and ``observation_structure``
-    are the same for every source, so policies compare fairly.
+    are the same for every source, so policies compare fairly. The corner forces are
+    the right foot's, then the left's: 8 on SURALP (``points``: the env's contact
+    points, or a source's own, e.g. an estimator's description whose feet differ).
     """
 
-    def __init__(self, env: gym.Env, *, include_contact: bool = False) -> None:
+    def __init__(self, env: gym.Env, *, include_contact: bool = False, points=None) -> None:
         super().__init__(env)
         base = env.observation_space
         if not (isinstance(base, spaces.Box) and len(base.shape) == 1):
             raise TypeError(f"needs a flat Box observation, got {base}")
         inner = env.unwrapped
-        self.points = np.asarray(inner.robot.contact_points_in_foot, dtype=float)
-        self.n_corners = self.points.shape[0]
+        pts = inner.robot.contact_points_in_foot if points is None else points
+        self.foot_points = foot_points(pts)
+        self.corner_counts = (len(self.foot_points[0]), len(self.foot_points[1]))
+        same = np.array_equal(*self.foot_points)
+        # (n, 2) when both feet have the same points, else the pair (for cop_from_corner_forces)
+        self.points = self.foot_points[0] if same else self.foot_points
+        self.n_total = sum(self.corner_counts)
+        nr, nl = self.corner_counts
+        self.n_corners = nr if nr == nl else None  # per foot; None when the counts differ
         self.include_contact = include_contact
         low, high = feature_bounds(self.points, include_contact)
         self.observation_space = spaces.Box(
@@ -34,8 +43,8 @@ class ForceFeatureWrapper(gym.Wrapper):
         )
         start = base.shape[0]
         struct = dict(getattr(env.unwrapped, "observation_structure", {}))
-        struct["corner_forces"] = slice(start, start + 2 * self.n_corners)
-        start += 2 * self.n_corners
+        struct["corner_forces"] = slice(start, start + self.n_total)
+        start += self.n_total
         struct["cop"] = slice(start, start + 4)
         if include_contact:
             struct["contact"] = slice(start + 4, start + 6)
@@ -49,7 +58,7 @@ class ForceFeatureWrapper(gym.Wrapper):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
         self._reset_source()
-        zeros = np.zeros(2 * self.n_corners)
+        zeros = np.zeros(self.n_total)
         contact = self.env.unwrapped.plan.contact[0].copy()  # state owns its data
         self._last = (zeros, np.zeros(4), contact)
         return self._augment(obs, zeros, np.zeros(4), contact), info

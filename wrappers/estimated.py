@@ -41,12 +41,14 @@ class EstimatedForceObservation(ForceFeatureWrapper):
             (``payload_mass_range_kg``): its mass, CoM and inverse-dynamics model are
             rebuilt with it. Default False: the payload is unknown to the estimator.
 
-    Info keys added (last substep unless said): ``estimated_corner_forces`` (8,) N,
-    ``estimated_cop`` (4,) m, ``estimation_error_corner_forces`` (8,) N (estimate
-    minus truth), ``estimator_failures`` (int, substeps of this step with
+    Info keys added (last substep unless said): ``estimated_corner_forces`` (k,) N (the
+    description's corners, right foot first: 8 on SURALP), ``estimated_cop`` (4,) m,
+    ``estimation_error_corner_forces`` (k,) N (estimate
+    minus truth; only when the estimator's contact points are the env's),
+    ``estimator_failures`` (int, substeps of this step with
     ``found=False``: a NaN sample or a failed solve; the previous estimate was held),
     ``estimator_reason`` (str, the last failure's reason, "ok" if none),
-    ``estimated_corner_forces_substeps`` (k, 8) N every substep.
+    ``estimated_corner_forces_substeps`` (substeps, k) N every substep.
     """
 
     def __init__(
@@ -61,7 +63,6 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         friction: float | None = None,
         known_payload: bool = False,
     ) -> None:
-        super().__init__(env, include_contact=include_contact)
         if robot is not None and (mass_kg is not None or friction is not None or known_payload):
             raise ValueError(
                 "robot= is a whole RobotDescription: leave mass_kg, friction and "
@@ -75,6 +76,10 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         self._payload_kg = 0.0  # the payload the estimator's model holds
         if robot is None:
             robot = suralp_robot_description(env, mass_kg=mass_kg, friction=friction)
+        # the feature layout is the estimator's: its description's contact points
+        super().__init__(env, include_contact=include_contact, points=robot.foot_points)
+        env_pts = np.asarray(env.unwrapped.robot.contact_points_in_foot, dtype=float)
+        self._same_corners = all(np.array_equal(p, env_pts) for p in robot.foot_points)
         self.estimator = ContactForceEstimator(robot, cfg)
         self.dt_s = env.unwrapped.robot.timestep_s
         self.total_failures = 0
@@ -102,7 +107,7 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         """Run the estimator on every substep sample of a step's ``info``.
 
         Adds the info keys listed in the class docstring and returns the last
-        substep's (corner forces (8,) N, CoP (4,) m, contact flags used (2,) bool).
+        substep's (corner forces (k,) N, CoP (4,) m, contact flags used (2,) bool).
         Other wrappers that need the estimate (fault monitoring) call this.
         """
         s = info["sensors"]
@@ -128,7 +133,8 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         info["estimated_corner_forces"] = forces
         info["estimated_cop"] = cop
         info["estimated_corner_forces_substeps"] = out
-        info["estimation_error_corner_forces"] = forces - info["truth"]["corner_forces"][-1]
+        if self._same_corners:  # (an estimator whose feet differ from the env's: no error)
+            info["estimation_error_corner_forces"] = forces - info["truth"]["corner_forces"][-1]
         info["estimator_failures"] = failures
         info["estimator_reason"] = reason
         return forces, cop, last_contact
@@ -137,7 +143,7 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         """The Python path (configs the compiled core does not run): one `Sample` per
         substep; returns (corner forces (k, 8), failures, last reason, last contact)."""
         k = len(s["t_s"])
-        out = np.empty((k, 2 * self.n_corners))
+        out = np.empty((k, self.n_total))
         failures, reason = 0, "ok"
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # failures are counted in info instead

@@ -1,8 +1,12 @@
 """The force features both force conditions append, computed one way for both.
 
-Layout (12 values, optionally 14): 8 corner normal forces [R1..R4, L1..L4] in N,
-then the CoP of each foot [x_R, y_R, x_L, y_L] in its own frame in m, then
-(optionally) the contact flags [right, left] as 0/1.
+Layout (12 values, optionally 14, on SURALP): the corner normal forces [R1..R4, L1..L4]
+in N (n_right + n_left values: the right foot's, then the left's; feet may have
+different numbers of contact points), then the CoP of each foot [x_R, y_R, x_L, y_L]
+in its own frame in m, then (optionally) the contact flags [right, left] as 0/1.
+
+``points`` below is an (n, 2) array for feet alike, or a pair of (n_right, 2) and
+(n_left, 2) arrays [m], foot frames.
 """
 
 from __future__ import annotations
@@ -22,8 +26,8 @@ def cop_from_corner_forces(
     """CoP of each foot from its corner normal forces.
 
     Args:
-        corner_forces: (..., 2n) N, [right corners, left corners].
-        points: (n, 2) contact points (x, y) in the foot frame, m (same for both feet).
+        corner_forces: (..., n_right + n_left) N, [right corners, left corners].
+        points: contact points (x, y) in the foot frames, m (see the module docstring).
         min_force_n: a foot carrying less has CoP 0.
 
     Returns:
@@ -31,25 +35,38 @@ def cop_from_corner_forces(
         centroid of the corners, i.e. (-M_y / F_z, M_x / F_z) of a flat sole.
     """
     f = np.asarray(corner_forces, dtype=float)
-    n = points.shape[0]
-    if f.shape[-1] != 2 * n:
-        raise ValueError(f"corner_forces must end in {2 * n} values, got shape {f.shape}")
-    feet = f.reshape(f.shape[:-1] + (2, n))
-    total = feet.sum(axis=-1)
-    loaded = total > min_force_n
-    cop = feet @ points / np.where(loaded, total, 1.0)[..., None]
-    cop = np.where(loaded[..., None], cop, 0.0)
-    return cop.reshape(f.shape[:-1] + (4,))
+    feet = foot_points(points)
+    nr, nl = len(feet[0]), len(feet[1])
+    if f.shape[-1] != nr + nl:
+        raise ValueError(f"corner_forces must end in {nr + nl} values, got shape {f.shape}")
+    out = []
+    for part, pts in ((f[..., :nr], feet[0]), (f[..., nr:], feet[1])):
+        total = part.sum(axis=-1)
+        loaded = total > min_force_n
+        cop = part @ pts / np.where(loaded, total, 1.0)[..., None]
+        out.append(np.where(loaded[..., None], cop, 0.0))
+    return np.concatenate(out, axis=-1)
+
+
+def foot_points(points) -> tuple[np.ndarray, np.ndarray]:
+    """``points`` as the pair of [right, left] (n_i, 2) arrays [m]."""
+    if isinstance(points, (list, tuple)) and len(points) == 2 and np.ndim(points[0]) == 2:
+        return (np.asarray(points[0], dtype=float), np.asarray(points[1], dtype=float))
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim == 3:
+        return (pts[0], pts[1])
+    return (pts, pts)
 
 
 def feature_bounds(points: np.ndarray, with_contact: bool) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) of the feature vector: forces in [0, FORCE_LIMIT_N], CoP in the
     contact points' bounding box (and 0 when unloaded), flags in [0, 1]."""
-    n = points.shape[0]
-    lo_xy = np.minimum(points.min(axis=0), 0.0)
-    hi_xy = np.maximum(points.max(axis=0), 0.0)
-    low = [np.zeros(2 * n), np.tile(lo_xy, 2)]
-    high = [np.full(2 * n, FORCE_LIMIT_N), np.tile(hi_xy, 2)]
+    feet = foot_points(points)
+    k = len(feet[0]) + len(feet[1])
+    lo_xy = [np.minimum(p.min(axis=0), 0.0) for p in feet]
+    hi_xy = [np.maximum(p.max(axis=0), 0.0) for p in feet]
+    low = [np.zeros(k), *lo_xy]
+    high = [np.full(k, FORCE_LIMIT_N), *hi_xy]
     if with_contact:
         low.append(np.zeros(2))
         high.append(np.ones(2))

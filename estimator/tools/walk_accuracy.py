@@ -95,7 +95,7 @@ def run_variant(
     efforts = s["joint_effort"] if efforts is None else efforts
     dt = float(rec.t_s[1] - rec.t_s[0])
     est = ContactForceEstimator(robot, cfg)
-    k2 = 2 * robot.n_corners
+    k2 = sum(robot.corner_counts)
     out = {
         "corner": np.zeros((n, k2)),
         "corner_raw": np.zeros((n, k2)),

@@ -10,9 +10,13 @@
   body + offset (no sole sites).
 - ``shared-waist``: 30 kg, the floating base and the IMU on the torso, a waist yaw
   joint below it from which both legs hang: a DoF on both feet's chains.
+- ``uneven-feet``: 18 kg, a right foot with four contact points and a longer left foot
+  with six (a hexagon), foot frames as sole sites.
 
-Each foot touches the floor only through four corner spheres whose lowest points lie
-on the sole plane of the foot frame, so ``mj_contactForce`` gives per-corner truth.
+Each foot touches the floor only through corner spheres (four per foot, six on
+``uneven-feet``'s left) whose lowest points lie on the sole plane of the foot frame,
+so ``mj_contactForce`` gives per-corner truth. Corner vectors and arrays hold the right
+foot's corners, then the left's.
 `simulate` runs the scenario at 1 kHz: standing, a lateral sway (with a waist twist
 where there is a waist), a weight shift onto the left foot, the right foot lifted and
 put back, standing again; position servos track the joint targets.
@@ -49,7 +53,7 @@ class Biped:
     leg_joints: dict[str, tuple[str, ...]]  # side -> joint names, hip to ankle
     imu_site: str
     foot_frames: tuple  # (right, left): site names or FootFrame
-    corners: np.ndarray  # (2, 4, 2) m, foot frames
+    corners: tuple[np.ndarray, np.ndarray]  # (n_right, 2), (n_left, 2) m, foot frames
     fixed_joints: dict[str, float] = field(default_factory=dict)
     waist: str | None = None
     crouch: float = 0.25  # rad of hip pitch in the standing pose
@@ -131,7 +135,7 @@ def light_biped() -> Biped:
     names = tuple(f"{s}_{j}" for s in SIDES for j in joints)
     model = _finish(root, names, 14.0, "imu")
     return Biped("light-5dof", model, names, {s: tuple(f"{s}_{j}" for j in joints) for s in SIDES},
-                 "imu", ("right_sole", "left_sole"), np.stack([corners, corners]))  # fmt: skip
+                 "imu", ("right_sole", "left_sole"), (corners, corners))  # fmt: skip
 
 
 def waist_biped() -> Biped:
@@ -163,7 +167,7 @@ def waist_biped() -> Biped:
     model = _finish(root, (*names, *arms), 38.0, "imu")
     return Biped("waist-imu-torso", model, names,
                  {s: tuple(f"{s}_{j}" for j in joints) for s in SIDES}, "imu",
-                 ("right_sole", "left_sole"), np.stack([corners, corners]),
+                 ("right_sole", "left_sole"), (corners, corners),
                  fixed_joints=dict.fromkeys(arms, 0.3), waist="waist_yaw")  # fmt: skip
 
 
@@ -187,7 +191,7 @@ def different_feet_biped() -> Biped:
     feet = tuple(FootFrame(body=f"{s}_ankle_pitch_link", pos=(0.0, 0.0, -0.045)) for s in SIDES)
     return Biped("different-feet", model, names,
                  {s: tuple(f"{s}_{j}" for j in joints) for s in SIDES}, "imu_link", feet,
-                 np.stack([right, left]))  # fmt: skip
+                 (right, left))  # fmt: skip
 
 
 def shared_waist_biped() -> Biped:
@@ -214,8 +218,30 @@ def shared_waist_biped() -> Biped:
     model = _finish(root, names, 30.0, "imu")
     return Biped("shared-waist", model, names,
                  {s: tuple(f"{s}_{j}" for j in joints) for s in SIDES}, "imu",
-                 ("right_sole", "left_sole"), np.stack([corners, corners]),
+                 ("right_sole", "left_sole"), (corners, corners),
                  waist="waist_yaw")  # fmt: skip
+
+
+def uneven_feet_biped() -> Biped:
+    """18 kg, 6-joint legs, four contact points on the right foot and six on the left."""
+    joints = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
+    right = np.array([[-0.05, 0.04], [0.08, 0.04], [-0.05, -0.04], [0.08, -0.04]])
+    left = np.array([[-0.07, 0.03], [0.02, 0.05], [0.11, 0.03], [-0.07, -0.03],
+                     [0.02, -0.05], [0.11, -0.03]])  # fmt: skip
+    root = _root("uneven_feet", 18.0)
+    pelvis = root.worldbody.add("body", name="pelvis", pos=[0, 0, 0.55])
+    pelvis.add("freejoint", name="root")
+    pelvis.add("geom", type="box", size=[0.07, 0.09, 0.1], pos=[0.0, 0, 0.08], mass=9.5)
+    pelvis.add("site", name="imu", pos=[0.01, 0.01, 0.1], size=[0.01])
+    masses = {"hip_pitch": 1.3, "knee": 0.8, "foot": 0.5, "hip_yaw": 0.3, "hip_roll": 0.3,
+              "ankle_pitch": 0.2}  # fmt: skip
+    for side, y, pts in (("right", -0.07, right), ("left", 0.07, left)):
+        _leg(pelvis, side, y, joints, 0.2, 0.2, 0.04, pts, masses, True)
+    names = tuple(f"{s}_{j}" for s in SIDES for j in joints)
+    model = _finish(root, names, 18.0, "imu")
+    return Biped("uneven-feet", model, names,
+                 {s: tuple(f"{s}_{j}" for j in joints) for s in SIDES}, "imu",
+                 ("right_sole", "left_sole"), (right, left))  # fmt: skip
 
 
 BIPEDS: dict[str, Callable[[], Biped]] = {
@@ -223,6 +249,7 @@ BIPEDS: dict[str, Callable[[], Biped]] = {
     "waist-imu-torso": waist_biped,
     "different-feet": different_feet_biped,
     "shared-waist": shared_waist_biped,
+    "uneven-feet": uneven_feet_biped,
 }
 
 
@@ -272,7 +299,7 @@ def roll_over_left_foot(b: Biped) -> float:
     m = b.model
     d = mujoco.MjData(m)
     root = int(m.body_rootid[int(m.geom("left_corner1").bodyid[0])])
-    geoms = [m.geom(f"left_corner{k + 1}").id for k in range(4)]
+    geoms = [m.geom(f"left_corner{k + 1}").id for k in range(len(b.corners[1]))]
 
     def offset(roll: float) -> float:
         d.qpos[:] = m.qpos0
@@ -295,7 +322,8 @@ def simulate(b: Biped, duration_s: float = DURATION_S, settle_s: float = 0.5) ->
     """Run the scenario at 1 kHz; returns stacked arrays (T = duration / 1 ms):
     ``accelerometer``, ``gyro`` (T,3) IMU frame, ``imu_quat`` (T,4), ``joint_pos``,
     ``joint_vel``, ``joint_effort`` (T,n) [rad, rad/s, N*m] in ``b.joint_names`` order,
-    ``corners`` (T,2,4) true normal forces [N], ``true_contact`` and ``planned`` (T,2),
+    ``corners`` (T, n_right + n_left) true normal forces [N] (right's first),
+    ``true_contact`` and ``planned`` (T,2),
     ``t_s`` (T,); and the simulator's ``qpos`` (T,nq), ``qvel`` (T,nv) and ``qacc``
     (T,nv) for truth checks. Sample k is the state step k starts from with what the
     step computed from it, so ``(qvel[k+1] - qvel[k]) / dt == qacc[k]`` (Euler)."""
@@ -312,7 +340,9 @@ def simulate(b: Biped, duration_s: float = DURATION_S, settle_s: float = 0.5) ->
     d.qpos[m.jnt_qposadr[free] + 2] -= sole - 0.0005
     qa = [m.jnt_qposadr[m.joint(j).id] for j in b.joint_names]
     va = [m.jnt_dofadr[m.joint(j).id] for j in b.joint_names]
-    geoms = [[m.geom(f"{s}_corner{k + 1}").id for k in range(4)] for s in SIDES]
+    geoms = [[m.geom(f"{s}_corner{k + 1}").id for k in range(len(b.corners[i]))]
+             for i, s in enumerate(SIDES)]  # fmt: skip
+    n_r = len(geoms[0])
     sens = {k: (m.sensor(k).adr[0], m.sensor(k).dim[0])
             for k in ("accelerometer", "gyro", "imu_quat")}  # fmt: skip
     n_settle, n = int(round(settle_s * 1e3)), int(round(duration_s * 1e3))
@@ -333,14 +363,14 @@ def simulate(b: Biped, duration_s: float = DURATION_S, settle_s: float = 0.5) ->
         mujoco.mj_step(m, d)
         if k < n_settle:
             continue
-        corners = np.zeros((2, 4))
+        corners = np.zeros(n_r + len(geoms[1]))  # [right corners, left corners]
         for c in range(d.ncon):
             con = d.contact[c]
             for i in (0, 1):
                 for kk, g in enumerate(geoms[i]):
                     if g in (con.geom1, con.geom2):
                         mujoco.mj_contactForce(m, d, c, f6)
-                        corners[i, kk] += f6[0]
+                        corners[kk + i * n_r] += f6[0]
         for key, (a, dim) in sens.items():
             out[key].append(np.array(d.sensordata[a : a + dim]))
         out["joint_pos"].append(qpos[qa])
@@ -353,5 +383,6 @@ def simulate(b: Biped, duration_s: float = DURATION_S, settle_s: float = 0.5) ->
         out["planned"].append(planned_contact(t))
         out["t_s"].append(t)
     rec = {k: np.array(v) for k, v in out.items()}
-    rec["true_contact"] = rec["corners"].sum(axis=2) > 1.0
+    c = rec["corners"]
+    rec["true_contact"] = np.stack([c[:, :n_r].sum(1), c[:, n_r:].sum(1)], axis=1) > 1.0
     return rec

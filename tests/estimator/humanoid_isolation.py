@@ -92,7 +92,7 @@ def isolate(name: str, duration_s: float = DURATION_S) -> dict:
     robot = describe(b)
     rec = simulate(b, duration_s)
     mg, true = robot.weight_n, rec["corners"]
-    floor = 100 * wrench_floor_n(true, robot.contact_points) / mg
+    floor = 100 * wrench_floor_n(true, robot.foot_points) / mg
     diff = np.diff(rec["qvel"], axis=0) / 1e-3
     res = {"floor": floor,
            "diff_vs_qacc": float(np.abs(diff - rec["qacc"][:-1]).max()

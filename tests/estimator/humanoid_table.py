@@ -47,14 +47,14 @@ def describe(b: Biped, friction: float = 1.0) -> RobotDescription:
 
 def run(robot: RobotDescription, rec: dict, cfg: EstimatorConfig, contact=None,
         estimator: ContactForceEstimator | None = None) -> dict:  # fmt: skip
-    """Stacked outputs: ``corners`` (T,2,4) smoothed and ``raw`` (T,2,4) unsmoothed [N],
-    ``contact`` (T,2), ``found`` (T,);
+    """Stacked outputs: ``corners`` (T, n_right + n_left) smoothed and ``raw`` unsmoothed
+    [N], ``contact`` (T,2), ``found`` (T,);
     ``estimator`` (built from ``robot`` and ``cfg``) if given, else a new one."""
     est = estimator if estimator is not None else ContactForceEstimator(robot, cfg)
     contact = rec["planned"] if contact is None else contact
-    n = len(rec["t_s"])
-    out = {"corners": np.zeros((n, 2, robot.n_corners)), "contact": np.zeros((n, 2), bool),
-           "found": np.zeros(n, bool), "raw": np.zeros((n, 2, robot.n_corners))}  # fmt: skip
+    n, k = len(rec["t_s"]), sum(robot.corner_counts)
+    out = {"corners": np.zeros((n, k)), "contact": np.zeros((n, 2), bool),
+           "found": np.zeros(n, bool), "raw": np.zeros((n, k))}  # fmt: skip
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for i in range(n):
@@ -63,22 +63,25 @@ def run(robot: RobotDescription, rec: dict, cfg: EstimatorConfig, contact=None,
                 joint_pos=rec["joint_pos"][i], joint_vel=rec["joint_vel"][i],
                 joint_effort=rec["joint_effort"][i], contact=contact[i], dt_s=1e-3,
             ))  # fmt: skip
-            out["corners"][i] = e.corner_forces_smoothed.reshape(2, -1)
-            out["raw"][i] = e.corner_forces.reshape(2, -1)
+            out["corners"][i] = e.corner_forces_smoothed
+            out["raw"][i] = e.corner_forces
             out["contact"][i] = e.contact
             out["found"][i] = e.found
     return out
 
 
-def wrench_floor_n(corners_true: np.ndarray, points: np.ndarray) -> float:
-    """RMS [N] over samples and corners of the part of ``corners_true`` (T,2,n) that
-    no foot wrench determines (``points`` (2,n,2) foot frames)."""
-    parts = []
+def wrench_floor_n(corners_true: np.ndarray, points) -> float:
+    """RMS [N] over samples and corners of the part of ``corners_true`` (T, n_r + n_l)
+    that no foot wrench determines (``points``: the (n_i, 2) arrays of [right, left],
+    foot frames)."""
+    parts, k0 = [], 0
     for i in (0, 1):
-        a = np.vstack([np.ones(points.shape[1]), points[i].T])  # (3, n): F_z, M_x, M_y rows
+        n = len(points[i])
+        a = np.vstack([np.ones(n), points[i].T])  # (3, n): F_z, M_x, M_y rows
         proj = a.T @ np.linalg.solve(a @ a.T, a)
-        parts.append(corners_true[:, i] @ (np.eye(points.shape[1]) - proj).T)
-    return float(np.sqrt(np.mean(np.stack(parts, axis=1) ** 2)))
+        parts.append(corners_true[:, k0 : k0 + n] @ (np.eye(n) - proj).T)
+        k0 += n
+    return float(np.sqrt(np.mean(np.concatenate(parts, axis=1) ** 2)))
 
 
 def evaluate(name: str, duration_s: float = DURATION_S, variants=None) -> dict:
@@ -89,7 +92,7 @@ def evaluate(name: str, duration_s: float = DURATION_S, variants=None) -> dict:
     mg = robot.weight_n
     true = rec["corners"]
     res = {"mass_kg": robot.mass, "samples": len(rec["t_s"]),
-           "floor_pct_mg": 100 * wrench_floor_n(true, robot.contact_points) / mg,
+           "floor_pct_mg": 100 * wrench_floor_n(true, robot.foot_points) / mg,
            "plan_agreement": float(np.mean(np.all(rec["planned"] == rec["true_contact"], 1))),
            "single_support_ms": int((~rec["true_contact"][:, 0]).sum())}  # fmt: skip
     for v in variants or VARIANTS:
@@ -113,7 +116,7 @@ def evaluate(name: str, duration_s: float = DURATION_S, variants=None) -> dict:
 
 
 def markdown(results: dict, command: str) -> str:
-    lines = ["# The estimator on four synthetic bipeds unlike SURALP", "",
+    lines = [f"# The estimator on {len(results)} synthetic bipeds unlike SURALP", "",
              f"Command: `{command}`", "",
              "Scenario at 1 kHz: standing, a lateral sway (and a waist twist), a weight shift "
              "onto the left foot, the right foot lifted for ~0.95 s and put back. Corner RMSE: "

@@ -145,8 +145,8 @@ def test_six_contact_points_per_foot(noisy_push_walk):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(BIPEDS))
-def test_synthetic_bipeds_match_the_reference(name):
+@pytest.mark.parametrize("name", sorted(set(BIPEDS) - {"uneven-feet"}))  # (Python only:
+def test_synthetic_bipeds_match_the_reference(name):  # pipeline.python_only_reason)
     """5-joint legs, a waist with the IMU above it, feet as body + offset."""
     b = BIPEDS[name]()
     robot = describe(b)

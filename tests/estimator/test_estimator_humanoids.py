@@ -108,7 +108,7 @@ def test_scenario_samples_agree_with_the_simulators_dynamics(name):
         mujoco.mj_inverse(m, d)
         fz[k] = d.qfrc_inverse[m.jnt_dofadr[free] + 2]
     weight = b.model.body_subtreemass[1] * 9.81
-    np.testing.assert_allclose(fz, rec["corners"].sum(axis=(1, 2)), rtol=0, atol=1e-6 * weight)
+    np.testing.assert_allclose(fz, rec["corners"].sum(axis=1), rtol=0, atol=1e-6 * weight)
 
 
 @pytest.fixture(scope="module", params=list(BIPEDS))
@@ -159,7 +159,7 @@ def test_cli_runs_a_synthetic_biped_from_a_spec(tmp_path):
     assert main(["run", str(log), "--robot", str(spec), "--out", str(out),
                  "--preset", "effort-aware"]) == 0  # fmt: skip
     ref = run(robot, rec, EstimatorConfig.preset("effort-aware"))
-    got = load_estimates(out)["corner_forces_smoothed"].reshape(-1, 2, 4)
+    got = load_estimates(out)["corner_forces_smoothed"]
     np.testing.assert_allclose(got, ref["corners"], atol=1e-6)
     assert main(["describe", "--robot", str(spec)]) == 0
 

@@ -1,0 +1,34 @@
+"""Contact estimation through strong pushes (issue 13 item 5).
+
+Truth: the simulator's contact states (a foot carrying > 1 N) on two scripted walks
+with three 400 N pushes each (`estimator.evaluate_pushes`), up to the fall. After a
+push the feet leave the ground under load at unplanned times, and a swinging leg
+braking its foot reads a load before touchdown: the windowed lift-off test and the
+touchdown height gate (`ContactThresholds` defaults) keep agreement above the 99%
+target on both walks, where the first rule of issue 13 (a run of 15 samples below
+"off", no height gate) stays below it.
+"""
+
+import dataclasses
+
+import pytest
+
+from estimator import scaling
+from estimator.evaluate import suralp_robot
+from estimator.evaluate_pushes import evaluate_walk
+from suralp_env import SuralpWalkEnv
+
+SEEDS = (3, 9)  # (walks whose pushes make feet leave the ground under load)
+
+
+@pytest.mark.slow
+def test_pushed_walks_keep_contact_agreement_above_99_percent():
+    robot = suralp_robot(SuralpWalkEnv())
+    th = scaling.contact_thresholds(robot.weight_n, robot.foot_length_m)
+    first = dataclasses.replace(th, off_leg_rule="run", on_max_height_m=None)
+    for seed in SEEDS:
+        now = evaluate_walk(seed, 400.0)
+        before = evaluate_walk(seed, 400.0, contact_thresholds=first)
+        assert now["samples_to_fall"] > 3000  # the walk lasts past its first push
+        assert now["agreement_to_fall"] >= 0.99 > before["agreement_to_fall"], (seed, now,
+                                                                                 before)  # fmt: skip
