@@ -116,25 +116,25 @@ def figures(request):
     return request.param, evaluate(request.param)
 
 
-# effort-aware / wrench floor: the target is 1.2x. Measured 0.81-0.97x, and
-# 1.47x on different-feet, whose floor is the smallest (0.17% of m g): the 40 Hz
-# low-pass on the differentiated gyro lags the base's angular acceleration (with the
-# simulator's accelerations 1.14x; humanoid_isolation.py), so that bound is the measured
+# effort-aware / wrench floor: the target is 1.2x. Measured 0.83-0.99x, and
+# 1.38x on different-feet, whose floor is the smallest (0.17% of m g): the differentiated
+# accelerations (1.21x with the simulator's own) and the contact transitions (1.10x with
+# the true contacts) limit it (humanoid_isolation.py), so that bound is the measured
 # value, not the target.
-OVER_FLOOR = {"light-5dof": 1.2, "waist-imu-torso": 1.2, "different-feet": 1.6,
-              "shared-waist": 1.2}  # fmt: skip
+OVER_FLOOR = {"light-5dof": 1.2, "waist-imu-torso": 1.2, "different-feet": 1.5,
+              "shared-waist": 1.2, "uneven-feet": 1.2}  # fmt: skip
 
 
 @pytest.mark.slow
 def test_estimates_on_each_synthetic_biped(figures):
     name, r = figures
-    # measured (docs/results/humanoids.md): effort-aware 0.26-0.35% of m g, paper 4.1-4.6%
+    # measured (docs/results/humanoids.md): effort-aware 0.24-0.45% of m g, paper 3.3-4.6%
     ea = r["effort-aware"]["corner_rmse_pct_mg"]
     assert ea < 0.1 * r["paper"]["corner_rmse_pct_mg"]
     assert r["effort_aware_over_floor"] <= OVER_FLOOR[name]
     for v in ("paper", "full-dynamics", "effort-aware"):
         assert r[v]["not_found"] == 0
-    # measured 99.48-99.55% (the plan: 99.23-99.35%): the 99% target
+    # measured 99.63-99.72% (the plan: 99.23-99.35%): the 99% target
     assert r["effort-aware"]["contact_agreement"] >= 0.99
 
 

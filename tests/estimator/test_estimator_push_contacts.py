@@ -30,5 +30,5 @@ def test_pushed_walks_keep_contact_agreement_above_99_percent():
         now = evaluate_walk(seed, 400.0)
         before = evaluate_walk(seed, 400.0, contact_thresholds=first)
         assert now["samples_to_fall"] > 3000  # the walk lasts past its first push
-        assert now["agreement_to_fall"] >= 0.99 > before["agreement_to_fall"], (seed, now,
-                                                                                 before)  # fmt: skip
+        got = (now["agreement_to_fall"], before["agreement_to_fall"])
+        assert got[0] >= 0.99 > got[1], (seed, got)
