@@ -21,12 +21,14 @@ from humanoid_table import describe, evaluate, run
 
 from estimator import (
     ConfigError,
+    ContactForceEstimator,
     EstimatorConfig,
     EstimatorWarning,
     RobotDescription,
     Sample,
     load_estimates,
     save_samples,
+    scaling,
 )
 from estimator.dynamics import InverseDynamicsWrench
 from estimator.effort import leg_chains_of
@@ -191,3 +193,18 @@ def test_cli_without_a_spec_names_what_is_missing(tmp_path, capsys):
                               contact=[True, True], dt_s=1e-3)])  # fmt: skip
     assert main(["run", str(log), "--model", "x.xml", "--out", str(tmp_path / "e.npz")]) == 2
     assert "--imu-site" in capsys.readouterr().err
+
+
+def test_differentiation_cutoffs_scale_with_the_legs():
+    """Hip-to-sole length from the kinematics against the builder's own numbers (light-5dof:
+    thigh 0.18 + shank 0.18 + ankle 0.04 m, straight at qpos0), and the cut-off rule:
+    40 Hz at SURALP's 0.674 m, sqrt(0.674 / L) times that elsewhere; a given value wins."""
+    robot = describe(BIPEDS["light-5dof"]())
+    assert scaling.leg_length_m(robot.kinematics) == pytest.approx(0.40, abs=1e-9)
+    f = scaling.differentiation_cutoff_hz(robot, None)
+    assert f == pytest.approx(40.0 * np.sqrt(0.674 / 0.40))
+    est = ContactForceEstimator(robot, EstimatorConfig.preset("full-dynamics"))
+    assert est.dynamics._qdd.cutoff_hz == est.dynamics._alpha.cutoff_hz == pytest.approx(f)
+    assert scaling.differentiation_cutoff_hz(robot, 25.0) == 25.0
+    with pytest.raises(ConfigError, match="joint_acc_cutoff_hz"):
+        EstimatorConfig.preset("full-dynamics", joint_acc_cutoff_hz=-1.0)
