@@ -1,7 +1,7 @@
 """Contact estimation through strong pushes (issue 13 item 5).
 
 Truth: the simulator's contact states (a foot carrying > 1 N) on two scripted walks
-with three 400 N pushes each (`estimator.evaluate_pushes`), up to the fall. After a
+with three 400 N pushes each (`estimator.tools.push_accuracy`), up to the fall. After a
 push the feet leave the ground under load at unplanned times, and a swinging leg
 braking its foot reads a load before touchdown: the windowed lift-off test and the
 touchdown height gate (`ContactThresholds` defaults) keep agreement above the 99%
@@ -14,9 +14,9 @@ import dataclasses
 import pytest
 
 from estimator import scaling
-from estimator.evaluate import suralp_robot
-from estimator.evaluate_pushes import evaluate_walk
+from estimator.tools.push_accuracy import evaluate_walk
 from suralp_env import SuralpWalkEnv
+from wrappers.suralp import suralp_robot
 
 SEEDS = (3, 9)  # (walks whose pushes make feet leave the ground under load)
 
