@@ -25,6 +25,7 @@ from .dynamics import InverseDynamicsWrench
 from .effort import EffortRows
 from .errors import ConfigError, EstimatorWarning, MissingInputError, ShapeError
 from .feet import FeetGeometry, check_flags
+from .feet import com_share_left as _com_share_left  # noqa: F401  (its old home)
 from .kalman import CornerKalman
 from .orientation import MahonyFilter
 from .qp import CornerForceQP, FootWrenchQP
