@@ -23,17 +23,20 @@ from .constraints import foot_constraints
 from .contact import ContactEstimator
 from .dynamics import InverseDynamicsWrench
 from .effort import EffortRows
-from .errors import ConfigError, EstimatorWarning, ShapeError
-from .geometry import hull_halfplanes, project_into_hull
+from .errors import ConfigError, EstimatorWarning, MissingInputError, ShapeError
+from .feet import FeetGeometry, check_flags
+from .feet import com_share_left as _com_share_left  # noqa: F401  (its old home)
 from .kalman import CornerKalman
 from .orientation import MahonyFilter
-from .qp import SIDE, CornerForceQP, FootWrenchQP
+from .qp import CornerForceQP, FootWrenchQP
 from .robot import MujocoKinematics, RobotDescription
 from .sample import Estimate, InputLimits, Sample
 from .solvers import make_solver
+from .stages import corner_forces, foot_cops, foot_wrenches
 from .views import RebindsViews
 
-_NAMES = ("right", "left")
+_NO_EFFORT = ("dynamics='effort-aware' needs joint_effort in every sample (got None); give "
+              "the joint efforts [N*m], or use the 'paper' / 'full-dynamics' preset")  # fmt: skip
 
 
 class ContactForceEstimator(RebindsViews):
@@ -46,9 +49,11 @@ class ContactForceEstimator(RebindsViews):
             (the default).
 
     Use :meth:`update` once per sample (in time order) and :meth:`reset` between runs.
-    Bad shapes raise :class:`~estimator.errors.ShapeError`. A sample holding NaN or inf
-    in any field, or a value beyond the config's `InputLimits`, or missing a field the
-    config needs (``joint_effort``, a known ``orientation``), returns the previous
+    Bad shapes raise :class:`~estimator.errors.ShapeError`; an ``effort-aware``
+    estimator given a sample without ``joint_effort`` raises
+    :class:`~estimator.errors.MissingInputError`. A sample holding NaN or inf in any
+    field, or a value beyond the config's `InputLimits`, or without the ``orientation``
+    that ``orientation_source='known'`` needs, returns the previous
     estimate with ``found=False`` and a reason naming the field, and leaves every filter
     state as if the sample had never come. A failed QP or a non-finite result (warned,
     never raised) also returns the previous estimate with ``found=False``; the Kalman
@@ -64,11 +69,14 @@ class ContactForceEstimator(RebindsViews):
     def __init__(self, robot: RobotDescription, config: EstimatorConfig | None = None) -> None:
         self.robot = robot
         self.config = cfg = config if config is not None else EstimatorConfig.preset("paper")
-        pts = robot.contact_points
-        self.n_corners = n = robot.n_corners
+        pts = robot.foot_points
+        self.feet = feet = FeetGeometry(pts)
+        self.corner_counts = feet.counts
+        # per-foot count (the compiled core's layout); None when the feet differ
+        self.n_corners = feet.counts[0] if feet.counts[0] == feet.counts[1] else None
         box = None
         if cfg.symmetric_cop_box:
-            ext = pts.max(axis=(0, 1)) - pts.min(axis=(0, 1))
+            ext = feet.extent()
             box = tuple(cfg.cop_box_size_m) if cfg.cop_box_size_m else (ext[0], ext[1])
         rows = foot_constraints(pts[0], robot.friction, cfg.qp1_constraints, box)
         if not np.array_equal(pts[0], pts[1]):  # feet that differ: one row set per foot
@@ -78,26 +86,21 @@ class ContactForceEstimator(RebindsViews):
             swing_as_equalities=cfg.swing_as_equalities,
         )  # fmt: skip
         self.qp2 = CornerForceQP(pts, cfg.qp2_mode, cfg.qp2_weight)
-        self._hulls = []
-        for i in (0, 1):
-            normals, offsets = hull_halfplanes(pts[i])
-            self._hulls.append((normals, offsets, _hull_vertices(normals, offsets)))
-        self._hull_rows = [
-            [(float(a), float(b), float(o)) for (a, b), o in zip(h[0], h[1], strict=True)]
-            for h in self._hulls
-        ]
+        self._hulls = feet.hulls  # (read by the compiled core)
         self.solver = make_solver(cfg.solver)
         self.orientation = MahonyFilter(
             cfg.mahony_kp, cfg.mahony_ki, float(np.linalg.norm(robot.gravity)),
             cfg.mahony_accel_gate,
         )  # fmt: skip
-        self.kalman = CornerKalman(2 * n, cfg.kalman_q, cfg.kalman_r, cfg.kalman_p0)
+        self.kalman = CornerKalman(feet.total, cfg.kalman_q, cfg.kalman_r, cfg.kalman_p0)
         self.dynamics: InverseDynamicsWrench | None = None
         self.effort_rows: EffortRows | None = None
         needs_id = cfg.dynamics != "com" or cfg.contact_source == "estimated"
         if needs_id and isinstance(robot.kinematics, MujocoKinematics):
             self.dynamics = InverseDynamicsWrench(
-                robot.kinematics, cfg.joint_acc_cutoff_hz, cfg.angular_acc_cutoff_hz
+                robot.kinematics,
+                scaling.differentiation_cutoff_hz(robot, cfg.joint_acc_cutoff_hz),
+                scaling.differentiation_cutoff_hz(robot, cfg.angular_acc_cutoff_hz),
             )
             self.effort_rows = EffortRows(
                 self.dynamics, *scaling.effort_row_sigmas(robot, cfg),
@@ -106,7 +109,7 @@ class ContactForceEstimator(RebindsViews):
         elif cfg.dynamics != "com":
             raise ConfigError(f"dynamics={cfg.dynamics!r} needs MujocoKinematics")
         self.contact_estimator = ContactEstimator(
-            pts,
+            robot.contact_points,
             cfg.contact_thresholds
             or scaling.contact_thresholds(robot.weight_n, robot.foot_length_m),
             weight_n=robot.weight_n,
@@ -118,12 +121,26 @@ class ContactForceEstimator(RebindsViews):
         self._quat = np.empty(4)
         self._target = np.zeros(6)
         self._bind_views()
-        from .compiled import make_core  # imports numba: only when an estimator is built
-
-        self.core = make_core(self)  # the compiled core, or None (core_unsupported: why)
+        self.core = self._make_core()  # the compiled core, or None (core_unsupported: why)
         self.reset()
 
     _VIEWS = ("_force3",)
+
+    def _make_core(self):
+        """The compiled core where it runs this estimator; None on the Python path.
+
+        Features of the Python reference the core does not mirror are refused here,
+        before the core sees the estimator (`python_only_reason`)."""
+        why = python_only_reason(self)
+        if why is None:
+            from .compiled import make_core  # imports numba: only when one is built
+
+            return make_core(self)
+        if self.config.core == "compiled":
+            raise ConfigError(f"core='compiled' cannot run this configuration: {why}")
+        self._last_batch = None
+        self.core_unsupported = "core='python'" if self.config.core == "python" else why
+        return None
 
     def _bind_views(self) -> None:
         self._force3 = self._target[:3]  # a view, written in place
@@ -139,7 +156,7 @@ class ContactForceEstimator(RebindsViews):
             self.dynamics.reset()
         if self.core is not None:
             self.core.reset()
-        self.last = Estimate.zeros(self.n_corners)
+        self.last = Estimate.zeros(self.corner_counts)
 
     # --------------------------------------------------------------- compiled
     @property
@@ -174,7 +191,10 @@ class ContactForceEstimator(RebindsViews):
         Raises:
             ConfigError: the configuration runs on the Python path (``core``).
             ShapeError: an array of the wrong shape.
+            MissingInputError: ``effort-aware`` and ``joint_effort`` None.
         """
+        if self.config.dynamics == "effort-aware" and joint_effort is None:
+            raise MissingInputError(_NO_EFFORT)
         if self.core is None:
             raise ConfigError("update_arrays needs the compiled core (config core='python' "
                               f"or unsupported: {self.core_unsupported})")  # fmt: skip
@@ -189,6 +209,10 @@ class ContactForceEstimator(RebindsViews):
     def update(self, sample: Sample) -> Estimate:
         """Estimate for one sample.
 
+        Stages: validate -> orientation -> kinematics -> ground wrench (`_target`) ->
+        contact flags (`_contact_flags`, `_check_flags`) -> QP 1 (`_foot_wrenches`) ->
+        CoPs (`_cops`) -> QP 2 or the pseudo-inverse (`_corner_forces`) -> smoothing.
+
         Args:
             sample: a :class:`Sample` with ``joint_pos`` of shape (n_joints,).
 
@@ -197,11 +221,15 @@ class ContactForceEstimator(RebindsViews):
 
         Raises:
             ShapeError: the sample's joint arrays do not match the robot's joint count.
+            MissingInputError: ``dynamics='effort-aware'`` and no ``joint_effort`` in the
+                sample (a caller's mistake, not a sensor glitch: a glitch is NaN).
         """
         t0 = time.perf_counter()
         nj = self.n_joints
         if sample.joint_pos.shape != (nj,):
             raise ShapeError("joint_pos", (nj,), sample.joint_pos.shape)
+        if self.config.dynamics == "effort-aware" and sample.joint_effort is None:
+            raise MissingInputError(_NO_EFFORT)
         bad = sample.problem(self._limits)
         if bad is not None:
             return self._hold(bad, t0)
@@ -210,120 +238,39 @@ class ContactForceEstimator(RebindsViews):
             if est.found:
                 self.last = est
             return est
-        cfg = self.config
-        efforts = sample.joint_effort
-        if cfg.dynamics == "effort-aware" and efforts is None:
-            return self._hold("dynamics='effort-aware' needs joint_effort in the sample", t0)
         quat = self._orientation(sample)  # the first call that moves a filter state
         if quat is None:
             return self._hold("no orientation in sample (orientation_source='known')", t0)
         kin = self.robot.kinematics.forward(quat, sample.joint_pos)
-        target = self._target
-        if self.dynamics is not None:
-            mujoco.mju_quat2Mat(self._rot9, quat)
-            id_target = self.dynamics.target(
-                quat, self._rot9.reshape(3, 3), sample.gyro, sample.accelerometer,
-                sample.joint_pos, sample.joint_vel, sample.dt_s, self.robot.gravity,
-            )  # fmt: skip
-        if cfg.dynamics == "com":  # m (c_ddot - g) = m R a_imu, H_dot = 0
-            mujoco.mju_rotVecQuat(self._force3, sample.accelerometer, quat)
-            self._force3 *= self.robot.mass
-            target[3:] = 0.0
-        else:
-            target[:] = id_target
+        target = self._target_wrench(sample, quat)
         rows = None
-        if self.effort_rows is not None and efforts is not None:
-            rows = self.effort_rows.build(efforts)
-        c = sample.contact
+        if self.effort_rows is not None and sample.joint_effort is not None:
+            rows = self.effort_rows.build(sample.joint_effort)
         heights = self.contact_estimator.lowest_point_heights(kin.feet_pos_rel_com, kin.feet_rot)
-        if cfg.contact_source == "estimated":
-            leg_fz = self.effort_rows.leg_wrenches()[:, 2] if rows is not None else None
-            ground = math.sqrt(float(target[:3] @ target[:3]))
-            loaded = self.last.force_in_foot[:, 2] if cfg.dynamics == "effort-aware" else None
-            c = self.contact_estimator.update(
-                leg_fz, heights, c, ground_force_n=ground, loaded_fz=loaded
-            )
-        contact, notes = self._check_flags(c, heights)
-        n = self.n_corners
+        flags = self._contact_flags(sample.contact, rows, target, heights)
+        contact, notes = check_flags(flags, heights, self.max_flag_height_m)
         wrench_f = np.zeros((2, 6))  # foot-frame [F, M] per foot
         cop = np.zeros(4)
-        corners = np.zeros(2 * n)
+        corners = np.zeros(self.feet.total)
         active: list[str] = []
         violated: list[str] = []
         solve_us = 0.0
-        reason = "; ".join(notes) if notes else "ok"
-        if not (contact[0] or contact[1]):
-            reason = "flight"
-        else:
-            if cfg.dynamics == "effort-aware":
-                prob, feet = self.qp1.build_from_rows(contact, *rows)
-            else:
-                share = (
-                    _com_share_left(kin.feet_pos_rel_com)
-                    if cfg.ds_com_share_weight > 0 and contact == (True, True)
-                    else None
-                )
-                prob, feet = self.qp1.build(
-                    contact, kin.feet_pos_rel_com, kin.feet_rot, target, share,
-                    cfg.ds_com_share_weight,
-                )  # fmt: skip
-            if cfg.method == "pinv":
-                x = self.qp1.unconstrained(prob)
-            else:
-                res = self.solver.solve(prob)
-                solve_us += res.solve_time_us
-                if not res.found:
-                    return self._fail(f"QP 1 failed: {res.status}", t0)
-                x = res.x
-                _add_active(active, res, prob)
-            loaded: list[int] = []
-            xs = x.tolist()
-            for k, i in enumerate(feet):
-                if not contact[i]:
-                    continue
-                w = xs[6 * k : 6 * k + 6]
-                wrench_f[i] = w
-                fz = w[2]
-                if cfg.method == "pinv":
-                    violated += self._violations(i, wrench_f[i])
-                if abs(fz) <= cfg.min_force_n:
-                    notes.append(f"{_NAMES[i]} foot flagged in contact but unloaded")
-                    reason = "; ".join(notes)
-                    continue
-                if cfg.paper_cop_sign:
-                    cop[2 * i], cop[2 * i + 1] = w[4] / fz, -w[3] / fz
-                else:
-                    cop[2 * i], cop[2 * i + 1] = -w[4] / fz, w[3] / fz
-                loaded.append(i)
-            if not loaded:  # every flagged foot unloaded: nothing pushes on the robot
-                reason = "flight"
-                wrench_f[:] = 0.0
-                contact = (False, False)
-            elif cfg.method == "pinv":
-                for i in loaded:
-                    f = self.qp2.pseudo_inverse(i, float(wrench_f[i, 2]), cop[2 * i : 2 * i + 2])
-                    corners[n * i : n * i + n] = f
-                    violated += [
-                        f"{SIDE[i]}.corner{j + 1}>=0"
-                        for j in np.flatnonzero(f < -cfg.violation_tol)
-                    ]
-            elif loaded:
-                feet2 = tuple(loaded)
-                cop2 = self._project(cop, loaded) if cfg.project_cop_into_hull else cop
-                prob2 = self.qp2.build(feet2, wrench_f[:, 2], cop2)
-                f = self.qp2.equality_solution(feet2) if cfg.qp2_fast_path else None
-                if f is None or min(f.tolist()) < 0.0:  # bounds matter: solve the QP
-                    res2 = self.solver.solve(prob2)
-                    solve_us += res2.solve_time_us
-                    if not res2.found:
-                        return self._fail(f"QP 2 failed: {res2.status}", t0)
-                    f = res2.x
-                    _add_active(active, res2, prob2)
-                if len(loaded) == 2:
-                    corners[:] = f
-                else:
-                    i = loaded[0]
-                    corners[n * i : n * i + n] = f
+        loaded: list[int] = []
+        if contact[0] or contact[1]:
+            x, feet, solve_us, failed = foot_wrenches(self, contact, kin, target, rows, active)
+            if failed:
+                return self._fail(failed, t0)
+            loaded = foot_cops(self, contact, x, feet, wrench_f, cop, notes, violated)
+            if loaded:
+                us, failed = corner_forces(self, loaded, wrench_f, cop, corners, active,
+                                                 violated)  # fmt: skip
+                if failed:
+                    return self._fail(failed, t0)
+                solve_us += us
+        if not loaded:  # no foot flagged, or every flagged foot unloaded: nothing pushes
+            wrench_f[:] = 0.0
+            contact = (False, False)
+        reason = "flight" if not loaded else ("; ".join(notes) if notes else "ok")
         if not math.isfinite(sum(corners.tolist()) + sum(target.tolist()) + sum(cop.tolist())):
             return self._fail("non-finite result (corner forces, CoP or ground wrench)", t0)
         smoothed = self.kalman.update(corners)
@@ -341,24 +288,40 @@ class ContactForceEstimator(RebindsViews):
         self.last = est
         return est
 
-    # ----------------------------------------------------------------- helpers
-    def _check_flags(
-        self, flags: np.ndarray, heights: np.ndarray
-    ) -> tuple[tuple[bool, bool], list[str]]:
-        """Contact flags (2,) against the kinematics: a flagged foot whose lowest point
-        is more than ``max_flag_height_m`` above the other foot's (``heights`` (2,) m)
-        is unloaded. Returns the flags used and a note per foot unflagged."""
-        out = [bool(flags[0]), bool(flags[1])]
-        notes: list[str] = []
-        hmax = self.max_flag_height_m
-        for i in (0, 1):
-            if out[i] and heights[i] > hmax:
-                out[i] = False
-                notes.append(
-                    f"{_NAMES[i]} foot flagged in contact but {heights[i]:.3f} m above the "
-                    f"{_NAMES[1 - i]} foot (> {hmax} m): unloaded"
-                )
-        return (out[0], out[1]), notes
+    # ----------------------------------------------------------------- stages
+    def _target_wrench(self, sample: Sample, quat: np.ndarray) -> np.ndarray:
+        """The ground wrench d (6,) [N, N*m] world axes: ``m R a_imu`` with ``H_dot = 0``
+        (``dynamics='com'``) or inverse dynamics. Feeds the differentiation filters
+        whenever the estimator has inverse dynamics (the contact estimator needs them)."""
+        target = self._target
+        if self.dynamics is not None:
+            mujoco.mju_quat2Mat(self._rot9, quat)
+            id_target = self.dynamics.target(
+                quat, self._rot9.reshape(3, 3), sample.gyro, sample.accelerometer,
+                sample.joint_pos, sample.joint_vel, sample.dt_s, self.robot.gravity,
+            )  # fmt: skip
+        if self.config.dynamics == "com":  # m (c_ddot - g) = m R a_imu, H_dot = 0
+            mujoco.mju_rotVecQuat(self._force3, sample.accelerometer, quat)
+            self._force3 *= self.robot.mass
+            target[3:] = 0.0
+        else:
+            target[:] = id_target
+        return target
+
+    def _contact_flags(
+        self, flags: np.ndarray, rows, target: np.ndarray, heights: np.ndarray
+    ) -> np.ndarray:
+        """Contact flags (2,) bool: the sample's (``contact_source='plan'``) or the
+        contact estimator's, fed the legs' implied forces, the feet heights (2,) [m], the
+        ground force |d[:3]| [N] and (``effort-aware``) the last estimate's foot loads."""
+        if self.config.contact_source != "estimated":
+            return flags
+        leg_fz = self.effort_rows.leg_wrenches()[:, 2] if rows is not None else None
+        ground = math.sqrt(float(target[:3] @ target[:3]))
+        loaded = self.last.force_in_foot[:, 2] if self.config.dynamics == "effort-aware" else None
+        return self.contact_estimator.update(
+            leg_fz, heights, flags, ground_force_n=ground, loaded_fz=loaded
+        )
 
     def _orientation(self, sample: Sample) -> np.ndarray | None:
         src = self.config.orientation_source
@@ -374,32 +337,6 @@ class ContactForceEstimator(RebindsViews):
             return q
         return self.orientation.update(sample.gyro, sample.accelerometer, sample.dt_s)
 
-    def _violations(self, i: int, w: np.ndarray) -> list[str]:
-        """QP 1 rows the foot-frame wrench ``w`` (6,) violates (pinv baseline only)."""
-        tol = self.config.violation_tol
-        rows = self.qp1.foot_rows[i]
-        g = rows.matrix @ w
-        out = [f"{SIDE[i]}.{rows.names[j]}" for j in np.flatnonzero(g > tol)]
-        normals, offsets, _ = self._hulls[i]
-        fz = float(w[2])
-        if fz > tol:
-            p = np.array([-w[4] / fz, w[3] / fz])
-            if np.any(normals @ p > offsets + tol):
-                out.append(f"{SIDE[i]}.cop_in_hull")
-        return out
-
-    def _project(self, cop: np.ndarray, feet: list[int]) -> np.ndarray:
-        """``cop`` (4,) with each listed foot's CoP moved into its contact hull."""
-        out = cop
-        for i in feet:
-            x, y = float(cop[2 * i]), float(cop[2 * i + 1])
-            if all(a * x + b * y <= o for a, b, o in self._hull_rows[i]):
-                continue
-            if out is cop:
-                out = cop.copy()
-            out[2 * i : 2 * i + 2] = project_into_hull(cop[2 * i : 2 * i + 2], *self._hulls[i])
-        return out
-
     def _hold(self, reason: str, t0: float) -> Estimate:
         """The previous estimate with ``found=False``; no state was touched."""
         return dataclasses.replace(
@@ -413,27 +350,26 @@ class ContactForceEstimator(RebindsViews):
         return self._hold(reason, t0)
 
 
-def _add_active(active: list[str], res, prob) -> None:
-    """Append the names of the rows active at the solution ``res`` of ``prob``."""
-    idx = res.active.nonzero()[0]
-    if idx.size:
-        active += [prob.names[j] for j in idx.tolist()]
+def python_only_reason(est: ContactForceEstimator) -> str | None:
+    """Why ``est`` runs only on the Python path, or None.
 
+    The compiled core (``compiled.py``) mirrors this module's stages; what the
+    reference does and the core does not yet mirror is listed here, so
+    ``core="auto"`` falls back to Python for it and ``core="compiled"`` refuses it:
 
-def _com_share_left(feet_pos_rel_com: np.ndarray) -> float:
-    """Share of the load on the left foot implied by where the CoM's ground projection
-    lies on the segment from the right foot origin (0) to the left one (1)."""
-    r = feet_pos_rel_com[0, :2]
-    d = feet_pos_rel_com[1, :2] - r
-    den = float(d @ d)
-    return 0.5 if den < 1e-12 else min(max(float(-r @ d) / den, 0.0), 1.0)
-
-
-def _hull_vertices(normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """Vertices (k,2) of the polygon ``normals @ p <= offsets`` (edges in order)."""
-    k = len(offsets)
-    v = np.empty((k, 2))
-    for j in range(k):
-        a = np.array([normals[j - 1], normals[j]])
-        v[j] = np.linalg.solve(a, [offsets[j - 1], offsets[j]])
-    return v
+    - feet with different numbers of contact points (the core's tables hold one
+      count per foot pair);
+    - the contact estimator's windowed lift-off test and its touchdown height gate
+      (`ContactThresholds` ``off_leg_rule="mean"``, ``on_max_height_m``; the core
+      mirrors ``off_leg_rule="run"`` with ``on_max_height_m=None``).
+    """
+    nr, nl = est.corner_counts
+    if nr != nl:
+        return f"feet with different numbers of contact points ({nr} and {nl})"
+    th = est.contact_estimator.th
+    if est.config.contact_source == "estimated" and (
+        th.off_leg_rule != "run" or th.on_max_height_m is not None
+    ):
+        return (f"contact rules off_leg_rule={th.off_leg_rule!r}, on_max_height_m="
+                f"{th.on_max_height_m} (the core mirrors 'run' and None)")  # fmt: skip
+    return None
