@@ -49,7 +49,7 @@ def test_an_estimator_with_six_points_on_one_foot_runs_through_the_wrapper():
             continue
         f = info["estimated_corner_forces"]
         est_fz.append([f[:4].sum(), f[4:].sum()])
-        t = info["truth"]["corner_forces"][-1]
+        t = info["true_corner_forces"]  # the last substep's, as the estimate
         true_fz.append([t[:4].sum(), t[4:].sum()])
         est_cop.append(info["estimated_cop"])
         true_cop.append(cop_from_corner_forces(t, right))
