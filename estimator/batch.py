@@ -10,9 +10,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .sample import Estimate
+from .sample import (
+    Estimate,
+    high_foot_note,
+    implausible_reason,
+    non_finite_reason,
+    unloaded_note,
+)
 
-_F_SIZES = ("corners", "smoothed", 12, 4, 6, 18, 12, 1)
+_F_SIZES = ("corners", "smoothed", 12, 4, 6, 18, 12, 1, 2)
 _I_SIZES = (2, 1, 1, 1, 2, "m1", "m2")
 
 
@@ -59,6 +65,7 @@ class EstimateBatch:
         world = out_f[f[6] : f[7]].reshape(k, 2, 2, 3)
         self.force_in_world, self.moment_in_world = world[:, 0], world[:, 1]
         self.solve_time_us = out_f[f[7] : f[8]] * 1e6
+        self._aux = out_f[f[8] : f[9]].reshape(k, 2)
         self.contact = out_i[i[0] : i[1]].reshape(k, 2).astype(bool)
         self.found = out_i[i[1] : i[2]].astype(bool)
         self.code, self._flag = out_i[i[2] : i[3]], out_i[i[3] : i[4]]
@@ -70,7 +77,8 @@ class EstimateBatch:
 
     def reason(self, i: int) -> str:
         """The ``reason`` text of sample ``i``."""
-        return reason_text(int(self.code[i]), int(self._flag[i]))
+        a = self._aux[i]
+        return reason_text(self._core, int(self.code[i]), int(self._flag[i]), a[0], a[1])
 
     def active_constraints(self, i: int) -> tuple[str, ...]:
         """Names of the rows active at sample ``i``'s QP solutions (QP 1, then QP 2)."""
@@ -95,23 +103,39 @@ class EstimateBatch:
         )  # fmt: skip
 
 
-def reason_text(code: int, flag: int) -> str:
-    """The ``reason`` of a sample from its code and flag (``core_step`` codes)."""
-    from .core_step import FINITE_FIELDS, NON_FINITE, QP1_FAILED, QP2_FAILED
+def reason_text(core, code: int, flag: int, aux0: float, aux1: float) -> str:
+    """The ``reason`` of a sample from its code, flag and aux values (``core_step``):
+    the texts of the Python reference (``pipeline.py``, ``Sample.problem``)."""
+    from . import core_step as C
 
-    if code == NON_FINITE:
-        bad = FINITE_FIELDS[flag] if flag < len(FINITE_FIELDS) else "values (sum overflows)"
-        return f"non-finite {bad} in sample"
-    if code in (QP1_FAILED, QP2_FAILED):
-        return f"QP {1 if code == QP1_FAILED else 2} failed: daqp exitflag {flag}"
+    if code == C.OK:
+        if not flag:
+            return "ok"
+        notes = [
+            high_foot_note(i, (aux0, aux1)[i], core.max_flag_h)
+            for i, bit in enumerate((C.NOTE_R_HIGH, C.NOTE_L_HIGH))
+            if flag & bit
+        ]
+        notes += [
+            unloaded_note(i)
+            for i, bit in enumerate((C.NOTE_R_UNLOADED, C.NOTE_L_UNLOADED))
+            if flag & bit
+        ]
+        return "; ".join(notes)  # fmt: skip
+    if code == C.NON_FINITE:
+        return non_finite_reason(C.FIELDS[flag])
+    if code == C.IMPLAUSIBLE:
+        return implausible_reason(C.FIELDS[flag], float(aux0), core.limits)
+    if code in (C.QP1_FAILED, C.QP2_FAILED):
+        return f"QP {1 if code == C.QP1_FAILED else 2} failed: daqp exitflag {flag}"
     return _REASONS[code]
 
 
 _REASONS = {
-    0: "ok", 1: "no foot in contact", 2: "right foot flagged in contact but unloaded",
-    3: "left foot flagged in contact but unloaded",
+    1: "flight",
     4: "no orientation in sample (orientation_source='known')",
     8: "dynamics='effort-aware' needs joint_effort in the sample",
+    10: "non-finite result (corner forces, CoP or ground wrench)",
 }  # fmt: skip
 
 

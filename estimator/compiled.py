@@ -35,25 +35,12 @@ _PATTERNS1 = ((True, False), (False, True), (True, True))
 _PATTERNS2 = ((0,), (1,), (0, 1))
 
 
-# The compiled stages mirror the pipeline as it was before issue 13 landed. Until they
-# mirror its rules too, the compiled core is refused (the Python path runs): a core that
-# silently followed the old rules would give different answers from the reference.
-PENDING = (
-    "the compiled core does not mirror issue 13's rules yet (InputLimits validation, "
-    "the flag-height check, flight when QP 1 unloads every flagged foot, the "
-    "non-finite-result hold, the push-force prior of the effort rows, the new contact "
-    "rules); the Python path runs"
-)
-
-
 def supported(est) -> str | None:
     """None if `CompiledCore` can run ``est``'s configuration, else why not."""
     from . import native
     from .robot import MujocoKinematics
 
     cfg = est.config
-    if PENDING:
-        return PENDING
     if cfg.method != "qp":
         return f"method={cfg.method!r}"
     if cfg.solver != "daqp":
@@ -153,12 +140,20 @@ class CompiledCore:
             kk = len(offsets)
             hk[i], hn[i, :kk], ho[i, :kk], hv[i, :kk] = kk, normals, offsets, verts
         self._hull = L.Hull(hk, hn, ho, hv)
-        th = est.contact_estimator.th
+        ce = est.contact_estimator
+        th = ce.th
+        flight = -1.0 if ce.flight_force_n is None else float(ce.flight_force_n)
         self._contact_const = (
-            np.ascontiguousarray(est.contact_estimator.points, dtype=np.float64),
+            np.ascontiguousarray(ce.points, dtype=np.float64),
             np.array([th.on_planned_n, th.off_planned_n, th.on_unplanned_n,
-                      th.off_unplanned_n, th.max_height_m, th.touch_height_m]),
+                      th.off_unplanned_n, th.max_height_m, th.touch_height_m, flight,
+                      th.off_qp_n, float(th.off_leg_samples)]),
         )  # fmt: skip
+        self.max_flag_h = float(est.max_flag_height_m)
+        self.limits = lim = est._limits
+        limits = np.array([lim.accelerometer, lim.gyro, lim.joint_pos, lim.joint_vel,
+                           lim.joint_effort, lim.orientation_norm_tol, lim.min_dt_s,
+                           lim.max_dt_s])  # fmt: skip
         dyn_mode = {"com": 0, "inverse-dynamics": 1, "effort-aware": 2}[cfg.dynamics]
         self._cfg = L.Cfg(
             dyn_mode, int(cfg.contact_source == "estimated"),
@@ -168,8 +163,8 @@ class CompiledCore:
             int(cfg.qp2_fast_path), int(cfg.paper_cop_sign), float(est.robot.mass),
             est.orientation.kp, est.orientation.ki, est.orientation.gravity_norm,
             est.orientation.accel_gate, q1.linear_factor, q1.weight, cfg.ds_com_share_weight,
-            cfg.min_force_n, est.kalman.q, est.kalman.r,
-            np.ascontiguousarray(est.robot.gravity, dtype=np.float64),
+            cfg.min_force_n, est.kalman.q, est.kalman.r, self.max_flag_h,
+            np.ascontiguousarray(est.robot.gravity, dtype=np.float64), limits,
         )  # fmt: skip
 
     def _new_state(self) -> dict:
@@ -178,6 +173,7 @@ class CompiledCore:
         return dict(
             dyn=L.DynState(_f(nj), _f(nj), _f(3), _f(nj), _f(3)),
             contact=_i(2),
+            low=_i(2),
             state=L.State(
                 _f(16),
                 _f(2 * n),
@@ -212,7 +208,7 @@ class CompiledCore:
             dd = dy.data
             dt = L.Dyn(
                 dy.model._address, dd._address, dd.qpos, dd.qvel, dd.qacc, dd.qfrc_inverse,
-                dd.xmat, dd.xpos, dd.site_xpos, dd.site_xmat, dd.subtree_com,
+                dd.xmat, dd.xpos, dd.site_xpos, dd.site_xmat, dd.subtree_com, dd.xipos,
                 kin.root_qposadr, kin.root_dofadr, _ints(kin.joint_qposadr),
                 _ints(kin.joint_dofadr), _c(dy._r_root_imu), _c(kin.imu_pos_in_root),
                 dy._qdd.cutoff_hz, dy._alpha.cutoff_hz, _f(3, dy.model.nv),
@@ -220,7 +216,7 @@ class CompiledCore:
             )  # fmt: skip
         else:  # never read (has_dyn = 0); same types as a real one
             dt = L.Dyn(0, 0, _f(1), _f(1), _f(1), _f(1), _f(1, 9), _f(1, 3), _f(1, 3),
-                       _f(1, 9), _f(1, 3), 0, 0, _i(1), _i(1), _f(3, 3), _f(3), 0.0, 0.0,
+                       _f(1, 9), _f(1, 3), _f(1, 3), 0, 0, _i(1), _i(1), _f(3, 3), _f(3), 0.0, 0.0,
                        _f(3, 1), _f(3, 1), _f(6))  # fmt: skip
         er = est.effort_rows
         if er is not None:
@@ -234,14 +230,15 @@ class CompiledCore:
                 _ints([p[0] for p in pr]), _ints([p[1] for p in pr]),
                 np.array([p[2] for p in pr], dtype=np.float64), ld,
                 _ints([len(x) for x in legs]), _f(2, 3), _f(2, 3, 3), _f(3, er.nv),
-                _f(3, er.nv),
+                _f(3, er.nv), er.ext_sigma,
             )  # fmt: skip
         else:
             et = L.Effort(1, _f(1), _i(1), _f(2, 1, 6), _f(1), _i(2), _i(2), _f(2), _i(2, 1),
-                          _i(2), _f(2, 3), _f(2, 3, 3), _f(3, 1), _f(3, 1))  # fmt: skip
+                          _i(2), _f(2, 3), _f(2, 3, 3), _f(3, 1), _f(3, 1), 0.0)  # fmt: skip
         st = self._state
         groups = (
-            self._cfg, kt, dt, st["dyn"], et, L.Contact(*self._contact_const, st["contact"]),
+            self._cfg, kt, dt, st["dyn"], et,
+            L.Contact(*self._contact_const, st["contact"], st["low"]),
             L.QP1(*self._qp1), L.QP2(*self._qp2), self._hull, st["state"],
         )  # fmt: skip
         self._groups = groups  # keeps every array of the table alive
@@ -277,6 +274,7 @@ class CompiledCore:
         for a in st["dyn"]:
             a[:] = 0.0
         st["contact"][:] = 0
+        st["low"][:] = 0
 
     # ------------------------------------------------------------------ running
     def update_arrays(
@@ -311,10 +309,9 @@ class CompiledCore:
                out_i, self.m1, self.m2)  # fmt: skip
         batch = EstimateBatch(self, out_f, out_i, k, (time.perf_counter() - t0) * 1e6)
         if batch.failures:
-            for i in np.flatnonzero(batch.code >= 5).tolist():
-                if batch.code[i] in (5, 6):
-                    warnings.warn(f"estimator: {batch.reason(i)}; holding the previous estimate",
-                                  EstimatorWarning, stacklevel=3)  # fmt: skip
+            for i in np.flatnonzero(np.isin(batch.code, _WARNED)).tolist():
+                warnings.warn(f"estimator: {batch.reason(i)}; holding the previous estimate",
+                              EstimatorWarning, stacklevel=3)  # fmt: skip
         return batch
 
     def update(self, sample) -> Estimate:
@@ -339,8 +336,11 @@ class CompiledCore:
         f, i = self._seg1
         code, flag, p1, p2 = out_i[i[2] : i[5]].tolist()
         found = out_i[i[1]] == 1
-        reason = _FAST_REASONS.get(code) or reason_text(code, flag)
-        if code in (5, 6):
+        if flag == 0 and code in _FAST_REASONS:
+            reason = _FAST_REASONS[code]
+        else:
+            reason = reason_text(self, code, flag, out_f[f[8]], out_f[f[8] + 1])
+        if code in _WARNED:
             warnings.warn(f"estimator: {reason}; holding the previous estimate",
                           EstimatorWarning, stacklevel=3)  # fmt: skip
         wr = out_f[f[2] : f[3]].reshape(2, 2, 3)
@@ -359,7 +359,8 @@ class CompiledCore:
         )  # fmt: skip
 
 
-_FAST_REASONS = {0: "ok", 1: "no foot in contact"}
+_FAST_REASONS = {0: "ok", 1: "flight"}
+_WARNED = (5, 6, 10)  # ``core_step.WARNED``: the failures the reference warns of
 
 
 def _ints(x) -> np.ndarray:

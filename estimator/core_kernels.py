@@ -320,6 +320,43 @@ def effort_rows(e, dy, k, effort, g, b):
             for r in range(kk):
                 for c in range(6):
                     g[i, r0 + r, c] = e.prior_scale[i] * vt[6 - kk + r, c]
+    if e.ext_sigma > 0:
+        _eliminate_external_force(e, dy, k, g, b)
+
+
+@njit(cache=True)
+def _eliminate_external_force(e, dy, k, g, b):
+    """An unknown force at the root body's CoM minimised out of the six free-joint
+    rows in closed form (``EffortRows._eliminate_external_force``)."""
+    body = k.root_body
+    mj_jac(dy.m, dy.d, e.jacp.ctypes.data, e.jacr.ctypes.data,
+           dy.xipos[body].ctypes.data, body)  # fmt: skip
+    v = dy.root_dofadr
+    h = np.empty((6, 3))
+    for r in range(6):
+        for c in range(3):
+            h[r, c] = e.jacp[c, v + r] * e.row_scale[v + r]
+    u, sv, _ = np.linalg.svd(h, full_matrices=False)
+    shrink = np.empty(3)
+    for j in range(3):
+        shrink[j] = 1.0 - 1.0 / math.sqrt(1.0 + (e.ext_sigma * sv[j]) ** 2)
+    tmp = np.empty(3)
+    for f in range(2):
+        for c in range(6):
+            for a in range(3):
+                acc = 0.0
+                for r in range(6):
+                    acc += u[r, a] * g[f, v + r, c]
+                tmp[a] = shrink[a] * acc
+            for r in range(6):
+                g[f, v + r, c] -= u[r, 0] * tmp[0] + u[r, 1] * tmp[1] + u[r, 2] * tmp[2]
+    for a in range(3):
+        acc = 0.0
+        for r in range(6):
+            acc += u[r, a] * b[v + r]
+        tmp[a] = shrink[a] * acc
+    for r in range(6):
+        b[v + r] -= u[r, 0] * tmp[0] + u[r, 1] * tmp[1] + u[r, 2] * tmp[2]
 
 
 @njit(cache=True)
@@ -347,41 +384,68 @@ def leg_wrenches(e, g, b, out):
 
 
 @njit(cache=True)
-def contact_flags(c, sc, leg_fz, has_fz, feet_pos, feet_rot, planned, out):
-    """Contact flags ``out`` (2,) of ``contact.ContactEstimator`` (state in ``c.state``)."""
-    z = np.empty(2)
+def lowest_point_heights(points, feet_pos, feet_rot, out):
+    """(2,) height of each foot's lowest contact point above the other foot's [m]
+    (``ContactEstimator.lowest_point_heights``)."""
+    z0, z1 = np.inf, np.inf
     for i in range(2):
         best = np.inf
-        for j in range(c.points.shape[1]):
-            zz = feet_pos[i, 2] + (c.points[i, j, 0] * feet_rot[i, 2, 0]
-                                   + c.points[i, j, 1] * feet_rot[i, 2, 1])  # fmt: skip
+        for j in range(points.shape[1]):
+            zz = feet_pos[i, 2] + (points[i, j, 0] * feet_rot[i, 2, 0]
+                                   + points[i, j, 1] * feet_rot[i, 2, 1])  # fmt: skip
             best = min(best, zz)
-        z[i] = best
-    h0, h1 = z[0] - z[1], z[1] - z[0]
-    heights = (h0, h1)
-    th, s = c.th, c.state
+        if i == 0:
+            z0 = best
+        else:
+            z1 = best
+    out[0], out[1] = z0 - z1, z1 - z0
+
+
+# ``Contact.th``: the `ContactThresholds` in these slots
+TH_ON_P, TH_OFF_P, TH_ON_U, TH_OFF_U, TH_MAX_H, TH_TOUCH_H = 0, 1, 2, 3, 4, 5
+TH_FLIGHT_N, TH_OFF_QP, TH_OFF_LEG = 6, 7, 8  # flight force (< 0: no flight test)
+
+
+@njit(cache=True)
+def contact_flags(c, sc, leg_fz, has_fz, heights, planned, ground, loaded_fz, has_loaded,
+                  out):  # fmt: skip
+    """Contact flags ``out`` (2,) of ``contact.ContactEstimator.update`` (state in
+    ``c.state`` and ``c.low``); ``loaded_fz`` (2,) read only if ``has_loaded``."""
+    th, s, low = c.th, c.state, c.low
     if sc[SC_CON_FRESH] != 0.0:
         s[0], s[1] = planned[0], planned[1]
         sc[SC_CON_FRESH] = 0.0
     for i in range(2):
-        high = heights[i] > th[4]
+        high = heights[i] > th[TH_MAX_H]
         if not has_fz:
             if high:
                 s[i] = False
-            elif heights[i] < th[5]:
+            elif heights[i] < th[TH_TOUCH_H]:
                 s[i] = True
             else:
-                s[i] = s[i] if heights[1 - i] > th[5] else planned[i]
+                s[i] = s[i] if heights[1 - i] > th[TH_TOUCH_H] else planned[i]
             continue
         if planned[i]:
-            on, off = th[0], th[1]
+            on, off = th[TH_ON_P], th[TH_OFF_P]
         else:
-            on, off = th[2], th[3]
-        if high or leg_fz[i] < off:
+            on, off = th[TH_ON_U], th[TH_OFF_U]
+        low[i] = low[i] + 1 if leg_fz[i] < off else 0
+        if high:
+            s[i] = False
+        elif s[i] and has_loaded:
+            s[i] = loaded_fz[i] >= th[TH_OFF_QP] and low[i] < th[TH_OFF_LEG]
+        elif leg_fz[i] < off:
             s[i] = False
         elif leg_fz[i] > on:
             s[i] = True
-    if not (s[0] or s[1]):  # walking: keep the more loaded (or lower) foot down
-        lower_first = leg_fz[0] >= leg_fz[1] if has_fz else heights[0] <= heights[1]
-        s[0 if lower_first else 1] = True
+    flight = (
+        th[TH_FLIGHT_N] >= 0.0
+        and ground < th[TH_FLIGHT_N]
+        and (not has_fz or max(leg_fz[0], leg_fz[1]) <= th[TH_ON_P])
+    )
+    if flight:
+        s[0], s[1] = False, False
+    elif not (s[0] or s[1]):  # the weight is carried: keep the more loaded (or lower) foot
+        first = leg_fz[0] >= leg_fz[1] if has_fz else heights[0] <= heights[1]
+        s[0 if first else 1] = True
     out[0], out[1] = s[0], s[1]

@@ -22,7 +22,8 @@ from numba.extending import intrinsic
 Cfg = namedtuple("Cfg", [
     "dyn_mode", "contact_est", "orient_src", "has_dyn", "has_effort", "n", "qp2_exact",
     "project", "fast_path", "paper_cop_sign", "mass", "kp", "ki", "g_norm", "gate",
-    "linear_factor", "qp1_weight", "share_weight", "min_force", "kal_q", "kal_r", "gravity",
+    "linear_factor", "qp1_weight", "share_weight", "min_force", "kal_q", "kal_r",
+    "max_flag_h", "gravity", "limits",
 ])  # fmt: skip
 Kin = namedtuple("Kin", [
     "m", "d", "qpos", "xpos", "xmat", "site_xpos", "site_xmat", "subtree_com",
@@ -31,15 +32,15 @@ Kin = namedtuple("Kin", [
 ])  # fmt: skip
 Dyn = namedtuple("Dyn", [
     "m", "d", "qpos", "qvel", "qacc", "qfrc", "xmat", "xpos", "site_xpos", "site_xmat",
-    "subtree_com", "root_qposadr", "root_dofadr", "joint_qposadr", "joint_dofadr",
+    "subtree_com", "xipos", "root_qposadr", "root_dofadr", "joint_qposadr", "joint_dofadr",
     "r_root_imu", "imu_pos_in_root", "qdd_cutoff", "alpha_cutoff", "jacp", "jacr", "acc6",
 ])  # fmt: skip
 DynState = namedtuple("DynState", ["prev_q", "prev_qd", "prev_w", "qdd", "alpha"])
 Effort = namedtuple("Effort", [
     "nv", "row_scale", "joint_dofs", "g", "b", "prior_r0", "prior_k", "prior_scale",
-    "leg_dofs", "leg_n", "feet_pos", "feet_rot", "jacp", "jacr",
+    "leg_dofs", "leg_n", "feet_pos", "feet_rot", "jacp", "jacr", "ext_sigma",
 ])  # fmt: skip
-Contact = namedtuple("Contact", ["points", "th", "state"])
+Contact = namedtuple("Contact", ["points", "th", "state", "low"])
 QP1 = namedtuple("QP1", [
     "nfeet", "feet", "m", "a", "lower", "upper", "sense", "p", "q", "x", "lam", "ws", "c",
     "ce", "buf",
@@ -171,21 +172,23 @@ def unpack(t, f):
     cf = Cfg(_i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c),
              _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _f(t, f, c), _f(t, f, c),
              _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c),
-             _f(t, f, c), _f(t, f, c), _f(t, f, c), _f1(t, f, c))  # fmt: skip
+             _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f1(t, f, c),
+             _f1(t, f, c))  # fmt: skip
     k = Kin(_i(t, f, c), _i(t, f, c), _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
             _f2(t, f, c), _f2(t, f, c), _i(t, f, c), _i1(t, f, c), _i(t, f, c), _i(t, f, c),
             _f1(t, f, c), _i1(t, f, c), _i1(t, f, c), _f2(t, f, c), _f3(t, f, c),
             _i(t, f, c))  # fmt: skip
     dy = Dyn(_i(t, f, c), _i(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
              _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
-             _f2(t, f, c), _i(t, f, c), _i(t, f, c), _i1(t, f, c), _i1(t, f, c),
-             _f2(t, f, c), _f1(t, f, c), _f(t, f, c), _f(t, f, c), _f2(t, f, c),
-             _f2(t, f, c), _f1(t, f, c))  # fmt: skip
+             _f2(t, f, c), _f2(t, f, c), _i(t, f, c), _i(t, f, c), _i1(t, f, c),
+             _i1(t, f, c), _f2(t, f, c), _f1(t, f, c), _f(t, f, c), _f(t, f, c),
+             _f2(t, f, c), _f2(t, f, c), _f1(t, f, c))  # fmt: skip
     dst = DynState(_f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c))
     e = Effort(_i(t, f, c), _f1(t, f, c), _i1(t, f, c), _f3(t, f, c), _f1(t, f, c),
                _i1(t, f, c), _i1(t, f, c), _f1(t, f, c), _i2(t, f, c), _i1(t, f, c),
-               _f2(t, f, c), _f3(t, f, c), _f2(t, f, c), _f2(t, f, c))  # fmt: skip
-    con = Contact(_f3(t, f, c), _f1(t, f, c), _i1(t, f, c))
+               _f2(t, f, c), _f3(t, f, c), _f2(t, f, c), _f2(t, f, c),
+               _f(t, f, c))  # fmt: skip
+    con = Contact(_f3(t, f, c), _f1(t, f, c), _i1(t, f, c), _i1(t, f, c))
     q1 = QP1(_i1(t, f, c), _i2(t, f, c), _i1(t, f, c), _f2(t, f, c), _f2(t, f, c),
              _f2(t, f, c), _j2(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
              _f1(t, f, c), _j1(t, f, c), _f2(t, f, c), _f2(t, f, c), _i1(t, f, c))  # fmt: skip

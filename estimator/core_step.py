@@ -26,16 +26,24 @@ from .core_kernels import (
     effort_rows,
     forward_kinematics,
     leg_wrenches,
+    lowest_point_heights,
     mahony,
 )
 from .core_layout import unpack
 from .core_qp import qp1_centroidal, qp1_effort, qp2
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
-OK, NO_FOOT, R_UNLOADED, L_UNLOADED, NO_ORIENTATION, QP1_FAILED, QP2_FAILED = range(7)
-NON_FINITE, NO_EFFORT = 7, 8
-# fields a non-finite check names (``Sample.first_non_finite`` order); index in ``flag``
-FINITE_FIELDS = ("accelerometer", "gyro", "joint_pos", "joint_vel", "orientation", "dt_s")
+# reason codes; ``flag`` adds detail: the field index (`FIELDS`) of a bad sample,
+# DAQP's exit flag of a failed solve, the notes (`NOTE_*` bits) of an estimate
+OK, FLIGHT, NO_ORIENTATION, QP1_FAILED, QP2_FAILED = 0, 1, 4, 5, 6
+NON_FINITE, NO_EFFORT, IMPLAUSIBLE, BAD_RESULT = 7, 8, 9, 10
+WARNED = (QP1_FAILED, QP2_FAILED, BAD_RESULT)  # the failures the reference warns of
+# the fields a sample check names (``sample._ARRAY_FIELDS`` order, then dt_s)
+FIELDS = ("accelerometer", "gyro", "joint_pos", "joint_vel", "joint_effort", "orientation",
+          "dt_s")  # fmt: skip
+F_ORIENT, F_DT = 5, 6
+# notes of an estimate: a flagged foot too high above the other, a flagged foot unloaded
+NOTE_R_HIGH, NOTE_L_HIGH, NOTE_R_UNLOADED, NOTE_L_UNLOADED = 1, 2, 4, 8
 EQ = 5
 
 Inp = namedtuple("Inp", [
@@ -43,22 +51,22 @@ Inp = namedtuple("Inp", [
     "has_vel", "has_eff", "has_ori",
 ])  # fmt: skip
 Out = namedtuple("Out", [
-    "corners", "smoothed", "wrench", "cop", "target", "feet_rot", "world", "solve_s", "contact",
-    "found", "code", "flag", "pattern", "act1", "act2",
+    "corners", "smoothed", "wrench", "cop", "target", "feet_rot", "world", "solve_s", "aux",
+    "contact", "found", "code", "flag", "pattern", "act1", "act2",
 ])  # fmt: skip
 
 
 def out_widths(n_corners: int, m1: int, m2: int) -> tuple[int, int]:
     """Floats and ints per sample of the flat output buffers (see `outputs`)."""
-    return 4 * n_corners + 12 + 4 + 6 + 18 + 12 + 1, 2 + 1 + 1 + 1 + 2 + m1 + m2
+    return 4 * n_corners + 12 + 4 + 6 + 18 + 12 + 1 + 2, 2 + 1 + 1 + 1 + 2 + m1 + m2
 
 
 @njit(cache=True)
 def outputs(out_f, out_i, k, nc, m1, m2):
     """Field views of the flat output buffers, each field one contiguous segment."""
-    sizes_f = (2 * nc, 2 * nc, 12, 4, 6, 18, 12, 1)
-    a = np.zeros(9, dtype=np.int64)
-    for j in range(8):
+    sizes_f = (2 * nc, 2 * nc, 12, 4, 6, 18, 12, 1, 2)
+    a = np.zeros(10, dtype=np.int64)
+    for j in range(9):
         a[j + 1] = a[j] + k * sizes_f[j]
     sizes_i = (2, 1, 1, 1, 2, m1, m2)
     b = np.zeros(8, dtype=np.int64)
@@ -69,6 +77,7 @@ def outputs(out_f, out_i, k, nc, m1, m2):
         out_f[a[2] : a[3]].reshape(k, 2, 6), out_f[a[3] : a[4]].reshape(k, 4),
         out_f[a[4] : a[5]].reshape(k, 6), out_f[a[5] : a[6]].reshape(k, 2, 3, 3),
         out_f[a[6] : a[7]].reshape(k, 2, 2, 3), out_f[a[7] : a[8]],
+        out_f[a[8] : a[9]].reshape(k, 2),
         out_i[b[0] : b[1]].reshape(k, 2), out_i[b[1] : b[2]],
         out_i[b[2] : b[3]], out_i[b[3] : b[4]], out_i[b[4] : b[5]].reshape(k, 2),
         out_i[b[5] : b[6]].reshape(k, m1), out_i[b[6] : b[7]].reshape(k, m2),
@@ -76,33 +85,52 @@ def outputs(out_f, out_i, k, nc, m1, m2):
 
 
 @njit(cache=True)
-def _non_finite(inp, i):
-    """Index in `FINITE_FIELDS` of the first non-finite used field of sample ``i``, 6
-    for a sum that overflows, -1 if the sample is finite (``pipeline._finite``)."""
-    total = 0.0
-    for j in range(3):
-        total += inp.accel[i, j]
-    for j in range(3):
-        total += inp.gyro[i, j]
-    for j in range(inp.joint_pos.shape[1]):
-        total += inp.joint_pos[i, j]
-    total += inp.dt[i]
-    if inp.has_vel:
-        for j in range(inp.joint_vel.shape[1]):
-            total += inp.joint_vel[i, j]
-    if inp.has_ori:
-        for j in range(4):
-            total += inp.orient[i, j]
-    if math.isfinite(total):
-        return -1
-    fields = (inp.accel[i], inp.gyro[i], inp.joint_pos[i], inp.joint_vel[i], inp.orient[i])
-    used = (True, True, True, inp.has_vel, inp.has_ori)
-    for j in range(5):
+def _check_field(v, lim, is_orient, o, i):
+    """0 if the values ``v`` are usable, else NON_FINITE or IMPLAUSIBLE (value in
+    ``o.aux[i, 0]``): ``Sample.problem`` for one field."""
+    for x in v:
+        if not math.isfinite(x):
+            return NON_FINITE
+    if is_orient:
+        sq = 0.0
+        for x in v:
+            sq += x * x
+        norm = math.sqrt(sq)
+        if abs(norm - 1.0) > lim:
+            o.aux[i, 0] = norm
+            return IMPLAUSIBLE
+        return 0
+    big = 0.0
+    for x in v:
+        big = max(big, abs(x))
+    if big > lim:
+        o.aux[i, 0] = big
+        return IMPLAUSIBLE
+    return 0
+
+
+@njit(cache=True)
+def _problem(inp, lim, o, i):
+    """Sample ``i`` checked as ``Sample.problem`` does (``lim``: the `InputLimits` in
+    `FIELDS` order, then max dt); returns the code (0: usable) and sets ``o.flag[i]``."""
+    fields = (inp.accel[i], inp.gyro[i], inp.joint_pos[i], inp.joint_vel[i], inp.effort[i],
+              inp.orient[i])  # fmt: skip
+    used = (True, True, True, inp.has_vel, inp.has_eff, inp.has_ori)
+    for j in range(6):
         if used[j]:
-            for v in fields[j]:
-                if not math.isfinite(v):
-                    return j
-    return 5 if not math.isfinite(inp.dt[i]) else 6
+            code = _check_field(fields[j], lim[j], j == F_ORIENT, o, i)
+            if code:
+                o.flag[i] = j
+                return code
+    dt = inp.dt[i]
+    o.flag[i] = F_DT
+    if not math.isfinite(dt):
+        return NON_FINITE
+    if not lim[F_DT] <= dt <= lim[F_DT + 1]:
+        o.aux[i, 0] = dt
+        return IMPLAUSIBLE
+    o.flag[i] = 0
+    return 0
 
 
 @njit(cache=True)
@@ -167,14 +195,19 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
     id_target = np.zeros(6)
     fp, fr = np.zeros((2, 3)), np.zeros((2, 3, 3))
     leg = np.zeros((2, 6))
+    lfz, loaded_fz = np.zeros(2), np.zeros(2)
     cflag = np.zeros(2, dtype=np.int64)
     nc = cf.n
+    heights = np.zeros(2)
     for i in range(n_s):
         o.flag[i] = 0
-        bad = _non_finite(inp, i)
-        if bad >= 0:
-            _hold(s, o, i, NON_FINITE)
-            o.flag[i] = bad
+        o.aux[i, 0], o.aux[i, 1] = 0.0, 0.0
+        bad = _problem(inp, cf.limits, o, i)
+        if bad:
+            _hold(s, o, i, bad)
+            continue
+        if cf.dyn_mode == 2 and not inp.has_eff:
+            _hold(s, o, i, NO_EFFORT)
             continue
         dt = inp.dt[i]
         known = cf.orient_src == 1 or (cf.orient_src == 2 and inp.has_ori)
@@ -193,9 +226,6 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
                 quat[j] = inp.orient[i, j] / nrm
         else:
             mahony(s.sc, cf.kp, cf.ki, cf.g_norm, cf.gate, inp.gyro[i], inp.accel[i], dt, quat)
-        if cf.dyn_mode == 2 and not inp.has_eff:
-            _hold(s, o, i, NO_EFFORT)
-            continue
         jp = inp.joint_pos[i]
         forward_kinematics(k, quat, jp, root_q, fp, fr)
         if cf.has_dyn:
@@ -214,14 +244,25 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         rows = cf.has_effort != 0 and inp.has_eff
         if rows:
             effort_rows(e, dy, k, inp.effort[i], e.g, e.b)
-        c0, c1 = inp.contact[i, 0], inp.contact[i, 1]
+        lowest_point_heights(con.points, fp, fr, heights)
+        c0, c1 = inp.contact[i, 0] != 0, inp.contact[i, 1] != 0
         if cf.contact_est:
             if rows:
                 leg_wrenches(e, e.g, e.b, leg)
-            lfz = np.array([leg[0, 2], leg[1, 2]])
-            contact_flags(con, s.sc, lfz, rows, fp, fr, inp.contact[i], cflag)
-            c0, c1 = cflag[0], cflag[1]
-        o.contact[i, 0], o.contact[i, 1] = c0, c1
+            lfz[0], lfz[1] = leg[0, 2], leg[1, 2]
+            ground = math.sqrt(tgt[0] * tgt[0] + tgt[1] * tgt[1] + tgt[2] * tgt[2])
+            loaded_fz[0], loaded_fz[1] = s.wrench[0, 2], s.wrench[1, 2]
+            contact_flags(con, s.sc, lfz, rows, heights, inp.contact[i], ground, loaded_fz,
+                          cf.dyn_mode == 2, cflag)  # fmt: skip
+            c0, c1 = cflag[0] != 0, cflag[1] != 0
+        notes = 0
+        if c0 and heights[0] > cf.max_flag_h:  # flags against the kinematics
+            c0 = False
+            notes |= NOTE_R_HIGH
+        if c1 and heights[1] > cf.max_flag_h:
+            c1 = False
+            notes |= NOTE_L_HIGH
+        o.aux[i, 0], o.aux[i, 1] = heights[0], heights[1]
         o.feet_rot[i] = fr
         wr, cop, cor = o.wrench[i], o.cop[i], o.corners[i]
         wr[:, :] = 0.0
@@ -232,7 +273,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         o.pattern[i, 0], o.pattern[i, 1] = -1, -1
         code, solve_s = OK, 0.0
         if not (c0 or c1):
-            code = NO_FOOT
+            code = FLIGHT
         else:
             p = 2 if (c0 and c1) else (0 if c0 else 1)
             if cf.dyn_mode == 2:
@@ -259,20 +300,38 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
                     wr[ft, j] = q1.x[6 * kk + j]
                 fz = wr[ft, 2]
                 if abs(fz) <= cf.min_force:
-                    code = R_UNLOADED if ft == 0 else L_UNLOADED
+                    notes |= NOTE_R_UNLOADED if ft == 0 else NOTE_L_UNLOADED
                     continue
                 if cf.paper_cop_sign:
                     cop[2 * ft], cop[2 * ft + 1] = wr[ft, 4] / fz, -wr[ft, 3] / fz
                 else:
                     cop[2 * ft], cop[2 * ft + 1] = -wr[ft, 4] / fz, wr[ft, 3] / fz
                 loaded = (True, loaded[1]) if ft == 0 else (loaded[0], True)
-            if loaded[0] or loaded[1]:
+            if not (loaded[0] or loaded[1]):  # every flagged foot unloaded: flight
+                code = FLIGHT
+                wr[:, :] = 0.0
+                c0, c1 = False, False
+            else:
                 flag, t = qp2(cf, q2, h, s, o, i, wr, cop, loaded[0], loaded[1])
                 solve_s += t
                 if flag <= 0:
                     _hold(s, o, i, QP2_FAILED)
                     o.flag[i] = flag
                     continue
+        o.contact[i, 0], o.contact[i, 1] = c0, c1
+        # the result must be finite (``pipeline``: the same sums, in the same order)
+        total = 0.0
+        for j in range(2 * nc):
+            total += cor[j]
+        t2 = 0.0
+        for j in range(6):
+            t2 += tgt[j]
+        t3 = 0.0
+        for j in range(4):
+            t3 += cop[j]
+        if not math.isfinite(total + t2 + t3):
+            _hold(s, o, i, BAD_RESULT)
+            continue
         # Kalman smoother (``kalman.CornerKalman``): one variance for every corner
         pm = s.sc[SC_KAL_P] + cf.kal_q
         kg = pm / (pm + cf.kal_r)
@@ -282,7 +341,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         o.smoothed[i] = s.kal_x
         o.found[i] = 1
         o.code[i] = code
-        o.flag[i] = 1
+        o.flag[i] = 0 if code == FLIGHT else notes
         o.solve_s[i] = solve_s
         _world(o, i)
         _keep(s, o, i)

@@ -29,11 +29,9 @@ from .kalman import CornerKalman
 from .orientation import MahonyFilter
 from .qp import SIDE, CornerForceQP, FootWrenchQP
 from .robot import MujocoKinematics, RobotDescription
-from .sample import Estimate, InputLimits, Sample
+from .sample import Estimate, InputLimits, Sample, high_foot_note, unloaded_note
 from .solvers import make_solver
 from .views import RebindsViews
-
-_NAMES = ("right", "left")
 
 
 class ContactForceEstimator(RebindsViews):
@@ -202,14 +200,14 @@ class ContactForceEstimator(RebindsViews):
         nj = self.n_joints
         if sample.joint_pos.shape != (nj,):
             raise ShapeError("joint_pos", (nj,), sample.joint_pos.shape)
-        bad = sample.problem(self._limits)
-        if bad is not None:
-            return self._hold(bad, t0)
-        if self.core is not None:
+        if self.core is not None:  # the same checks and stages, compiled
             est = self.core.update(sample)
             if est.found:
                 self.last = est
             return est
+        bad = sample.problem(self._limits)
+        if bad is not None:
+            return self._hold(bad, t0)
         cfg = self.config
         efforts = sample.joint_effort
         if cfg.dynamics == "effort-aware" and efforts is None:
@@ -287,7 +285,7 @@ class ContactForceEstimator(RebindsViews):
                 if cfg.method == "pinv":
                     violated += self._violations(i, wrench_f[i])
                 if abs(fz) <= cfg.min_force_n:
-                    notes.append(f"{_NAMES[i]} foot flagged in contact but unloaded")
+                    notes.append(unloaded_note(i))
                     reason = "; ".join(notes)
                     continue
                 if cfg.paper_cop_sign:
@@ -354,10 +352,7 @@ class ContactForceEstimator(RebindsViews):
         for i in (0, 1):
             if out[i] and heights[i] > hmax:
                 out[i] = False
-                notes.append(
-                    f"{_NAMES[i]} foot flagged in contact but {heights[i]:.3f} m above the "
-                    f"{_NAMES[1 - i]} foot (> {hmax} m): unloaded"
-                )
+                notes.append(high_foot_note(i, float(heights[i]), hmax))
         return (out[0], out[1]), notes
 
     def _orientation(self, sample: Sample) -> np.ndarray | None:

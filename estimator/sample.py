@@ -101,23 +101,53 @@ class Sample:
                 continue
             vals = v.tolist()
             if not math.isfinite(sum(vals)) and not np.isfinite(v).all():
-                return f"non-finite {name} in sample"  # (a finite sum that overflows: below)
+                return non_finite_reason(name)  # (a finite sum that overflows: below)
             if name == "orientation":
                 norm = math.sqrt(sum(x * x for x in vals))
                 if abs(norm - 1.0) > limits.orientation_norm_tol:
-                    return (f"implausible orientation in sample: |q| = {norm:.3g}, not within "
-                            f"{limits.orientation_norm_tol} of 1")  # fmt: skip
+                    return implausible_reason(name, norm, limits)
                 continue
-            lim = getattr(limits, name)
             big = max(map(abs, vals)) if vals else 0.0
-            if big > lim:
-                return f"implausible {name} in sample: |value| {big:.3g} > limit {lim:.3g}"
+            if big > getattr(limits, name):
+                return implausible_reason(name, big, limits)
         if not math.isfinite(self.dt_s):
-            return "non-finite dt_s in sample"
+            return non_finite_reason("dt_s")
         if not limits.min_dt_s <= self.dt_s <= limits.max_dt_s:
-            return (f"implausible dt_s in sample: {self.dt_s:.3g} s outside "
-                    f"[{limits.min_dt_s:.3g}, {limits.max_dt_s:.3g}] s")  # fmt: skip
+            return implausible_reason("dt_s", self.dt_s, limits)
         return None
+
+
+def non_finite_reason(name: str) -> str:
+    """The ``reason`` of a sample whose field ``name`` holds NaN or inf."""
+    return f"non-finite {name} in sample"
+
+
+def implausible_reason(name: str, value: float, limits: InputLimits) -> str:
+    """The ``reason`` of a sample whose field ``name`` is beyond ``limits``: ``value`` is
+    the largest |component|, |q| for ``orientation``, the step for ``dt_s``."""
+    if name == "orientation":
+        return (f"implausible orientation in sample: |q| = {value:.3g}, not within "
+                f"{limits.orientation_norm_tol} of 1")  # fmt: skip
+    if name == "dt_s":
+        return (f"implausible dt_s in sample: {value:.3g} s outside "
+                f"[{limits.min_dt_s:.3g}, {limits.max_dt_s:.3g}] s")  # fmt: skip
+    lim = getattr(limits, name)
+    return f"implausible {name} in sample: |value| {value:.3g} > limit {lim:.3g}"
+
+
+FOOT_NAMES = ("right", "left")
+
+
+def high_foot_note(i: int, height_m: float, max_height_m: float) -> str:
+    """The ``reason`` note of foot ``i`` flagged in contact but ``height_m`` above the
+    other foot (more than ``max_height_m``): treated as unloaded."""
+    return (f"{FOOT_NAMES[i]} foot flagged in contact but {height_m:.3f} m above the "
+            f"{FOOT_NAMES[1 - i]} foot (> {max_height_m} m): unloaded")  # fmt: skip
+
+
+def unloaded_note(i: int) -> str:
+    """The ``reason`` note of foot ``i`` flagged in contact that QP 1 leaves unloaded."""
+    return f"{FOOT_NAMES[i]} foot flagged in contact but unloaded"
 
 
 _ARRAY_FIELDS = ("accelerometer", "gyro", "joint_pos", "joint_vel", "joint_effort", "orientation")

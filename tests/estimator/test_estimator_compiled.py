@@ -15,6 +15,7 @@ import warnings
 
 import numpy as np
 import pytest
+from compiled_pairs import PRESETS, TOL_N, assert_same, pair, run_both, walk_samples
 from estimator_humanoids import BIPEDS, simulate
 from humanoid_table import describe
 
@@ -26,84 +27,21 @@ from estimator import (
     RobotDescription,
     Sample,
 )
-from estimator.compiled import PENDING
 from wrappers.suralp import suralp_robot
-
-# Until the compiled stages mirror issue 13's rules, the core is refused (compiled.py):
-# these tests hold it to the reference once it is ported, and run on the branch
-# before issue 13 (compiled-pre13), where every one passed.
-pytestmark = pytest.mark.skipif(bool(PENDING), reason=PENDING)
-
-TOL_N = 1e-6
-PRESETS = ("paper", "full-dynamics", "effort-aware")
-
-
-def _pair(robot, preset: str, **kw):
-    ref = ContactForceEstimator(robot, EstimatorConfig.preset(preset, core="python", **kw))
-    com = ContactForceEstimator(robot, EstimatorConfig.preset(preset, core="compiled", **kw))
-    assert ref.core is None and com.core is not None
-    return ref, com
-
-
-def assert_same(a, b, where: str = "") -> None:
-    """One estimate of each path: forces to TOL_N, flags and names exactly."""
-    assert (a.found, a.reason) == (b.found, b.reason), where
-    np.testing.assert_array_equal(a.contact, b.contact, err_msg=where)
-    assert a.active_constraints == b.active_constraints, where
-    for name in ("corner_forces", "corner_forces_smoothed", "force_in_world", "force_in_foot"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=TOL_N,
-                                   err_msg=f"{name} {where}")  # fmt: skip
-    for name in ("moment_in_world", "moment_in_foot", "target_wrench"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-7,
-                                   err_msg=f"{name} {where}")  # fmt: skip
-    np.testing.assert_allclose(a.cop_in_foot, b.cop_in_foot, rtol=0, atol=1e-9, err_msg=where)
-
-
-def _walk_samples(rec, efforts=True):
-    s, dt = rec.sensors, float(rec.t_s[1] - rec.t_s[0])
-    return [
-        Sample(accelerometer=s["accelerometer"][i], gyro=s["gyro"][i],
-               joint_pos=s["joint_pos"][i], joint_vel=s["joint_vel"][i],
-               joint_effort=s["joint_effort"][i] if efforts else None,
-               contact=rec.planned_contact[i], dt_s=dt)
-        for i in range(len(rec.t_s))
-    ]  # fmt: skip
-
-
-def _run_both(robot, preset, samples, **kw) -> int:
-    ref, com = _pair(robot, preset, **kw)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", EstimatorWarning)
-        for i, s in enumerate(samples):
-            assert_same(ref.update(s), com.update(s), f"{preset} sample {i}")
-    return len(samples)
-
-
-@pytest.fixture(scope="module")
-def noisy_push_walk():
-    from suralp_env.pushes import PushDistribution
-    from suralp_env.rollout import record_walk
-    from suralp_env.sensors import SensorNoise
-
-    return record_walk(
-        seed=3, max_episode_steps=300, sensor_noise=SensorNoise.realistic(),
-        pushes=PushDistribution(force_range_n=(150.0, 250.0), duration_s=0.1,
-                                interval_s=(0.8, 1.2)),
-    )  # fmt: skip
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS)
 def test_noiseless_walk_matches_the_reference(paper_walk, preset):
     robot = suralp_robot(paper_walk.env)
-    assert _run_both(robot, preset, _walk_samples(paper_walk)[:4000]) == 4000
+    assert len(run_both(robot, preset, walk_samples(paper_walk)[:4000])) == 4000
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS)
 def test_noisy_pushed_walk_matches_the_reference(noisy_push_walk, preset):
     robot = suralp_robot(noisy_push_walk.env)
-    _run_both(robot, preset, _walk_samples(noisy_push_walk))
+    run_both(robot, preset, walk_samples(noisy_push_walk))
 
 
 @pytest.mark.slow
@@ -120,14 +58,14 @@ def test_noisy_pushed_walk_matches_the_reference(noisy_push_walk, preset):
 )
 def test_variants_match_the_reference(noisy_push_walk, overrides):
     robot = suralp_robot(noisy_push_walk.env)
-    _run_both(robot, "paper", _walk_samples(noisy_push_walk)[:1500], **overrides)
+    run_both(robot, "paper", walk_samples(noisy_push_walk)[:1500], **overrides)
 
 
 @pytest.mark.slow
 def test_estimated_contacts_from_kinematics_alone(noisy_push_walk):
     robot = suralp_robot(noisy_push_walk.env)
-    samples = _walk_samples(noisy_push_walk, efforts=False)[:1500]
-    _run_both(robot, "paper", samples, contact_source="estimated")
+    samples = walk_samples(noisy_push_walk, efforts=False)[:1500]
+    run_both(robot, "paper", samples, contact_source="estimated")
 
 
 @pytest.mark.slow
@@ -139,9 +77,9 @@ def test_six_contact_points_per_foot(noisy_push_walk):
     six = np.array([lo, [mid[0], lo[1]], [hi[0], lo[1]], hi, [mid[0], hi[1]], [lo[0], hi[1]]])
     base = suralp_robot(env)
     robot = RobotDescription(base.mass, six, base.friction, base.kinematics, base.gravity)
-    samples = _walk_samples(noisy_push_walk)[:1500]
+    samples = walk_samples(noisy_push_walk)[:1500]
     for preset in PRESETS:
-        _run_both(robot, preset, samples)
+        run_both(robot, preset, samples)
 
 
 @pytest.mark.slow
@@ -159,8 +97,8 @@ def test_synthetic_bipeds_match_the_reference(name):
         for i in range(len(rec["t_s"]))
     ]  # fmt: skip
     for preset in PRESETS:
-        _run_both(robot, preset, samples)
-    _run_both(robot, "effort-aware", samples, orientation_source="known")
+        run_both(robot, preset, samples)
+    run_both(robot, "effort-aware", samples, orientation_source="known")
 
 
 def _bad(s: Sample, k: int) -> Sample:
@@ -184,8 +122,8 @@ def _bad(s: Sample, k: int) -> Sample:
 @pytest.mark.parametrize("preset", PRESETS)
 def test_bad_inputs_are_handled_as_the_reference_does(paper_walk, preset):
     robot = suralp_robot(paper_walk.env)
-    samples = _walk_samples(paper_walk)[:600]
-    ref, com = _pair(robot, preset)
+    samples = walk_samples(paper_walk)[:600]
+    ref, com = pair(robot, preset)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", EstimatorWarning)
         held = 0
@@ -200,8 +138,8 @@ def test_bad_inputs_are_handled_as_the_reference_does(paper_walk, preset):
 
 def test_known_orientation_holds_match(paper_walk):
     robot = suralp_robot(paper_walk.env)
-    ref, com = _pair(robot, "paper", orientation_source="known")
-    for i, s in enumerate(_walk_samples(paper_walk)[:50]):
+    ref, com = pair(robot, "paper", orientation_source="known")
+    for i, s in enumerate(walk_samples(paper_walk)[:50]):
         q = np.zeros(4) if i == 20 else (None if i == 30 else np.array([1.0, 0, 0, 0]))
         s = dataclasses.replace(s, orientation=q)
         assert_same(ref.update(s), com.update(s), f"sample {i}")
@@ -260,7 +198,7 @@ def test_unsupported_configs_run_the_python_path(biped_robot):
 @pytest.mark.parametrize("how", ["deepcopy", "pickle"])
 def test_copies_mid_walk_continue_identically(paper_walk, how):
     robot = suralp_robot(paper_walk.env)
-    samples = _walk_samples(paper_walk)[:400]
+    samples = walk_samples(paper_walk)[:400]
     est = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))
     for s in samples[:200]:
         est.update(s)
