@@ -50,7 +50,8 @@ class InverseDynamicsWrench(RebindsViews):
 
     Args:
         kinematics: the robot's :class:`MujocoKinematics` (its model is copied, with
-            every constraint, contacts included, disabled; its own ``MjData``).
+            every constraint, contacts included, and its sensors disabled; its own
+            ``MjData``).
         joint_acc_cutoff_hz: low-pass on the finite-differenced joint velocities [Hz].
         angular_acc_cutoff_hz: low-pass on the finite-differenced gyro [Hz].
     """
@@ -64,6 +65,9 @@ class InverseDynamicsWrench(RebindsViews):
         self.kin = kinematics
         self.model = copy.deepcopy(kinematics.model)
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        # mj_inverse also evaluates every sensor of the model (64 on SURALP, ~40% of
+        # its time here); qfrc_inverse does not depend on them
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.data = mujoco.MjData(self.model)
         n = kinematics.n_joints
         self._qdd = LowPass(n, joint_acc_cutoff_hz)
