@@ -8,6 +8,8 @@ single-sample API's result).
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from .sample import (
@@ -35,7 +37,8 @@ def segments(k: int, n_corners: int, m1: int, m2: int) -> tuple[list[int], list[
 
 
 class EstimateBatch:
-    """Estimates of k samples (views into one flat float and one flat int buffer).
+    """Estimates of k samples (views into one flat float and one flat int buffer,
+    made when first read: a control step that reads two fields pays for two).
 
     Attributes:
         corner_forces, corner_forces_smoothed: (k, 2n) [N].
@@ -51,29 +54,91 @@ class EstimateBatch:
 
     def __init__(self, core, out_f: np.ndarray, out_i: np.ndarray, k: int,
                  update_time_us: float) -> None:  # fmt: skip
-        nc = 2 * core.n
         self._core = core
         self.k = k
-        f, i = segments(k, core.n, core.m1, core.m2)
-        self.corner_forces = out_f[f[0] : f[1]].reshape(k, nc)
-        self.corner_forces_smoothed = out_f[f[1] : f[2]].reshape(k, nc)
-        wrench = out_f[f[2] : f[3]].reshape(k, 2, 2, 3)
-        self.force_in_foot, self.moment_in_foot = wrench[:, :, 0], wrench[:, :, 1]
-        self.cop_in_foot = out_f[f[3] : f[4]].reshape(k, 4)
-        self.target_wrench = out_f[f[4] : f[5]].reshape(k, 6)
-        self.feet_rot = out_f[f[5] : f[6]].reshape(k, 2, 3, 3)
-        world = out_f[f[6] : f[7]].reshape(k, 2, 2, 3)
-        self.force_in_world, self.moment_in_world = world[:, 0], world[:, 1]
-        self.solve_time_us = out_f[f[7] : f[8]] * 1e6
-        self._aux = out_f[f[8] : f[9]].reshape(k, 2)
-        self.contact = out_i[i[0] : i[1]].reshape(k, 2).astype(bool)
-        self.found = out_i[i[1] : i[2]].astype(bool)
-        self.code, self._flag = out_i[i[2] : i[3]], out_i[i[3] : i[4]]
-        self._pattern = out_i[i[4] : i[5]].reshape(k, 2)
-        self._act1 = out_i[i[5] : i[6]].reshape(k, core.m1)
-        self._act2 = out_i[i[6] : i[7]].reshape(k, core.m2)
+        self._out_f, self._out_i = out_f, out_i
+        self._f, self._i = core.segments(k)
+        i = self._i
         self.update_time_us = update_time_us
-        self.failures = int(k - np.count_nonzero(self.found))
+        self.failures = int(k - np.count_nonzero(out_i[i[1] : i[2]]))
+
+    def _fv(self, j: int, shape: tuple) -> np.ndarray:
+        return self._out_f[self._f[j] : self._f[j + 1]].reshape(shape)
+
+    def _iv(self, j: int, shape: tuple) -> np.ndarray:
+        return self._out_i[self._i[j] : self._i[j + 1]].reshape(shape)
+
+    @cached_property
+    def corner_forces(self) -> np.ndarray:
+        return self._fv(0, (self.k, 2 * self._core.n))
+
+    @cached_property
+    def corner_forces_smoothed(self) -> np.ndarray:
+        return self._fv(1, (self.k, 2 * self._core.n))
+
+    @cached_property
+    def force_in_foot(self) -> np.ndarray:
+        return self._fv(2, (self.k, 2, 2, 3))[:, :, 0]
+
+    @cached_property
+    def moment_in_foot(self) -> np.ndarray:
+        return self._fv(2, (self.k, 2, 2, 3))[:, :, 1]
+
+    @cached_property
+    def cop_in_foot(self) -> np.ndarray:
+        return self._fv(3, (self.k, 4))
+
+    @cached_property
+    def target_wrench(self) -> np.ndarray:
+        return self._fv(4, (self.k, 6))
+
+    @cached_property
+    def feet_rot(self) -> np.ndarray:
+        return self._fv(5, (self.k, 2, 3, 3))
+
+    @cached_property
+    def force_in_world(self) -> np.ndarray:
+        return self._fv(6, (self.k, 2, 2, 3))[:, 0]
+
+    @cached_property
+    def moment_in_world(self) -> np.ndarray:
+        return self._fv(6, (self.k, 2, 2, 3))[:, 1]
+
+    @cached_property
+    def solve_time_us(self) -> np.ndarray:
+        return self._fv(7, (self.k,)) * 1e6
+
+    @cached_property
+    def _aux(self) -> np.ndarray:
+        return self._fv(8, (self.k, 2))
+
+    @cached_property
+    def contact(self) -> np.ndarray:
+        return self._iv(0, (self.k, 2)).astype(bool)
+
+    @cached_property
+    def found(self) -> np.ndarray:
+        return self._iv(1, (self.k,)).astype(bool)
+
+    @cached_property
+    def code(self) -> np.ndarray:
+        return self._iv(2, (self.k,))
+
+    @cached_property
+    def _flag(self) -> np.ndarray:
+        return self._iv(3, (self.k,))
+
+    @cached_property
+    def _pattern(self) -> np.ndarray:
+        return self._iv(4, (self.k, 2))
+
+    @cached_property
+    def _act1(self) -> np.ndarray:
+        return self._iv(5, (self.k, self._core.m1))
+
+    @cached_property
+    def _act2(self) -> np.ndarray:
+        return self._iv(6, (self.k, self._core.m2))
 
     def reason(self, i: int) -> str:
         """The ``reason`` text of sample ``i``."""

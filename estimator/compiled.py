@@ -247,6 +247,15 @@ class CompiledCore:
         self._wf, self._wi = _out_widths(self.n, self.m1, self.m2)
         self._con1, self._dt1 = np.zeros((1, 2), dtype=np.int64), np.zeros(1)
         self._seg1 = segments(1, self.n, self.m1, self.m2)
+        self._segs: dict[int, tuple] = {}
+        self._dts: dict[int, np.ndarray] = {}
+
+    def segments(self, k: int) -> tuple[list[int], list[int]]:
+        """`batch.segments` of k samples of this core (cached per k)."""
+        seg = self._segs.get(k)
+        if seg is None:
+            seg = self._segs[k] = segments(k, self.n, self.m1, self.m2)
+        return seg
 
     def __getstate__(self) -> dict:
         s = self.__dict__.copy()
@@ -301,12 +310,19 @@ class CompiledCore:
         if con.shape != (k, 2):
             raise ShapeError("contact", (k, 2), con.shape)
         con = con.astype(np.int64)
-        dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt_s, dtype=np.float64), (k,)))
-        if (dt <= 0).any():
-            raise ValueError(f"dt_s must be > 0 s, got {dt[dt <= 0][0]}")
+        if isinstance(dt_s, float):  # one step for every sample (the common case)
+            if dt_s <= 0:  # (NaN passes: the sample check reports it)
+                raise ValueError(f"dt_s must be > 0 s, got {dt_s}")
+            dt = self._dts.get(k)
+            if dt is None or dt[0] != dt_s:
+                dt = self._dts[k] = np.full(k, dt_s)
+        else:
+            dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt_s, dtype=np.float64), (k,)))
+            if (dt <= 0).any():
+                raise ValueError(f"dt_s must be > 0 s, got {dt[dt <= 0][0]}")
         out_f, out_i = np.empty(k * self._wf), np.empty(k * self._wi, dtype=np.int64)
-        _run()(self._table, self._ftab, acc, gyr, jp, jv, eff, ori, con, dt, flags, out_f,
-               out_i, self.m1, self.m2)  # fmt: skip
+        _run(self._table, self._ftab, acc, gyr, jp, jv, eff, ori, con, dt, flags, out_f, out_i,
+             self.m1, self.m2)  # fmt: skip
         batch = EstimateBatch(self, out_f, out_i, k, (time.perf_counter() - t0) * 1e6)
         if batch.failures:
             for i in np.flatnonzero(np.isin(batch.code, _WARNED)).tolist():
@@ -329,7 +345,7 @@ class CompiledCore:
         self._con1[0] = sample.contact
         self._dt1[0] = sample.dt_s
         out_f, out_i = np.empty(self._wf), np.empty(self._wi, dtype=np.int64)
-        _run()(self._table, self._ftab, acc, sample.gyro.reshape(1, 3), jp,
+        _run(self._table, self._ftab, acc, sample.gyro.reshape(1, 3), jp,
                jp if jv is None else jv.reshape(1, nj), jp if eff is None else eff.reshape(1, nj),
                acc if ori is None else ori.reshape(1, 4), self._con1, self._dt1, flags, out_f,
                out_i, self.m1, self.m2)  # fmt: skip
@@ -385,7 +401,10 @@ def _out_widths(n: int, m1: int, m2: int) -> tuple[int, int]:
     return out_widths(n, m1, m2)
 
 
-def _run():
+def _run(*args) -> None:
+    """``core_step.run`` (imported on first use: numba compiles or loads it then)."""
+    global _run
     from .core_step import run
 
-    return run
+    _run = run
+    run(*args)

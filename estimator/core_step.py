@@ -19,15 +19,15 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from .core_contact import contact_flags, lowest_point_heights
+from .core_effort import effort_rows, leg_wrenches
 from .core_kernels import (
     SC_KAL_P,
-    contact_flags,
     dynamics_target,
-    effort_rows,
+    feet_rel_com,
     forward_kinematics,
-    leg_wrenches,
-    lowest_point_heights,
     mahony,
+    root_quat,
 )
 from .core_layout import unpack
 from .core_qp import qp1_centroidal, qp1_effort, qp2
@@ -227,12 +227,22 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         else:
             mahony(s.sc, cf.kp, cf.ki, cf.g_norm, cf.gate, inp.gyro[i], inp.accel[i], dt, quat)
         jp = inp.joint_pos[i]
-        forward_kinematics(k, quat, jp, root_q, fp, fr)
+        # with the IMU on the root, mj_inverse computes the kinematics of this pose in
+        # the dynamics' MjData: the foot poses are read there (the same model and
+        # pose as the kinematics' own, which is then left alone)
+        shared = cf.has_dyn and k.imu_on_root
+        if shared:
+            root_quat(k, quat, jp, root_q)
+        else:
+            forward_kinematics(k, quat, jp, root_q, fp, fr)
         if cf.has_dyn:
             mju_quat2Mat(rot9.ctypes.data, quat.ctypes.data)
             dynamics_target(dy, k, s.sc, dst, root_q, rot9.reshape(3, 3), inp.gyro[i],
                             inp.accel[i], jp, inp.joint_vel[i], inp.has_vel, dt, cf.gravity,
                             id_target)  # fmt: skip
+        if shared:
+            feet_rel_com(dy.xpos, dy.xmat, dy.site_xpos, dy.site_xmat, dy.subtree_com, k, fp,
+                         fr)  # fmt: skip
         tgt = o.target[i]
         if cf.dyn_mode == 0:
             mju_rotVecQuat(tgt.ctypes.data, inp.accel[i].ctypes.data, quat.ctypes.data)

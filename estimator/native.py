@@ -1,6 +1,6 @@
 """C entry points of MuJoCo and DAQP, callable from numba-compiled code.
 
-The compiled estimator core (``core_kernels.py``, ``core_qp.py``, ``core_step.py``) calls MuJoCo's
+The compiled estimator core (``core_*.py``) calls MuJoCo's
 ``mj_kinematics``, ``mj_comPos``, ``mj_inverse``, ... on the addresses of the Python
 ``MjModel``/``MjData`` objects, and DAQP's ``daqp_quadprog`` (the solver of record, the
 same C function the ``daqp`` Python module runs) on the QP arrays. Both libraries'
@@ -41,7 +41,9 @@ def available() -> bool:
     return load_libraries()
 
 
-_CORE_MODULES = ("native", "core_layout", "core_kernels", "core_qp", "core_step")
+_CORE_MODULES = (
+    "native", "core_layout", "core_kernels", "core_effort", "core_contact", "core_qp", "core_step",
+)  # fmt: skip
 
 
 def clear_stale_cache() -> None:

@@ -43,8 +43,12 @@ class ForceFeatureWrapper(gym.Wrapper):
 
     def _augment(self, obs: np.ndarray, forces, cop, contact) -> np.ndarray:
         feats = feature_vector(forces, cop, contact if self.include_contact else None)
-        out = np.concatenate([obs, feats]).astype(np.float32)
-        return np.clip(out, self.observation_space.low, self.observation_space.high)
+        k = obs.shape[0]
+        out = np.empty(k + feats.shape[0], dtype=np.float32)
+        out[:k] = obs
+        out[k:] = feats
+        space = self.observation_space  # clipped in place (np.clip's wrapper costs ~5 us)
+        return np.minimum(np.maximum(out, space.low, out=out), space.high, out=out)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)

@@ -34,12 +34,25 @@ def cop_from_corner_forces(
     n = points.shape[0]
     if f.shape[-1] != 2 * n:
         raise ValueError(f"corner_forces must end in {2 * n} values, got shape {f.shape}")
+    if f.ndim == 1:  # one step's (2n,): plain floats (a dozen numpy calls cost ~10 us)
+        return _cop_one(f.tolist(), points.tolist(), n, min_force_n)
     feet = f.reshape(f.shape[:-1] + (2, n))
     total = feet.sum(axis=-1)
     loaded = total > min_force_n
     cop = feet @ points / np.where(loaded, total, 1.0)[..., None]
     cop = np.where(loaded[..., None], cop, 0.0)
     return cop.reshape(f.shape[:-1] + (4,))
+
+
+def _cop_one(f: list, pts: list, n: int, min_force_n: float) -> np.ndarray:
+    out = [0.0, 0.0, 0.0, 0.0]
+    for i in (0, 1):
+        foot = f[i * n : i * n + n]
+        total = sum(foot)
+        if total > min_force_n:
+            out[2 * i] = sum(fk * p[0] for fk, p in zip(foot, pts, strict=True)) / total
+            out[2 * i + 1] = sum(fk * p[1] for fk, p in zip(foot, pts, strict=True)) / total
+    return np.array(out)
 
 
 def feature_bounds(points: np.ndarray, with_contact: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +73,7 @@ def feature_vector(
     corner_forces: np.ndarray, cop: np.ndarray, contact: np.ndarray | None
 ) -> np.ndarray:
     """The appended features (float64), clipped to `feature_bounds`' force range."""
-    parts = [np.clip(corner_forces, 0.0, FORCE_LIMIT_N), cop]
+    parts = [np.minimum(np.maximum(corner_forces, 0.0), FORCE_LIMIT_N), cop]
     if contact is not None:
         parts.append(np.asarray(contact, dtype=float))
     return np.concatenate(parts)

@@ -21,6 +21,7 @@ from typing import Literal
 
 import gymnasium as gym
 import numpy as np
+from numba import njit
 
 from suralp_env.params import normalise_fields
 from suralp_env.stepinfo import publish_substeps, substeps
@@ -171,13 +172,9 @@ class ForceSensorArray:
         self.last_input = x[-1].copy()
         if m.lag_s > 0:
             alpha = self.dt_s / (m.lag_s + self.dt_s)
-            y = np.empty_like(x)
             prev = x[0] if self.lagged is None else self.lagged
-            for i in range(len(x)):
-                prev = prev + alpha * (x[i] - prev)
-                y[i] = prev
-            self.lagged = prev
-            x = y
+            x = _lag(np.ascontiguousarray(x), np.array(prev, dtype=float), alpha)
+            self.lagged = x[-1].copy()
         x = x + self.bias
         if m.noise_std_n > 0:
             x = x + rng.normal(0.0, m.noise_std_n, x.shape)
@@ -196,10 +193,22 @@ class ForceSensorArray:
                 if np.isnan(self.frozen_value[c]):
                     self.frozen_value[c] = x[np.argmax(on), c]
                 x[on, c] = self.frozen_value[c]
-        x = np.clip(x, 0.0, m.saturation_n)
+        x = np.minimum(np.maximum(x, 0.0, out=x), m.saturation_n, out=x)
         if m.quantum_n > 0:
             x = np.round(x / m.quantum_n) * m.quantum_n
         return x
+
+
+@njit(cache=True)
+def _lag(x: np.ndarray, prev: np.ndarray, alpha: float) -> np.ndarray:
+    """First-order lag of the rows of ``x`` (k, n) from ``prev`` (n,):
+    ``prev += alpha (x_i - prev)``, row by row (compiled: ~20 us of numpy calls)."""
+    y = np.empty_like(x)
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            prev[j] = prev[j] + alpha * (x[i, j] - prev[j])
+            y[i, j] = prev[j]
+    return y
 
 
 class SensorForceObservation(ForceFeatureWrapper):
@@ -248,10 +257,9 @@ class SensorForceObservation(ForceFeatureWrapper):
         publish_substeps(self.env, info, sensed_corner_forces=reading)
         info["sensed_cop"] = cop
         info["sensor_glitches"] = self.sensors.glitches
-        info["sensor_faults_active"] = np.array(
-            [
-                any(f.corner == c and t[-1] >= f.start_s for f in self.sensors.faults)
-                for c in range(2 * self.n_corners)
-            ]
-        )
+        active = np.zeros(2 * self.n_corners, dtype=bool)
+        for f in self.sensors.faults:
+            if t[-1] >= f.start_s:
+                active[f.corner] = True
+        info["sensor_faults_active"] = active
         return reading[-1], cop, contact

@@ -1,0 +1,77 @@
+"""Compiled (numba) kernels of contact-state estimation (twins of
+``contact.ContactEstimator``): `lowest_point_heights` and `contact_flags`."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .core_kernels import SC_CON_FRESH
+
+
+@njit(cache=True)
+def lowest_point_heights(points, feet_pos, feet_rot, out):
+    """(2,) height of each foot's lowest contact point above the other foot's [m]
+    (``ContactEstimator.lowest_point_heights``)."""
+    z0, z1 = np.inf, np.inf
+    for i in range(2):
+        best = np.inf
+        for j in range(points.shape[1]):
+            zz = feet_pos[i, 2] + (points[i, j, 0] * feet_rot[i, 2, 0]
+                                   + points[i, j, 1] * feet_rot[i, 2, 1])  # fmt: skip
+            best = min(best, zz)
+        if i == 0:
+            z0 = best
+        else:
+            z1 = best
+    out[0], out[1] = z0 - z1, z1 - z0
+
+
+# ``Contact.th``: the `ContactThresholds` in these slots
+TH_ON_P, TH_OFF_P, TH_ON_U, TH_OFF_U, TH_MAX_H, TH_TOUCH_H = 0, 1, 2, 3, 4, 5
+TH_FLIGHT_N, TH_OFF_QP, TH_OFF_LEG = 6, 7, 8  # flight force (< 0: no flight test)
+
+
+@njit(cache=True)
+def contact_flags(c, sc, leg_fz, has_fz, heights, planned, ground, loaded_fz, has_loaded,
+                  out):  # fmt: skip
+    """Contact flags ``out`` (2,) of ``contact.ContactEstimator.update`` (state in
+    ``c.state`` and ``c.low``); ``loaded_fz`` (2,) read only if ``has_loaded``."""
+    th, s, low = c.th, c.state, c.low
+    if sc[SC_CON_FRESH] != 0.0:
+        s[0], s[1] = planned[0], planned[1]
+        sc[SC_CON_FRESH] = 0.0
+    for i in range(2):
+        high = heights[i] > th[TH_MAX_H]
+        if not has_fz:
+            if high:
+                s[i] = False
+            elif heights[i] < th[TH_TOUCH_H]:
+                s[i] = True
+            else:
+                s[i] = s[i] if heights[1 - i] > th[TH_TOUCH_H] else planned[i]
+            continue
+        if planned[i]:
+            on, off = th[TH_ON_P], th[TH_OFF_P]
+        else:
+            on, off = th[TH_ON_U], th[TH_OFF_U]
+        low[i] = low[i] + 1 if leg_fz[i] < off else 0
+        if high:
+            s[i] = False
+        elif s[i] and has_loaded:
+            s[i] = loaded_fz[i] >= th[TH_OFF_QP] and low[i] < th[TH_OFF_LEG]
+        elif leg_fz[i] < off:
+            s[i] = False
+        elif leg_fz[i] > on:
+            s[i] = True
+    flight = (
+        th[TH_FLIGHT_N] >= 0.0
+        and ground < th[TH_FLIGHT_N]
+        and (not has_fz or max(leg_fz[0], leg_fz[1]) <= th[TH_ON_P])
+    )
+    if flight:
+        s[0], s[1] = False, False
+    elif not (s[0] or s[1]):  # the weight is carried: keep the more loaded (or lower) foot
+        first = leg_fz[0] >= leg_fz[1] if has_fz else heights[0] <= heights[1]
+        s[0 if first else 1] = True
+    out[0], out[1] = s[0], s[1]
