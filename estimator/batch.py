@@ -205,12 +205,13 @@ _REASONS = {
 
 
 def active_names(core, p1: int, p2: int, act1, act2) -> tuple[str, ...]:
-    """Names of the flagged rows of QP 1 pattern ``p1`` and QP 2 pattern ``p2``."""
+    """Names of the flagged rows of QP 1 pattern ``p1`` and QP 2 pattern ``p2``
+    (``act1``/``act2``: flags, arrays or lists, padded to the longest pattern)."""
     out: list[str] = []
     if p1 >= 0:
-        names, a = core.names1[p1], act1.tolist()
-        out += [names[j] for j in range(len(names)) if a[j]]
+        a = act1 if isinstance(act1, list) else act1.tolist()
+        out += [name for name, on in zip(core.names1[p1], a) if on]  # noqa: B905 (padded)
     if p2 >= 0:
-        names, a = core.names2[p2], act2.tolist()
-        out += [names[j] for j in range(len(names)) if a[j]]
+        a = act2 if isinstance(act2, list) else act2.tolist()
+        out += [name for name, on in zip(core.names2[p2], a) if on]  # noqa: B905
     return tuple(out)

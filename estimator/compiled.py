@@ -247,6 +247,8 @@ class CompiledCore:
         self._wf, self._wi = _out_widths(self.n, self.m1, self.m2)
         self._con1, self._dt1 = np.zeros((1, 2), dtype=np.int64), np.zeros(1)
         self._seg1 = segments(1, self.n, self.m1, self.m2)
+        f = self._seg1[0]
+        self._views1 = [slice(f[j], f[j + 1]) for j in range(len(f) - 1)]
         self._segs: dict[int, tuple] = {}
         self._dts: dict[int, np.ndarray] = {}
 
@@ -288,7 +290,7 @@ class CompiledCore:
     # ------------------------------------------------------------------ running
     def update_arrays(
         self, accelerometer, gyro, joint_pos, contact, dt_s, joint_vel=None,
-        orientation=None, joint_effort=None,
+        orientation=None, joint_effort=None, warn=True,
     ) -> EstimateBatch:  # fmt: skip
         """Estimate k samples in one compiled call (see
         ``ContactForceEstimator.update_arrays`` for the arguments)."""
@@ -324,7 +326,7 @@ class CompiledCore:
         _run(self._table, self._ftab, acc, gyr, jp, jv, eff, ori, con, dt, flags, out_f, out_i,
              self.m1, self.m2)  # fmt: skip
         batch = EstimateBatch(self, out_f, out_i, k, (time.perf_counter() - t0) * 1e6)
-        if batch.failures:
+        if batch.failures and warn:
             for i in np.flatnonzero(np.isin(batch.code, _WARNED)).tolist():
                 warnings.warn(f"estimator: {batch.reason(i)}; holding the previous estimate",
                               EstimatorWarning, stacklevel=3)  # fmt: skip
@@ -349,28 +351,29 @@ class CompiledCore:
                jp if jv is None else jv.reshape(1, nj), jp if eff is None else eff.reshape(1, nj),
                acc if ori is None else ori.reshape(1, 4), self._con1, self._dt1, flags, out_f,
                out_i, self.m1, self.m2)  # fmt: skip
-        f, i = self._seg1
-        code, flag, p1, p2 = out_i[i[2] : i[5]].tolist()
-        found = out_i[i[1]] == 1
+        ints = out_i.tolist()
+        i = self._seg1[1]
+        code, flag, p1, p2 = ints[i[2] : i[5]]
+        found = ints[i[1]] == 1
         if flag == 0 and code in _FAST_REASONS:
             reason = _FAST_REASONS[code]
         else:
+            f = self._seg1[0]
             reason = reason_text(self, code, flag, out_f[f[8]], out_f[f[8] + 1])
         if code in _WARNED:
             warnings.warn(f"estimator: {reason}; holding the previous estimate",
                           EstimatorWarning, stacklevel=3)  # fmt: skip
-        wr = out_f[f[2] : f[3]].reshape(2, 2, 3)
-        world = out_f[f[6] : f[7]].reshape(2, 2, 3)
-        n2 = 2 * self.n
+        v = self._views1
+        wr = out_f[v[2]].reshape(2, 2, 3)
+        world = out_f[v[6]].reshape(2, 2, 3)
         return Estimate(
             force_in_world=world[0], moment_in_world=world[1], force_in_foot=wr[:, 0],
-            moment_in_foot=wr[:, 1], cop_in_foot=out_f[f[3] : f[4]],
-            corner_forces=out_f[:n2], corner_forces_smoothed=out_f[n2 : 2 * n2],
-            contact=out_i[:2].astype(bool), target_wrench=out_f[f[4] : f[5]],
-            active_constraints=active_names(self, p1, p2, out_i[i[5] : i[6]],
-                                            out_i[i[6] : i[7]]),
+            moment_in_foot=wr[:, 1], cop_in_foot=out_f[v[3]], corner_forces=out_f[v[0]],
+            corner_forces_smoothed=out_f[v[1]], contact=np.array(ints[:2], dtype=bool),
+            target_wrench=out_f[v[4]],
+            active_constraints=active_names(self, p1, p2, ints[i[5] : i[6]], ints[i[6] : i[7]]),
             found=found, reason=reason,
-            solve_time_us=float(out_f[f[7]]) * 1e6 if found else 0.0,
+            solve_time_us=out_f[v[7]][0] * 1e6 if found else 0.0,
             update_time_us=(time.perf_counter() - t0) * 1e6,
         )  # fmt: skip
 

@@ -154,7 +154,7 @@ class ContactForceEstimator(RebindsViews):
 
     def update_arrays(
         self, accelerometer, gyro, joint_pos, contact, dt_s, joint_vel=None,
-        orientation=None, joint_effort=None,
+        orientation=None, joint_effort=None, *, warn: bool = True,
     ) -> EstimateBatch:  # fmt: skip
         """Estimate k samples in one compiled call (a control step's substeps).
 
@@ -165,6 +165,8 @@ class ContactForceEstimator(RebindsViews):
             joint_pos: (k, n_joints) [rad]. contact: (k, 2) bool [right, left].
             dt_s: [s] one value or (k,). joint_vel, joint_effort: (k, n_joints) or None.
             orientation: (k, 4) wxyz or None.
+            warn: an `EstimatorWarning` per failed solve or non-finite result, as
+                `update` gives; False: the batch's ``found``/``reason`` only.
 
         Returns:
             an `EstimateBatch` (arrays with a leading sample axis).
@@ -177,10 +179,13 @@ class ContactForceEstimator(RebindsViews):
             raise ConfigError("update_arrays needs the compiled core (config core='python' "
                               f"or unsupported: {self.core_unsupported})")  # fmt: skip
         batch = self.core.update_arrays(accelerometer, gyro, joint_pos, contact, dt_s,
-                                        joint_vel, orientation, joint_effort)  # fmt: skip
-        ok = np.flatnonzero(batch.found)
-        if ok.size:
-            self._last_batch = (batch, int(ok[-1]))
+                                        joint_vel, orientation, joint_effort, warn)  # fmt: skip
+        if not batch.failures:
+            self._last_batch = (batch, batch.k - 1)
+        else:
+            ok = np.flatnonzero(batch.found)
+            if ok.size:
+                self._last_batch = (batch, int(ok[-1]))
         return batch
 
     # ------------------------------------------------------------------ update

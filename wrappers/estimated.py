@@ -111,16 +111,14 @@ class EstimatedForceObservation(ForceFeatureWrapper):
         s, planned = sub["sensors"], sub["planned_contact"]
         est = self.estimator
         if est.core is not None:  # the compiled core: every substep in one call
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # failures are counted in info instead
-                b = est.update_arrays(
-                    s["accelerometer"], s["gyro"], s["joint_pos"], planned, self.dt_s,
-                    joint_vel=s["joint_vel"], joint_effort=s["joint_effort"],
-                )  # fmt: skip
+            b = est.update_arrays(
+                s["accelerometer"], s["gyro"], s["joint_pos"], planned, self.dt_s,
+                joint_vel=s["joint_vel"], joint_effort=s["joint_effort"],
+                warn=False,  # failures are counted in info instead
+            )  # fmt: skip
             out = b.corner_forces_smoothed if self.smoothed else b.corner_forces
             failures = b.failures
-            bad = np.flatnonzero(~b.found)
-            reason = b.reason(int(bad[-1])) if failures else "ok"
+            reason = b.reason(int(np.flatnonzero(~b.found)[-1])) if failures else "ok"
             last_contact = b.contact[-1]
         else:
             out, failures, reason, last_contact = self._estimate_each(s, planned)

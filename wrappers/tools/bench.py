@@ -8,13 +8,24 @@ the bare ``SuralpWalk-v0``, `SensorForceObservation` (realistic sensors) and
 (the default, one ``update_arrays`` call per step), on the Python reference with
 daqp and on the persistent OSQP path. Targets (issue 12): the estimated-force env
 (``effort-aware``) at >= 0.6x the bare env, the sensed one at >= 0.9x.
+
+Then the start-up of ``--workers`` spawned worker processes (what ``SubprocVecEnv``
+and ``AsyncVectorEnv(context="spawn")`` start): each builds an estimated env, resets
+and steps it, and reports its time and how many compiled functions numba loaded
+from its on-disk cache or compiled; and the wall time from creating an
+``AsyncVectorEnv`` of that many spawned estimated envs to their first step.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
+import multiprocessing
 import os
+import time
+
+import numpy as np
 
 import suralp_env
 from estimator import ConfigError, EstimatorConfig
@@ -22,11 +33,44 @@ from suralp_env.rollout import steps_per_second
 from wrappers import EstimatedForceObservation, SensorForceObservation
 
 
+def _estimated_env(preset: str):
+    return EstimatedForceObservation(suralp_env.SuralpWalkEnv(), preset)
+
+
+def worker_start(preset: str) -> tuple[float, int, int]:
+    """In a fresh (spawned) process: (seconds to the first estimated step, compiled
+    functions loaded from numba's cache, compiled)."""
+    t0 = time.perf_counter()
+    env = _estimated_env(preset)
+    env.reset(seed=0)
+    env.step(np.zeros(env.action_space.shape, dtype=env.action_space.dtype))
+    from estimator import core_step
+
+    st = core_step.run.stats
+    return time.perf_counter() - t0, sum(st.cache_hits.values()), sum(st.cache_misses.values())
+
+
+def vector_env_start(preset: str, n: int) -> float:
+    """Wall time [s] from creating an ``AsyncVectorEnv`` of ``n`` spawned estimated
+    envs to the end of their first step."""
+    import gymnasium as gym
+
+    t0 = time.perf_counter()
+    envs = gym.vector.AsyncVectorEnv([functools.partial(_estimated_env, preset)] * n,
+                                     context="spawn")  # fmt: skip
+    envs.reset(seed=0)
+    envs.step(np.zeros(envs.action_space.shape, dtype=envs.action_space.dtype))
+    spent = time.perf_counter() - t0
+    envs.close()
+    return spent
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--preset", default="effort-aware")
+    ap.add_argument("--workers", type=int, default=2, help="spawned workers to start (0: none)")
     args = ap.parse_args(argv)
     cfg = EstimatorConfig.preset(args.preset)
     variants = {
@@ -56,6 +100,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'env':48s} {'steps/s':>8s} {'ratio':>6s}")
     for name, sps in best.items():
         print(f"{name:48s} {sps:8.0f} {sps / bare:6.2f}")
+    if args.workers > 0:
+        with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+            starts = pool.map(worker_start, [args.preset] * args.workers)
+        for j, (sec, hits, misses) in enumerate(starts):
+            print(f"spawned worker {j}: first estimated step {sec:.2f} s after building its "
+                  f"env (module imports before; compiled functions loaded from the cache: "
+                  f"{hits}, compiled: {misses})")  # fmt: skip
+        print(f"AsyncVectorEnv(context='spawn') of {args.workers} estimated envs: first step "
+              f"{vector_env_start(args.preset, args.workers):.2f} s after creation "
+              f"(process start and imports included)")  # fmt: skip
     return 0
 
 
