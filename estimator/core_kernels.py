@@ -28,6 +28,7 @@ from .native import (
     mj_jacSite,
     mj_kinematics,
     mj_objectAcceleration,
+    mj_rne,
     mj_rnePostConstraint,
     mju_mat2Quat,
     mju_mulQuat,
@@ -198,6 +199,23 @@ def _free_joint_wrench(qfrc, v, r_root, com, out):
 
 
 @njit(cache=True)
+def inverse_dynamics(dy):
+    """``qfrc_inverse`` of the dynamics' MjData (qpos, qvel, qacc set): ``mj_inverse``, or
+    where ``compiled.py`` found it equal on this model (no passive forces, constraints
+    disabled) the part of it that matters, ``mj_rne`` with the accelerations plus the
+    armature's ``armature * qacc`` (~2 us less per sample on SURALP)."""
+    if not dy.use_rne:
+        mj_inverse(dy.m, dy.d)
+        return
+    mj_kinematics(dy.m, dy.d)
+    mj_comPos(dy.m, dy.d)
+    mj_comVel(dy.m, dy.d)
+    mj_rne(dy.m, dy.d, 1, dy.qfrc.ctypes.data)
+    for j in range(dy.qfrc.shape[0]):
+        dy.qfrc[j] += dy.armature[j] * dy.qacc[j]
+
+
+@njit(cache=True)
 def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, joint_vel,
                     has_vel, dt, gravity, out):  # fmt: skip
     """Inverse-dynamics ground wrench ``out`` (6,) (force world, moment about the CoM);
@@ -256,7 +274,7 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         ia = imu_rot @ accel
         for j in range(3):
             qacc[v + j] = ia[j] - dy.acc6[3 + j]
-        mj_inverse(dy.m, dy.d)
+        inverse_dynamics(dy)
         r_root = dy.xmat[k.root_body].reshape(3, 3)
         _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out)
         return
@@ -282,5 +300,5 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         qacc[v + 3 + j] = st.alpha[j]
     for j in range(n):
         qacc[jd[j]] = st.qdd[j]
-    mj_inverse(dy.m, dy.d)
+    inverse_dynamics(dy)
     _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out)

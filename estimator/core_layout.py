@@ -34,6 +34,7 @@ Dyn = namedtuple("Dyn", [
     "m", "d", "qpos", "qvel", "qacc", "qfrc", "xmat", "xpos", "site_xpos", "site_xmat",
     "subtree_com", "xipos", "root_qposadr", "root_dofadr", "joint_qposadr", "joint_dofadr",
     "r_root_imu", "imu_pos_in_root", "qdd_cutoff", "alpha_cutoff", "jacp", "jacr", "acc6",
+    "use_rne", "armature",
 ])  # fmt: skip
 DynState = namedtuple("DynState", ["prev_q", "prev_qd", "prev_w", "qdd", "alpha"])
 Effort = namedtuple("Effort", [
@@ -182,7 +183,7 @@ def unpack(t, f):
              _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
              _f2(t, f, c), _f2(t, f, c), _i(t, f, c), _i(t, f, c), _i1(t, f, c),
              _i1(t, f, c), _f2(t, f, c), _f1(t, f, c), _f(t, f, c), _f(t, f, c),
-             _f2(t, f, c), _f2(t, f, c), _f1(t, f, c))  # fmt: skip
+             _f2(t, f, c), _f2(t, f, c), _f1(t, f, c), _i(t, f, c), _f1(t, f, c))  # fmt: skip
     dst = DynState(_f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c))
     e = Effort(_i(t, f, c), _f1(t, f, c), _i1(t, f, c), _f3(t, f, c), _f1(t, f, c),
                _i1(t, f, c), _i1(t, f, c), _f1(t, f, c), _i2(t, f, c), _i1(t, f, c),

@@ -110,6 +110,7 @@ if types is not None:
     mj_comPos = types.ExternalFunction("mj_comPos", _v(_p, _p))
     mj_comVel = types.ExternalFunction("mj_comVel", _v(_p, _p))
     mj_inverse = types.ExternalFunction("mj_inverse", _v(_p, _p))
+    mj_rne = types.ExternalFunction("mj_rne", _v(_p, _p, _i, _p))
     mj_rnePostConstraint = types.ExternalFunction("mj_rnePostConstraint", _v(_p, _p))
     mj_jacSite = types.ExternalFunction("mj_jacSite", _v(_p, _p, _p, _p, _i))
     mj_jac = types.ExternalFunction("mj_jac", _v(_p, _p, _p, _p, _p, _i))

@@ -52,6 +52,7 @@ def _spoiled_walk(rec, n: int, every: int) -> tuple[list[Sample], list[str]]:
     return samples, names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS)
 def test_every_bad_input_is_held_as_the_reference_holds_it(paper_walk, preset):
     samples, names = _spoiled_walk(paper_walk, 700, 20)
@@ -63,6 +64,7 @@ def test_every_bad_input_is_held_as_the_reference_holds_it(paper_walk, preset):
             assert name in r
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS)
 def test_bad_inputs_on_a_noisy_pushed_walk_with_estimated_contacts(noisy_push_walk, preset):
     samples, _ = _spoiled_walk(noisy_push_walk, 1200, 50)
@@ -113,6 +115,7 @@ def _drop(height_m: float = 0.2, steps: int = 400, roll_rad: float = 0.03) -> li
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("source", ["plan", "estimated"])
 def test_flight_matches_the_reference(biped_robot, preset, source):
@@ -128,6 +131,7 @@ def test_flight_matches_the_reference(biped_robot, preset, source):
         assert reasons[-1] == "flight"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS)
 def test_flags_against_the_kinematics_match_the_reference(noisy_push_walk, preset):
     """Both feet flagged all along: the swinging foot is unflagged when high."""
@@ -169,3 +173,26 @@ def test_extreme_values_within_widened_limits_fail_and_hold_alike(biped_robot, p
     for run in (run_both, run_batches):
         reasons = run(biped_robot, preset, samples, input_limits=wide)
         assert sum(r.startswith("QP 1 failed") for r in reasons) >= 3 and reasons[-1] == "ok"
+
+
+def test_inverse_dynamics_shortcut_only_where_it_equals_mj_inverse():
+    """The core's ``mj_rne`` + armature stands in for ``mj_inverse`` only on a model
+    where the two agree; with joint damping (a passive force) it runs ``mj_inverse``,
+    and both models give the reference's estimates."""
+    from estimator_biped import CORNERS, JOINTS
+
+    from estimator import RobotDescription
+    from estimator.compiled import rne_matches_inverse
+
+    for damping, shortcut in ((0.0, True), (2.0, False)):
+        model = load_model()
+        model.dof_damping[6:] = damping
+        robot = RobotDescription.from_mujoco(
+            model, root_joint="root", joint_names=JOINTS, imu_site="imu",
+            foot_sites=("right_sole", "left_sole"), contact_points_in_foot=CORNERS,
+            friction=0.8,
+        )  # fmt: skip
+        ref, com = pair(robot, "effort-aware")
+        assert rne_matches_inverse(ref.dynamics.model) is shortcut
+        assert com.core._rne_ok is shortcut
+        run_both(robot, "effort-aware", _drop(steps=150))
