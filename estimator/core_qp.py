@@ -87,6 +87,51 @@ def qp1_effort(cf, q1, p, g, b):
 
 
 @njit(cache=True)
+def qp1_unconstrained(q1, p, nv, m):
+    """QP 1's solution without DAQP when no row binds: the unconstrained minimiser
+    ``x = -P^-1 q`` (Cholesky) into ``q1.x`` if it satisfies every row of pattern ``p``
+    (then it is the optimum, the one DAQP's cold start returns first, with zero
+    multipliers, written to ``q1.lam``). False (DAQP solves) if a row binds or is an
+    equality, or P is not positive definite. True on ~90% of the walk's samples."""
+    a, lo, up, sense = q1.a[p], q1.lower[p], q1.upper[p], q1.sense[p]
+    for j in range(m):
+        if sense[j] != 0:
+            return False
+    c = np.empty((nv, nv))
+    for r in range(nv):
+        for k in range(r + 1):
+            acc = q1.p[r * nv + k]
+            for j in range(k):
+                acc -= c[r, j] * c[k, j]
+            if r == k:
+                if acc <= 0.0:
+                    return False
+                c[r, r] = np.sqrt(acc)
+            else:
+                c[r, k] = acc / c[k, k]
+    x = q1.x
+    for r in range(nv):  # C y = -q
+        acc = -q1.q[r]
+        for j in range(r):
+            acc -= c[r, j] * x[j]
+        x[r] = acc / c[r, r]
+    for r in range(nv - 1, -1, -1):  # C^T x = y
+        acc = x[r]
+        for j in range(r + 1, nv):
+            acc -= c[j, r] * x[j]
+        x[r] = acc / c[r, r]
+    for j in range(m):
+        acc = 0.0
+        for k in range(nv):
+            acc += a[j * nv + k] * x[k]
+        if acc > up[j] or acc < lo[j]:
+            return False
+    for j in range(m):
+        q1.lam[j] = 0.0
+    return True
+
+
+@njit(cache=True)
 def _project(h, i, x, y):
     """``(x, y)`` moved onto foot ``i``'s contact hull if outside (``project_into_hull``)."""
     k = h.k[i]

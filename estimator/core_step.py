@@ -30,7 +30,7 @@ from .core_kernels import (
     root_quat,
 )
 from .core_layout import unpack
-from .core_qp import qp1_centroidal, qp1_effort, qp2
+from .core_qp import qp1_centroidal, qp1_effort, qp1_unconstrained, qp2
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
 # reason codes; ``flag`` adds detail: the field index (`FIELDS`) of a bad sample,
@@ -291,9 +291,12 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
             else:
                 nv = qp1_centroidal(cf, q1, p, fp, fr, tgt, (c0, c1))
             m = q1.m[p]
-            flag, t = daqp_solve(q1.buf, q1.p, q1.q, q1.a[p], q1.upper[p], q1.lower[p],
-                                 q1.sense[p], q1.ws, q1.x, q1.lam, nv, m, 0)  # fmt: skip
-            solve_s += t
+            if qp1_unconstrained(q1, p, nv, m):  # no row binds: DAQP's answer, no call
+                flag = 1
+            else:
+                flag, t = daqp_solve(q1.buf, q1.p, q1.q, q1.a[p], q1.upper[p], q1.lower[p],
+                                     q1.sense[p], q1.ws, q1.x, q1.lam, nv, m, 0)  # fmt: skip
+                solve_s += t
             if flag <= 0:
                 _hold(s, o, i, QP1_FAILED)
                 o.flag[i] = flag

@@ -196,3 +196,25 @@ def test_inverse_dynamics_shortcut_only_where_it_equals_mj_inverse():
         assert rne_matches_inverse(ref.dynamics.model) is shortcut
         assert com.core._rne_ok is shortcut
         run_both(robot, "effort-aware", _drop(steps=150))
+
+
+@pytest.mark.slow
+def test_qp1_without_daqp_agrees_with_daqp_to_1e9_newton(paper_walk):
+    """Where no row of QP 1 binds the core takes the unconstrained minimiser instead
+    of calling DAQP (`core_qp.qp1_unconstrained`): on those samples of the walk the
+    foot wrenches equal the reference's (DAQP on every sample) to 1e-9 N, and the
+    shortcut served most samples."""
+    robot = suralp_robot(paper_walk.env)
+    ref, com = pair(robot, "paper")
+    served = 0
+    for s in walk_samples(paper_walk)[:3000]:
+        a, b = ref.update(s), com.update(s)
+        if (
+            a.found
+            and a.contact.any()
+            and not any(".corner" not in n for n in a.active_constraints)
+        ):
+            served += 1
+            np.testing.assert_allclose(a.force_in_foot, b.force_in_foot, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(a.moment_in_foot, b.moment_in_foot, rtol=0, atol=1e-9)
+    assert served > 2000
