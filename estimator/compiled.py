@@ -10,9 +10,12 @@ Kalman, last estimate) lives in the core's arrays while the core runs.
 Supported: every preset (``paper``, ``full-dynamics``, ``effort-aware``), centroidal and
 effort rows, the pyramid-CoP and the contact-wrench-cone rows, estimated or planned
 contacts, any number of contact points, any chain length, IMU on any body, feet as sites
-or bodies, the ``known``/``auto`` orientation sources, the paper's literal options.
+or bodies, the ``known``/``auto`` orientation sources, the paper's literal options, and
+every rule of the reference (`InputLimits` checks, flags against foot heights, flight,
+holds of bad samples and failed or non-finite results, the push-force elimination).
 Not supported (the Python path runs): ``method="pinv"``, a solver other than
-``"daqp"``, kinematics other than `MujocoKinematics`. `supported` says why not.
+``"daqp"``, kinematics other than `MujocoKinematics`, feet with different numbers of
+contact points. `supported` says why not.
 
 The compiled code is cached on disk by numba (``cache=True``, in ``__pycache__`` next
 to these modules or ``NUMBA_CACHE_DIR``): the first process compiles (tens of seconds),
@@ -47,6 +50,9 @@ def supported(est) -> str | None:
         return f"solver={cfg.solver!r}"
     if not isinstance(est.robot.kinematics, MujocoKinematics):
         return "kinematics other than MujocoKinematics"
+    pts = getattr(est.contact_estimator, "points", None)
+    if not (isinstance(pts, np.ndarray) and pts.ndim == 3 and pts.shape[0] == 2):
+        return "feet with different numbers of contact points"
     if not native.available():
         return "numba or the MuJoCo/DAQP libraries are not loadable"
     if not native.daqp_layout_ok():
