@@ -30,6 +30,7 @@ import warnings
 import numpy as np
 
 from . import core_layout as L
+from . import native
 from .batch import EstimateBatch, active_names, reason_text, segments
 from .errors import ConfigError, EstimatorWarning, ShapeError
 from .sample import Estimate
@@ -40,7 +41,6 @@ _PATTERNS2 = ((0,), (1,), (0, 1))
 
 def supported(est) -> str | None:
     """None if `CompiledCore` can run ``est``'s configuration, else why not."""
-    from . import native
     from .robot import MujocoKinematics
 
     cfg = est.config
@@ -102,7 +102,7 @@ class CompiledCore:
     # ----------------------------------------------------------------- set-up
     def _build_constants(self) -> None:
         est, cfg, n = self.est, self.est.config, self.est.n_corners
-        self._rne_ok = est.dynamics is not None and rne_matches_inverse(est.dynamics.model)
+        self._rne_ok = est.dynamics is not None and native.rne_matches_inverse(est.dynamics.model)
         q1, q2 = est.qp1, est.qp2
         probs1 = [q1._cache.get(c) or q1._make(c) for c in _PATTERNS1]
         self.names1 = [p[0].names for p in probs1]
@@ -387,32 +387,6 @@ class CompiledCore:
 
 _FAST_REASONS = {0: "ok", 1: "flight"}
 _WARNED = (5, 6, 10)  # ``core_step.WARNED``: the failures the reference warns of
-
-
-def rne_matches_inverse(model, trials: int = 3) -> bool:
-    """True if ``mj_rne`` (with accelerations) plus ``armature * qacc`` gives
-    ``mj_inverse``'s ``qfrc_inverse`` on ``model`` (to 1e-9 relative) at random states:
-    no passive forces, no constraint forces, nothing else in it."""
-    import mujoco
-
-    data = mujoco.MjData(model)
-    rng = np.random.default_rng(7)
-    out = np.zeros(model.nv)
-    for _ in range(trials):
-        data.qpos[:] = model.qpos0
-        mujoco.mj_integratePos(model, data.qpos, rng.normal(size=model.nv) * 0.3, 1.0)
-        data.qvel[:] = rng.normal(size=model.nv)
-        data.qacc[:] = rng.normal(size=model.nv) * 10.0
-        mujoco.mj_inverse(model, data)
-        ref = data.qfrc_inverse.copy()
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        mujoco.mj_comVel(model, data)
-        mujoco.mj_rne(model, data, 1, out)
-        out += model.dof_armature * data.qacc
-        if not np.allclose(out, ref, rtol=0, atol=1e-9 * (1.0 + np.abs(ref).max())):
-            return False
-    return True
 
 
 def _ints(x) -> np.ndarray:

@@ -175,3 +175,29 @@ def daqp_layout_ok() -> bool:
         if flag_r > 0 and not (np.array_equal(x, xr) and np.array_equal(lam, info["lam"])):
             return False
     return True
+
+
+def rne_matches_inverse(model, trials: int = 3) -> bool:
+    """True if ``mj_rne`` (with accelerations) plus ``armature * qacc`` gives
+    ``mj_inverse``'s ``qfrc_inverse`` on ``model`` (to 1e-9 relative) at random states:
+    no passive forces, no constraint forces, nothing else in it."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(7)
+    out = np.zeros(model.nv)
+    for _ in range(trials):
+        data.qpos[:] = model.qpos0
+        mujoco.mj_integratePos(model, data.qpos, rng.normal(size=model.nv) * 0.3, 1.0)
+        data.qvel[:] = rng.normal(size=model.nv)
+        data.qacc[:] = rng.normal(size=model.nv) * 10.0
+        mujoco.mj_inverse(model, data)
+        ref = data.qfrc_inverse.copy()
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_rne(model, data, 1, out)
+        out += model.dof_armature * data.qacc
+        if not np.allclose(out, ref, rtol=0, atol=1e-9 * (1.0 + np.abs(ref).max())):
+            return False
+    return True

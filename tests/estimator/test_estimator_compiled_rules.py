@@ -182,7 +182,7 @@ def test_inverse_dynamics_shortcut_only_where_it_equals_mj_inverse():
     from estimator_biped import CORNERS, JOINTS
 
     from estimator import RobotDescription
-    from estimator.compiled import rne_matches_inverse
+    from estimator.native import rne_matches_inverse
 
     for damping, shortcut in ((0.0, True), (2.0, False)):
         model = load_model()
