@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from wrappers.features import feature_bounds, feature_vector
+from wrappers.features import feature_bounds
 
 
 class ForceFeatureWrapper(gym.Wrapper):
@@ -42,11 +42,15 @@ class ForceFeatureWrapper(gym.Wrapper):
         self.observation_structure = struct
 
     def _augment(self, obs: np.ndarray, forces, cop, contact) -> np.ndarray:
-        feats = feature_vector(forces, cop, contact if self.include_contact else None)
-        k = obs.shape[0]
-        out = np.empty(k + feats.shape[0], dtype=np.float32)
+        # the features (forces, CoP, flags) after the env's observation, clipped to the
+        # space's bounds (the forces' [0, FORCE_LIMIT_N] among them)
+        k, n2 = obs.shape[0], 2 * self.n_corners
+        out = np.empty(self.observation_space.shape[0], dtype=np.float32)
         out[:k] = obs
-        out[k:] = feats
+        out[k : k + n2] = forces
+        out[k + n2 : k + n2 + 4] = cop
+        if self.include_contact:
+            out[k + n2 + 4 :] = contact
         space = self.observation_space  # clipped in place (np.clip's wrapper costs ~5 us)
         return np.minimum(np.maximum(out, space.low, out=out), space.high, out=out)
 

@@ -67,13 +67,3 @@ def feature_bounds(points: np.ndarray, with_contact: bool) -> tuple[np.ndarray, 
         low.append(np.zeros(2))
         high.append(np.ones(2))
     return np.concatenate(low).astype(np.float32), np.concatenate(high).astype(np.float32)
-
-
-def feature_vector(
-    corner_forces: np.ndarray, cop: np.ndarray, contact: np.ndarray | None
-) -> np.ndarray:
-    """The appended features (float64), clipped to `feature_bounds`' force range."""
-    parts = [np.minimum(np.maximum(corner_forces, 0.0), FORCE_LIMIT_N), cop]
-    if contact is not None:
-        parts.append(np.asarray(contact, dtype=float))
-    return np.concatenate(parts)

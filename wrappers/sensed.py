@@ -170,14 +170,16 @@ class ForceSensorArray:
                 x[i, bad[i]] = prev[bad[i]]  # rows in order: x[i - 1] is already finite
             self.glitches += int(bad.sum())
         self.last_input = x[-1].copy()
+        noise = rng.normal(0.0, m.noise_std_n, x.shape) if m.noise_std_n > 0 else x
         if m.lag_s > 0:
             alpha = self.dt_s / (m.lag_s + self.dt_s)
-            prev = x[0] if self.lagged is None else self.lagged
-            x = _lag(np.ascontiguousarray(x), np.array(prev, dtype=float), alpha)
-            self.lagged = x[-1].copy()
-        x = x + self.bias
-        if m.noise_std_n > 0:
-            x = x + rng.normal(0.0, m.noise_std_n, x.shape)
+            prev = np.array(x[0] if self.lagged is None else self.lagged, dtype=float)
+        else:
+            alpha, prev = 0.0, self.bias  # (unused)
+        x = _lag_bias_noise(np.ascontiguousarray(x), prev, alpha, m.lag_s > 0, self.bias,
+                            noise, m.noise_std_n > 0)  # fmt: skip
+        if m.lag_s > 0:
+            self.lagged = prev  # the lag's state after the last row (before the bias)
         for f in self.faults:
             on = t_s >= f.start_s
             if not on.any():
@@ -193,22 +195,37 @@ class ForceSensorArray:
                 if np.isnan(self.frozen_value[c]):
                     self.frozen_value[c] = x[np.argmax(on), c]
                 x[on, c] = self.frozen_value[c]
-        x = np.minimum(np.maximum(x, 0.0, out=x), m.saturation_n, out=x)
-        if m.quantum_n > 0:
-            x = np.round(x / m.quantum_n) * m.quantum_n
-        return x
+        return _saturate_quantise(x, m.saturation_n, m.quantum_n)
 
 
 @njit(cache=True)
-def _lag(x: np.ndarray, prev: np.ndarray, alpha: float) -> np.ndarray:
-    """First-order lag of the rows of ``x`` (k, n) from ``prev`` (n,):
-    ``prev += alpha (x_i - prev)``, row by row (compiled: ~20 us of numpy calls)."""
+def _lag_bias_noise(x, prev, alpha, lag, bias, noise, has_noise):
+    """``x`` (k, n) through the first-order lag (``prev += alpha (x_i - prev)`` row by
+    row, from and into ``prev`` (n,), if ``lag``), plus ``bias`` (n,), plus ``noise``
+    (k, n) if ``has_noise``: a new array (compiled: ~15 tiny numpy calls less)."""
     y = np.empty_like(x)
     for i in range(x.shape[0]):
         for j in range(x.shape[1]):
-            prev[j] = prev[j] + alpha * (x[i, j] - prev[j])
-            y[i, j] = prev[j]
+            v = x[i, j]
+            if lag:
+                prev[j] = prev[j] + alpha * (v - prev[j])
+                v = prev[j]
+            v = v + bias[j]
+            if has_noise:
+                v = v + noise[i, j]
+            y[i, j] = v
     return y
+
+
+@njit(cache=True)
+def _saturate_quantise(x, saturation, quantum):
+    """``x`` clipped to [0, saturation] and rounded to multiples of ``quantum`` (half
+    to even, as ``np.round``; none for ``quantum`` 0), in place."""
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            v = min(max(x[i, j], 0.0), saturation)
+            x[i, j] = np.rint(v / quantum) * quantum if quantum > 0 else v
+    return x
 
 
 class SensorForceObservation(ForceFeatureWrapper):
