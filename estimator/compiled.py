@@ -10,9 +10,12 @@ Kalman, last estimate) lives in the core's arrays while the core runs.
 Supported: every preset (``paper``, ``full-dynamics``, ``effort-aware``), centroidal and
 effort rows, the pyramid-CoP and the contact-wrench-cone rows, estimated or planned
 contacts, any number of contact points, any chain length, IMU on any body, feet as sites
-or bodies, the ``known``/``auto`` orientation sources, the paper's literal options.
+or bodies, the ``known``/``auto`` orientation sources, the paper's literal options, and
+every rule of the reference (`InputLimits` checks, flags against foot heights, flight,
+holds of bad samples and failed or non-finite results, the push-force elimination).
 Not supported (the Python path runs): ``method="pinv"``, a solver other than
-``"daqp"``, kinematics other than `MujocoKinematics`. `supported` says why not.
+``"daqp"``, kinematics other than `MujocoKinematics`, feet with different numbers of
+contact points. `supported` says why not.
 
 The compiled code is cached on disk by numba (``cache=True``, in ``__pycache__`` next
 to these modules or ``NUMBA_CACHE_DIR``): the first process compiles (tens of seconds),
@@ -27,6 +30,7 @@ import warnings
 import numpy as np
 
 from . import core_layout as L
+from . import native
 from .batch import EstimateBatch, active_names, reason_text, segments
 from .errors import ConfigError, EstimatorWarning, ShapeError
 from .sample import Estimate
@@ -35,31 +39,20 @@ _PATTERNS1 = ((True, False), (False, True), (True, True))
 _PATTERNS2 = ((0,), (1,), (0, 1))
 
 
-# The compiled stages mirror the pipeline as it was before issue 13 landed. Until they
-# mirror its rules too, the compiled core is refused (the Python path runs): a core that
-# silently followed the old rules would give different answers from the reference.
-PENDING = (
-    "the compiled core does not mirror issue 13's rules yet (InputLimits validation, "
-    "the flag-height check, flight when QP 1 unloads every flagged foot, the "
-    "non-finite-result hold, the push-force prior of the effort rows, the new contact "
-    "rules); the Python path runs"
-)
-
-
 def supported(est) -> str | None:
     """None if `CompiledCore` can run ``est``'s configuration, else why not."""
-    from . import native
     from .robot import MujocoKinematics
 
     cfg = est.config
-    if PENDING:
-        return PENDING
     if cfg.method != "qp":
         return f"method={cfg.method!r}"
     if cfg.solver != "daqp":
         return f"solver={cfg.solver!r}"
     if not isinstance(est.robot.kinematics, MujocoKinematics):
         return "kinematics other than MujocoKinematics"
+    pts = getattr(est.contact_estimator, "points", None)
+    if not (isinstance(pts, np.ndarray) and pts.ndim == 3 and pts.shape[0] == 2):
+        return "feet with different numbers of contact points"
     if not native.available():
         return "numba or the MuJoCo/DAQP libraries are not loadable"
     if not native.daqp_layout_ok():
@@ -109,6 +102,7 @@ class CompiledCore:
     # ----------------------------------------------------------------- set-up
     def _build_constants(self) -> None:
         est, cfg, n = self.est, self.est.config, self.est.n_corners
+        self._rne_ok = est.dynamics is not None and native.rne_matches_inverse(est.dynamics.model)
         q1, q2 = est.qp1, est.qp2
         probs1 = [q1._cache.get(c) or q1._make(c) for c in _PATTERNS1]
         self.names1 = [p[0].names for p in probs1]
@@ -153,12 +147,20 @@ class CompiledCore:
             kk = len(offsets)
             hk[i], hn[i, :kk], ho[i, :kk], hv[i, :kk] = kk, normals, offsets, verts
         self._hull = L.Hull(hk, hn, ho, hv)
-        th = est.contact_estimator.th
+        ce = est.contact_estimator
+        th = ce.th
+        flight = -1.0 if ce.flight_force_n is None else float(ce.flight_force_n)
         self._contact_const = (
-            np.ascontiguousarray(est.contact_estimator.points, dtype=np.float64),
+            np.ascontiguousarray(ce.points, dtype=np.float64),
             np.array([th.on_planned_n, th.off_planned_n, th.on_unplanned_n,
-                      th.off_unplanned_n, th.max_height_m, th.touch_height_m]),
+                      th.off_unplanned_n, th.max_height_m, th.touch_height_m, flight,
+                      th.off_qp_n, float(th.off_leg_samples)]),
         )  # fmt: skip
+        self.max_flag_h = float(est.max_flag_height_m)
+        self.limits = lim = est._limits
+        limits = np.array([lim.accelerometer, lim.gyro, lim.joint_pos, lim.joint_vel,
+                           lim.joint_effort, lim.orientation_norm_tol, lim.min_dt_s,
+                           lim.max_dt_s])  # fmt: skip
         dyn_mode = {"com": 0, "inverse-dynamics": 1, "effort-aware": 2}[cfg.dynamics]
         self._cfg = L.Cfg(
             dyn_mode, int(cfg.contact_source == "estimated"),
@@ -168,8 +170,8 @@ class CompiledCore:
             int(cfg.qp2_fast_path), int(cfg.paper_cop_sign), float(est.robot.mass),
             est.orientation.kp, est.orientation.ki, est.orientation.gravity_norm,
             est.orientation.accel_gate, q1.linear_factor, q1.weight, cfg.ds_com_share_weight,
-            cfg.min_force_n, est.kalman.q, est.kalman.r,
-            np.ascontiguousarray(est.robot.gravity, dtype=np.float64),
+            cfg.min_force_n, est.kalman.q, est.kalman.r, self.max_flag_h,
+            np.ascontiguousarray(est.robot.gravity, dtype=np.float64), limits,
         )  # fmt: skip
 
     def _new_state(self) -> dict:
@@ -178,6 +180,7 @@ class CompiledCore:
         return dict(
             dyn=L.DynState(_f(nj), _f(nj), _f(3), _f(nj), _f(3)),
             contact=_i(2),
+            low=_i(2),
             state=L.State(
                 _f(16),
                 _f(2 * n),
@@ -212,16 +215,16 @@ class CompiledCore:
             dd = dy.data
             dt = L.Dyn(
                 dy.model._address, dd._address, dd.qpos, dd.qvel, dd.qacc, dd.qfrc_inverse,
-                dd.xmat, dd.xpos, dd.site_xpos, dd.site_xmat, dd.subtree_com,
+                dd.xmat, dd.xpos, dd.site_xpos, dd.site_xmat, dd.subtree_com, dd.xipos,
                 kin.root_qposadr, kin.root_dofadr, _ints(kin.joint_qposadr),
                 _ints(kin.joint_dofadr), _c(dy._r_root_imu), _c(kin.imu_pos_in_root),
                 dy._qdd.cutoff_hz, dy._alpha.cutoff_hz, _f(3, dy.model.nv),
-                _f(3, dy.model.nv), _f(6),
+                _f(3, dy.model.nv), _f(6), int(self._rne_ok), _c(dy.model.dof_armature),
             )  # fmt: skip
         else:  # never read (has_dyn = 0); same types as a real one
             dt = L.Dyn(0, 0, _f(1), _f(1), _f(1), _f(1), _f(1, 9), _f(1, 3), _f(1, 3),
-                       _f(1, 9), _f(1, 3), 0, 0, _i(1), _i(1), _f(3, 3), _f(3), 0.0, 0.0,
-                       _f(3, 1), _f(3, 1), _f(6))  # fmt: skip
+                       _f(1, 9), _f(1, 3), _f(1, 3), 0, 0, _i(1), _i(1), _f(3, 3), _f(3), 0.0, 0.0,
+                       _f(3, 1), _f(3, 1), _f(6), 0, _f(1))  # fmt: skip
         er = est.effort_rows
         if er is not None:
             legs = er.leg_dofs
@@ -234,14 +237,15 @@ class CompiledCore:
                 _ints([p[0] for p in pr]), _ints([p[1] for p in pr]),
                 np.array([p[2] for p in pr], dtype=np.float64), ld,
                 _ints([len(x) for x in legs]), _f(2, 3), _f(2, 3, 3), _f(3, er.nv),
-                _f(3, er.nv),
+                _f(3, er.nv), er.ext_sigma,
             )  # fmt: skip
         else:
             et = L.Effort(1, _f(1), _i(1), _f(2, 1, 6), _f(1), _i(2), _i(2), _f(2), _i(2, 1),
-                          _i(2), _f(2, 3), _f(2, 3, 3), _f(3, 1), _f(3, 1))  # fmt: skip
+                          _i(2), _f(2, 3), _f(2, 3, 3), _f(3, 1), _f(3, 1), 0.0)  # fmt: skip
         st = self._state
         groups = (
-            self._cfg, kt, dt, st["dyn"], et, L.Contact(*self._contact_const, st["contact"]),
+            self._cfg, kt, dt, st["dyn"], et,
+            L.Contact(*self._contact_const, st["contact"], st["low"]),
             L.QP1(*self._qp1), L.QP2(*self._qp2), self._hull, st["state"],
         )  # fmt: skip
         self._groups = groups  # keeps every array of the table alive
@@ -250,6 +254,17 @@ class CompiledCore:
         self._wf, self._wi = _out_widths(self.n, self.m1, self.m2)
         self._con1, self._dt1 = np.zeros((1, 2), dtype=np.int64), np.zeros(1)
         self._seg1 = segments(1, self.n, self.m1, self.m2)
+        f = self._seg1[0]
+        self._views1 = [slice(f[j], f[j + 1]) for j in range(len(f) - 1)]
+        self._segs: dict[int, tuple] = {}
+        self._dts: dict[int, np.ndarray] = {}
+
+    def segments(self, k: int) -> tuple[list[int], list[int]]:
+        """`batch.segments` of k samples of this core (cached per k)."""
+        seg = self._segs.get(k)
+        if seg is None:
+            seg = self._segs[k] = segments(k, self.n, self.m1, self.m2)
+        return seg
 
     def __getstate__(self) -> dict:
         s = self.__dict__.copy()
@@ -277,11 +292,12 @@ class CompiledCore:
         for a in st["dyn"]:
             a[:] = 0.0
         st["contact"][:] = 0
+        st["low"][:] = 0
 
     # ------------------------------------------------------------------ running
     def update_arrays(
         self, accelerometer, gyro, joint_pos, contact, dt_s, joint_vel=None,
-        orientation=None, joint_effort=None,
+        orientation=None, joint_effort=None, warn=True,
     ) -> EstimateBatch:  # fmt: skip
         """Estimate k samples in one compiled call (see
         ``ContactForceEstimator.update_arrays`` for the arguments)."""
@@ -303,18 +319,24 @@ class CompiledCore:
         if con.shape != (k, 2):
             raise ShapeError("contact", (k, 2), con.shape)
         con = con.astype(np.int64)
-        dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt_s, dtype=np.float64), (k,)))
-        if (dt <= 0).any():
-            raise ValueError(f"dt_s must be > 0 s, got {dt[dt <= 0][0]}")
+        if isinstance(dt_s, float):  # one step for every sample (the common case)
+            if dt_s <= 0:  # (NaN passes: the sample check reports it)
+                raise ValueError(f"dt_s must be > 0 s, got {dt_s}")
+            dt = self._dts.get(k)
+            if dt is None or dt[0] != dt_s:
+                dt = self._dts[k] = np.full(k, dt_s)
+        else:
+            dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt_s, dtype=np.float64), (k,)))
+            if (dt <= 0).any():
+                raise ValueError(f"dt_s must be > 0 s, got {dt[dt <= 0][0]}")
         out_f, out_i = np.empty(k * self._wf), np.empty(k * self._wi, dtype=np.int64)
-        _run()(self._table, self._ftab, acc, gyr, jp, jv, eff, ori, con, dt, flags, out_f,
-               out_i, self.m1, self.m2)  # fmt: skip
+        _run(self._table, self._ftab, acc, gyr, jp, jv, eff, ori, con, dt, flags, out_f, out_i,
+             self.m1, self.m2)  # fmt: skip
         batch = EstimateBatch(self, out_f, out_i, k, (time.perf_counter() - t0) * 1e6)
-        if batch.failures:
-            for i in np.flatnonzero(batch.code >= 5).tolist():
-                if batch.code[i] in (5, 6):
-                    warnings.warn(f"estimator: {batch.reason(i)}; holding the previous estimate",
-                                  EstimatorWarning, stacklevel=3)  # fmt: skip
+        if batch.failures and warn:
+            for i in np.flatnonzero(np.isin(batch.code, _WARNED)).tolist():
+                warnings.warn(f"estimator: {batch.reason(i)}; holding the previous estimate",
+                              EstimatorWarning, stacklevel=3)  # fmt: skip
         return batch
 
     def update(self, sample) -> Estimate:
@@ -332,34 +354,39 @@ class CompiledCore:
         self._con1[0] = sample.contact
         self._dt1[0] = sample.dt_s
         out_f, out_i = np.empty(self._wf), np.empty(self._wi, dtype=np.int64)
-        _run()(self._table, self._ftab, acc, sample.gyro.reshape(1, 3), jp,
+        _run(self._table, self._ftab, acc, sample.gyro.reshape(1, 3), jp,
                jp if jv is None else jv.reshape(1, nj), jp if eff is None else eff.reshape(1, nj),
                acc if ori is None else ori.reshape(1, 4), self._con1, self._dt1, flags, out_f,
                out_i, self.m1, self.m2)  # fmt: skip
-        f, i = self._seg1
-        code, flag, p1, p2 = out_i[i[2] : i[5]].tolist()
-        found = out_i[i[1]] == 1
-        reason = _FAST_REASONS.get(code) or reason_text(code, flag)
-        if code in (5, 6):
+        ints = out_i.tolist()
+        i = self._seg1[1]
+        code, flag, p1, p2 = ints[i[2] : i[5]]
+        found = ints[i[1]] == 1
+        if flag == 0 and code in _FAST_REASONS:
+            reason = _FAST_REASONS[code]
+        else:
+            f = self._seg1[0]
+            reason = reason_text(self, code, flag, out_f[f[8]], out_f[f[8] + 1])
+        if code in _WARNED:
             warnings.warn(f"estimator: {reason}; holding the previous estimate",
                           EstimatorWarning, stacklevel=3)  # fmt: skip
-        wr = out_f[f[2] : f[3]].reshape(2, 2, 3)
-        world = out_f[f[6] : f[7]].reshape(2, 2, 3)
-        n2 = 2 * self.n
+        v = self._views1
+        wr = out_f[v[2]].reshape(2, 2, 3)
+        world = out_f[v[6]].reshape(2, 2, 3)
         return Estimate(
             force_in_world=world[0], moment_in_world=world[1], force_in_foot=wr[:, 0],
-            moment_in_foot=wr[:, 1], cop_in_foot=out_f[f[3] : f[4]],
-            corner_forces=out_f[:n2], corner_forces_smoothed=out_f[n2 : 2 * n2],
-            contact=out_i[:2].astype(bool), target_wrench=out_f[f[4] : f[5]],
-            active_constraints=active_names(self, p1, p2, out_i[i[5] : i[6]],
-                                            out_i[i[6] : i[7]]),
+            moment_in_foot=wr[:, 1], cop_in_foot=out_f[v[3]], corner_forces=out_f[v[0]],
+            corner_forces_smoothed=out_f[v[1]], contact=np.array(ints[:2], dtype=bool),
+            target_wrench=out_f[v[4]],
+            active_constraints=active_names(self, p1, p2, ints[i[5] : i[6]], ints[i[6] : i[7]]),
             found=found, reason=reason,
-            solve_time_us=float(out_f[f[7]]) * 1e6 if found else 0.0,
+            solve_time_us=out_f[v[7]][0] * 1e6 if found else 0.0,
             update_time_us=(time.perf_counter() - t0) * 1e6,
         )  # fmt: skip
 
 
-_FAST_REASONS = {0: "ok", 1: "no foot in contact"}
+_FAST_REASONS = {0: "ok", 1: "flight"}
+_WARNED = (5, 6, 10)  # ``core_step.WARNED``: the failures the reference warns of
 
 
 def _ints(x) -> np.ndarray:
@@ -384,7 +411,10 @@ def _out_widths(n: int, m1: int, m2: int) -> tuple[int, int]:
     return out_widths(n, m1, m2)
 
 
-def _run():
+def _run(*args) -> None:
+    """``core_step.run`` (imported on first use: numba compiles or loads it then)."""
+    global _run
     from .core_step import run
 
-    return run
+    _run = run
+    run(*args)

@@ -3,11 +3,12 @@
 Each function here is the compiled twin of one stage of the Python reference, line
 for line: `mahony` of ``orientation.MahonyFilter.update``, `forward_kinematics` of
 ``kinematics.MujocoKinematics.forward``, `dynamics_target` of
-``dynamics.InverseDynamicsWrench.target``, `effort_rows` and `leg_wrenches` of
-``effort.EffortRows``, `contact_flags` of ``contact.ContactEstimator``. They work on
+``dynamics.InverseDynamicsWrench.target`` (the effort rows are in ``core_effort.py``,
+contact estimation in ``core_contact.py``). They work on
 plain arrays (the parameter and state tuples built by ``compiled.py``) and call
-MuJoCo's C functions on the Python objects' ``MjData`` (``native.py``), so the
-reference objects' ``MjData`` hold the same kinematics after a compiled sample.
+MuJoCo's C functions on the Python objects' ``MjData`` (``native.py``). (With the IMU
+on the root body and inverse dynamics, the foot poses come from the dynamics' MjData,
+where ``mj_inverse`` computed them: the kinematics' own MjData is then not updated.)
 Legs are chains of any length: every DoF list is an index array.
 
 Scalars of the filters' state live in one float array ``sc`` (indices below).
@@ -24,10 +25,10 @@ from .native import (
     mj_comPos,
     mj_comVel,
     mj_inverse,
-    mj_jac,
     mj_jacSite,
     mj_kinematics,
     mj_objectAcceleration,
+    mj_rne,
     mj_rnePostConstraint,
     mju_mat2Quat,
     mju_mulQuat,
@@ -170,10 +171,18 @@ def forward_kinematics(k, imu_quat, joint_pos, root_q, feet_pos_rel_com, feet_ro
         k.qpos[k.joint_qposadr[j]] = joint_pos[j]
     mj_kinematics(k.m, k.d)
     mj_comPos(k.m, k.d)
-    foot_frames(k.xpos, k.xmat, k.site_xpos, k.site_xmat, k, feet_pos_rel_com, feet_rot)
+    feet_rel_com(k.xpos, k.xmat, k.site_xpos, k.site_xmat, k.subtree_com, k, feet_pos_rel_com,
+                 feet_rot)  # fmt: skip
+
+
+@njit(cache=True)
+def feet_rel_com(xpos, xmat, site_xpos, site_xmat, subtree_com, k, pos, rot):
+    """Foot poses of an MjData whose kinematics and CoM are computed, positions
+    relative to the robot's CoM (world axes)."""
+    foot_frames(xpos, xmat, site_xpos, site_xmat, k, pos, rot)
     for i in range(2):
         for r in range(3):
-            feet_pos_rel_com[i, r] -= k.subtree_com[k.root_body, r]
+            pos[i, r] -= subtree_com[k.root_body, r]
 
 
 @njit(cache=True)
@@ -187,6 +196,23 @@ def _free_joint_wrench(qfrc, v, r_root, com, out):
     out[3] = m[0] - (cy * fz - cz * fy)
     out[4] = m[1] - (cz * fx - cx * fz)
     out[5] = m[2] - (cx * fy - cy * fx)
+
+
+@njit(cache=True)
+def inverse_dynamics(dy):
+    """``qfrc_inverse`` of the dynamics' MjData (qpos, qvel, qacc set): ``mj_inverse``, or
+    where ``compiled.py`` found it equal on this model (no passive forces, constraints
+    disabled) the part of it that matters, ``mj_rne`` with the accelerations plus the
+    armature's ``armature * qacc`` (~2 us less per sample on SURALP)."""
+    if not dy.use_rne:
+        mj_inverse(dy.m, dy.d)
+        return
+    mj_kinematics(dy.m, dy.d)
+    mj_comPos(dy.m, dy.d)
+    mj_comVel(dy.m, dy.d)
+    mj_rne(dy.m, dy.d, 1, dy.qfrc.ctypes.data)
+    for j in range(dy.qfrc.shape[0]):
+        dy.qfrc[j] += dy.armature[j] * dy.qacc[j]
 
 
 @njit(cache=True)
@@ -248,7 +274,7 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         ia = imu_rot @ accel
         for j in range(3):
             qacc[v + j] = ia[j] - dy.acc6[3 + j]
-        mj_inverse(dy.m, dy.d)
+        inverse_dynamics(dy)
         r_root = dy.xmat[k.root_body].reshape(3, 3)
         _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out)
         return
@@ -274,114 +300,5 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         qacc[v + 3 + j] = st.alpha[j]
     for j in range(n):
         qacc[jd[j]] = st.qdd[j]
-    mj_inverse(dy.m, dy.d)
+    inverse_dynamics(dy)
     _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out)
-
-
-@njit(cache=True)
-def effort_rows(e, dy, k, effort, g, b):
-    """Weighted rows ``g`` (2, m, 6), ``b`` (m,) of ``effort.EffortRows.build``."""
-    nv = e.nv
-    foot_frames(dy.xpos, dy.xmat, dy.site_xpos, dy.site_xmat, k, e.feet_pos, e.feet_rot)
-    for i in range(2):
-        s = k.foot_site_ids[i]
-        if s >= 0:
-            mj_jacSite(dy.m, dy.d, e.jacp.ctypes.data, e.jacr.ctypes.data, s)
-        else:
-            mj_jac(dy.m, dy.d, e.jacp.ctypes.data, e.jacr.ctypes.data,
-                   e.feet_pos[i].ctypes.data, k.foot_body_ids[i])  # fmt: skip
-        for d in range(nv):
-            sd = e.row_scale[d]
-            for c in range(3):
-                vp, vr = 0.0, 0.0
-                for r in range(3):
-                    vp += e.jacp[r, d] * e.feet_rot[i, r, c]
-                    vr += e.jacr[r, d] * e.feet_rot[i, r, c]
-                g[i, d, c] = vp * sd
-                g[i, d, 3 + c] = vr * sd
-    for d in range(nv):
-        b[d] = dy.qfrc[d]
-    for j in range(e.joint_dofs.shape[0]):
-        b[e.joint_dofs[j]] -= effort[j]
-    for d in range(nv):
-        b[d] *= e.row_scale[d]
-    for i in range(2):
-        kk = e.prior_k[i]
-        if kk:
-            nl = e.leg_n[i]
-            a = np.empty((nl, 6))
-            for r in range(nl):
-                a[r] = g[i, e.leg_dofs[i, r]]
-            r0 = e.prior_r0[i]
-            if not np.isfinite(a).all():
-                g[i, r0 : r0 + kk] = np.nan
-                continue
-            vt = np.linalg.svd(a)[2]
-            for r in range(kk):
-                for c in range(6):
-                    g[i, r0 + r, c] = e.prior_scale[i] * vt[6 - kk + r, c]
-
-
-@njit(cache=True)
-def leg_wrenches(e, g, b, out):
-    """(2, 6) foot-frame wrench each leg's own joint rows imply (``leg_wrenches``)."""
-    for i in range(2):
-        nl = e.leg_n[i]
-        a = np.empty((nl, 6))
-        rhs = np.empty(nl)
-        for r in range(nl):
-            a[r] = g[i, e.leg_dofs[i, r]]
-            rhs[r] = b[e.leg_dofs[i, r]]
-        if not np.isfinite(a).all() or not np.isfinite(rhs).all():
-            out[i] = np.nan  # numpy propagates NaN here; numba's LAPACK calls refuse it
-            continue
-        done = False
-        if nl == 6:
-            try:
-                out[i] = np.linalg.solve(a, rhs)
-                done = True
-            except Exception:  # noqa: BLE001 - a stretched (singular) leg
-                done = False
-        if not done:
-            out[i] = np.linalg.lstsq(a, rhs, rcond=1e-9)[0]
-
-
-@njit(cache=True)
-def contact_flags(c, sc, leg_fz, has_fz, feet_pos, feet_rot, planned, out):
-    """Contact flags ``out`` (2,) of ``contact.ContactEstimator`` (state in ``c.state``)."""
-    z = np.empty(2)
-    for i in range(2):
-        best = np.inf
-        for j in range(c.points.shape[1]):
-            zz = feet_pos[i, 2] + (c.points[i, j, 0] * feet_rot[i, 2, 0]
-                                   + c.points[i, j, 1] * feet_rot[i, 2, 1])  # fmt: skip
-            best = min(best, zz)
-        z[i] = best
-    h0, h1 = z[0] - z[1], z[1] - z[0]
-    heights = (h0, h1)
-    th, s = c.th, c.state
-    if sc[SC_CON_FRESH] != 0.0:
-        s[0], s[1] = planned[0], planned[1]
-        sc[SC_CON_FRESH] = 0.0
-    for i in range(2):
-        high = heights[i] > th[4]
-        if not has_fz:
-            if high:
-                s[i] = False
-            elif heights[i] < th[5]:
-                s[i] = True
-            else:
-                s[i] = s[i] if heights[1 - i] > th[5] else planned[i]
-            continue
-        if planned[i]:
-            on, off = th[0], th[1]
-        else:
-            on, off = th[2], th[3]
-        if high or leg_fz[i] < off:
-            s[i] = False
-        elif leg_fz[i] > on:
-            s[i] = True
-    if not (s[0] or s[1]):  # walking: keep the more loaded (or lower) foot down
-        lower_first = leg_fz[0] >= leg_fz[1] if has_fz else heights[0] <= heights[1]
-        s[0 if lower_first else 1] = True
-    out[0], out[1] = s[0], s[1]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import hull_halfplanes, project_into_hull
+from .sample import high_foot_note
 
 FOOT_NAMES = ("right", "left")
 
@@ -87,10 +88,7 @@ def check_flags(
     for i in (0, 1):
         if out[i] and heights[i] > max_height_m:
             out[i] = False
-            notes.append(
-                f"{FOOT_NAMES[i]} foot flagged in contact but {heights[i]:.3f} m above the "
-                f"{FOOT_NAMES[1 - i]} foot (> {max_height_m} m): unloaded"
-            )
+            notes.append(high_foot_note(i, float(heights[i]), max_height_m))
     return (out[0], out[1]), notes
 
 

@@ -1,6 +1,6 @@
 """C entry points of MuJoCo and DAQP, callable from numba-compiled code.
 
-The compiled estimator core (``core_kernels.py``, ``core_qp.py``, ``core_step.py``) calls MuJoCo's
+The compiled estimator core (``core_*.py``) calls MuJoCo's
 ``mj_kinematics``, ``mj_comPos``, ``mj_inverse``, ... on the addresses of the Python
 ``MjModel``/``MjData`` objects, and DAQP's ``daqp_quadprog`` (the solver of record, the
 same C function the ``daqp`` Python module runs) on the QP arrays. Both libraries'
@@ -41,7 +41,9 @@ def available() -> bool:
     return load_libraries()
 
 
-_CORE_MODULES = ("native", "core_layout", "core_kernels", "core_qp", "core_step")
+_CORE_MODULES = (
+    "native", "core_layout", "core_kernels", "core_effort", "core_contact", "core_qp", "core_step",
+)  # fmt: skip
 
 
 def clear_stale_cache() -> None:
@@ -108,6 +110,7 @@ if types is not None:
     mj_comPos = types.ExternalFunction("mj_comPos", _v(_p, _p))
     mj_comVel = types.ExternalFunction("mj_comVel", _v(_p, _p))
     mj_inverse = types.ExternalFunction("mj_inverse", _v(_p, _p))
+    mj_rne = types.ExternalFunction("mj_rne", _v(_p, _p, _i, _p))
     mj_rnePostConstraint = types.ExternalFunction("mj_rnePostConstraint", _v(_p, _p))
     mj_jacSite = types.ExternalFunction("mj_jacSite", _v(_p, _p, _p, _p, _i))
     mj_jac = types.ExternalFunction("mj_jac", _v(_p, _p, _p, _p, _p, _i))
@@ -170,5 +173,31 @@ def daqp_layout_ok() -> bool:
         if flag != flag_r:
             return False
         if flag_r > 0 and not (np.array_equal(x, xr) and np.array_equal(lam, info["lam"])):
+            return False
+    return True
+
+
+def rne_matches_inverse(model, trials: int = 3) -> bool:
+    """True if ``mj_rne`` (with accelerations) plus ``armature * qacc`` gives
+    ``mj_inverse``'s ``qfrc_inverse`` on ``model`` (to 1e-9 relative) at random states:
+    no passive forces, no constraint forces, nothing else in it."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(7)
+    out = np.zeros(model.nv)
+    for _ in range(trials):
+        data.qpos[:] = model.qpos0
+        mujoco.mj_integratePos(model, data.qpos, rng.normal(size=model.nv) * 0.3, 1.0)
+        data.qvel[:] = rng.normal(size=model.nv)
+        data.qacc[:] = rng.normal(size=model.nv) * 10.0
+        mujoco.mj_inverse(model, data)
+        ref = data.qfrc_inverse.copy()
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_rne(model, data, 1, out)
+        out += model.dof_armature * data.qacc
+        if not np.allclose(out, ref, rtol=0, atol=1e-9 * (1.0 + np.abs(ref).max())):
             return False
     return True

@@ -173,7 +173,7 @@ class ContactForceEstimator(RebindsViews):
 
     def update_arrays(
         self, accelerometer, gyro, joint_pos, contact, dt_s, joint_vel=None,
-        orientation=None, joint_effort=None,
+        orientation=None, joint_effort=None, *, warn: bool = True,
     ) -> EstimateBatch:  # fmt: skip
         """Estimate k samples in one compiled call (a control step's substeps).
 
@@ -184,6 +184,8 @@ class ContactForceEstimator(RebindsViews):
             joint_pos: (k, n_joints) [rad]. contact: (k, 2) bool [right, left].
             dt_s: [s] one value or (k,). joint_vel, joint_effort: (k, n_joints) or None.
             orientation: (k, 4) wxyz or None.
+            warn: an `EstimatorWarning` per failed solve or non-finite result, as
+                `update` gives; False: the batch's ``found``/``reason`` only.
 
         Returns:
             an `EstimateBatch` (arrays with a leading sample axis).
@@ -199,10 +201,13 @@ class ContactForceEstimator(RebindsViews):
             raise ConfigError("update_arrays needs the compiled core (config core='python' "
                               f"or unsupported: {self.core_unsupported})")  # fmt: skip
         batch = self.core.update_arrays(accelerometer, gyro, joint_pos, contact, dt_s,
-                                        joint_vel, orientation, joint_effort)  # fmt: skip
-        ok = np.flatnonzero(batch.found)
-        if ok.size:
-            self._last_batch = (batch, int(ok[-1]))
+                                        joint_vel, orientation, joint_effort, warn)  # fmt: skip
+        if not batch.failures:
+            self._last_batch = (batch, batch.k - 1)
+        else:
+            ok = np.flatnonzero(batch.found)
+            if ok.size:
+                self._last_batch = (batch, int(ok[-1]))
         return batch
 
     # ------------------------------------------------------------------ update
@@ -230,14 +235,14 @@ class ContactForceEstimator(RebindsViews):
             raise ShapeError("joint_pos", (nj,), sample.joint_pos.shape)
         if self.config.dynamics == "effort-aware" and sample.joint_effort is None:
             raise MissingInputError(_NO_EFFORT)
-        bad = sample.problem(self._limits)
-        if bad is not None:
-            return self._hold(bad, t0)
-        if self.core is not None:
+        if self.core is not None:  # the same checks and stages, compiled
             est = self.core.update(sample)
             if est.found:
                 self.last = est
             return est
+        bad = sample.problem(self._limits)
+        if bad is not None:
+            return self._hold(bad, t0)
         quat = self._orientation(sample)  # the first call that moves a filter state
         if quat is None:
             return self._hold("no orientation in sample (orientation_source='known')", t0)

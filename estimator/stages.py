@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .feet import FOOT_NAMES, com_share_left, cop_of
+from .feet import com_share_left, cop_of
 from .qp import SIDE
+from .sample import unloaded_note
 
 
 def foot_wrenches(
@@ -59,7 +60,7 @@ def foot_cops(
         if cfg.method == "pinv":
             violated += pinv_violations(est, i, wrench_f[i])
         if abs(w[2]) <= cfg.min_force_n:
-            notes.append(f"{FOOT_NAMES[i]} foot flagged in contact but unloaded")
+            notes.append(unloaded_note(i))
             continue
         cop[2 * i], cop[2 * i + 1] = cop_of(w, cfg.paper_cop_sign)
         loaded.append(i)

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from wrappers.features import feature_bounds, feature_vector, foot_points
+from wrappers.features import feature_bounds, foot_points
 
 
 class ForceFeatureWrapper(gym.Wrapper):
@@ -51,9 +51,17 @@ class ForceFeatureWrapper(gym.Wrapper):
         self.observation_structure = struct
 
     def _augment(self, obs: np.ndarray, forces, cop, contact) -> np.ndarray:
-        feats = feature_vector(forces, cop, contact if self.include_contact else None)
-        out = np.concatenate([obs, feats]).astype(np.float32)
-        return np.clip(out, self.observation_space.low, self.observation_space.high)
+        # the features (forces, CoP, flags) after the env's observation, clipped to the
+        # space's bounds (the forces' [0, FORCE_LIMIT_N] among them)
+        k, n2 = obs.shape[0], self.n_total
+        out = np.empty(self.observation_space.shape[0], dtype=np.float32)
+        out[:k] = obs
+        out[k : k + n2] = forces
+        out[k + n2 : k + n2 + 4] = cop
+        if self.include_contact:
+            out[k + n2 + 4 :] = contact
+        space = self.observation_space  # clipped in place (np.clip's wrapper costs ~5 us)
+        return np.minimum(np.maximum(out, space.low, out=out), space.high, out=out)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
