@@ -154,7 +154,9 @@ class CompiledCore:
             np.ascontiguousarray(ce.points, dtype=np.float64),
             np.array([th.on_planned_n, th.off_planned_n, th.on_unplanned_n,
                       th.off_unplanned_n, th.max_height_m, th.touch_height_m, flight,
-                      th.off_qp_n, float(th.off_leg_samples)]),
+                      th.off_qp_n, float(th.off_leg_samples),
+                      float(th.off_leg_rule == "mean"), float(th.off_leg_mean_share),
+                      -1.0 if th.on_max_height_m is None else float(th.on_max_height_m)]),
         )  # fmt: skip
         self.max_flag_h = float(est.max_flag_height_m)
         self.limits = lim = est._limits
@@ -181,6 +183,8 @@ class CompiledCore:
             dyn=L.DynState(_f(nj), _f(nj), _f(3), _f(nj), _f(3)),
             contact=_i(2),
             low=_i(2),
+            win=_f(2, int(est.contact_estimator.th.off_leg_samples)),
+            on_n=_i(2),
             state=L.State(
                 _f(16),
                 _f(2 * n),
@@ -245,7 +249,7 @@ class CompiledCore:
         st = self._state
         groups = (
             self._cfg, kt, dt, st["dyn"], et,
-            L.Contact(*self._contact_const, st["contact"], st["low"]),
+            L.Contact(*self._contact_const, st["contact"], st["low"], st["win"], st["on_n"]),
             L.QP1(*self._qp1), L.QP2(*self._qp2), self._hull, st["state"],
         )  # fmt: skip
         self._groups = groups  # keeps every array of the table alive
@@ -293,6 +297,8 @@ class CompiledCore:
             a[:] = 0.0
         st["contact"][:] = 0
         st["low"][:] = 0
+        st["win"][:] = 0.0
+        st["on_n"][:] = 0
 
     # ------------------------------------------------------------------ running
     def update_arrays(

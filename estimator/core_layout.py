@@ -41,7 +41,7 @@ Effort = namedtuple("Effort", [
     "nv", "row_scale", "joint_dofs", "g", "b", "prior_r0", "prior_k", "prior_scale",
     "leg_dofs", "leg_n", "feet_pos", "feet_rot", "jacp", "jacr", "ext_sigma",
 ])  # fmt: skip
-Contact = namedtuple("Contact", ["points", "th", "state", "low"])
+Contact = namedtuple("Contact", ["points", "th", "state", "low", "win", "on_n"])
 QP1 = namedtuple("QP1", [
     "nfeet", "feet", "m", "a", "lower", "upper", "sense", "p", "q", "x", "lam", "ws", "c",
     "ce", "buf",
@@ -189,7 +189,8 @@ def unpack(t, f):
                _i1(t, f, c), _i1(t, f, c), _f1(t, f, c), _i2(t, f, c), _i1(t, f, c),
                _f2(t, f, c), _f3(t, f, c), _f2(t, f, c), _f2(t, f, c),
                _f(t, f, c))  # fmt: skip
-    con = Contact(_f3(t, f, c), _f1(t, f, c), _i1(t, f, c), _i1(t, f, c))
+    con = Contact(_f3(t, f, c), _f1(t, f, c), _i1(t, f, c), _i1(t, f, c), _f2(t, f, c),
+                  _i1(t, f, c))  # fmt: skip
     q1 = QP1(_i1(t, f, c), _i2(t, f, c), _i1(t, f, c), _f2(t, f, c), _f2(t, f, c),
              _f2(t, f, c), _j2(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
              _f1(t, f, c), _j1(t, f, c), _f2(t, f, c), _f2(t, f, c), _i1(t, f, c))  # fmt: skip

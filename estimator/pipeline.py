@@ -363,18 +363,9 @@ def python_only_reason(est: ContactForceEstimator) -> str | None:
     ``core="auto"`` falls back to Python for it and ``core="compiled"`` refuses it:
 
     - feet with different numbers of contact points (the core's tables hold one
-      count per foot pair);
-    - the contact estimator's windowed lift-off test and its touchdown height gate
-      (`ContactThresholds` ``off_leg_rule="mean"``, ``on_max_height_m``; the core
-      mirrors ``off_leg_rule="run"`` with ``on_max_height_m=None``).
+      count per foot pair).
     """
     nr, nl = est.corner_counts
     if nr != nl:
         return f"feet with different numbers of contact points ({nr} and {nl})"
-    th = est.contact_estimator.th
-    if est.config.contact_source == "estimated" and (
-        th.off_leg_rule != "run" or th.on_max_height_m is not None
-    ):
-        return (f"contact rules off_leg_rule={th.off_leg_rule!r}, on_max_height_m="
-                f"{th.on_max_height_m} (the core mirrors 'run' and None)")  # fmt: skip
     return None

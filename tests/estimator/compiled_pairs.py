@@ -17,29 +17,15 @@ _FORCES = ("corner_forces", "corner_forces_smoothed", "force_in_world", "force_i
 _MOMENTS = ("moment_in_world", "moment_in_foot", "target_wrench")
 
 
-def core_rules(robot, preset: str, **kw) -> dict:
-    """``kw`` plus, where ``preset`` estimates contacts, the contact rules the compiled
-    core mirrors: the robot's scaled thresholds with the run-length lift-off test and
-    no touchdown height gate (the reference's defaults, the windowed lift-off and the
-    height gate, run on the Python path only: `pipeline.python_only_reason`)."""
-    cfg = EstimatorConfig.preset(preset, **kw)
-    if cfg.contact_source != "estimated" or "contact_thresholds" in kw:
-        return kw
-    th = cfg.contact_thresholds or scaling.contact_thresholds(robot.weight_n,
-                                                               robot.foot_length_m)  # fmt: skip
-    th = dataclasses.replace(th, off_leg_rule="run", on_max_height_m=None)
-    return {**kw, "contact_thresholds": th}
-
-
-def compiled_config(robot, preset: str, **kw) -> EstimatorConfig:
-    """``EstimatorConfig.preset(preset, **kw)`` that the compiled core runs (`core_rules`)."""
-    return EstimatorConfig.preset(preset, **core_rules(robot, preset, **kw))
+def run_rule_thresholds(robot):
+    """The robot's scaled contact thresholds with the run-length lift-off test and no
+    touchdown height gate (the rules before the windowed test and the gate)."""
+    th = scaling.contact_thresholds(robot.weight_n, robot.foot_length_m)
+    return dataclasses.replace(th, off_leg_rule="run", on_max_height_m=None)
 
 
 def pair(robot, preset: str, **kw) -> tuple[ContactForceEstimator, ContactForceEstimator]:
-    """(reference, compiled) estimators of ``preset`` with ``kw`` overrides, on the contact
-    rules the core mirrors (`core_rules`)."""
-    kw = core_rules(robot, preset, **kw)
+    """(reference, compiled) estimators of ``preset`` with ``kw`` overrides."""
     ref = ContactForceEstimator(robot, EstimatorConfig.preset(preset, core="python", **kw))
     com = ContactForceEstimator(robot, EstimatorConfig.preset(preset, core="compiled", **kw))
     assert ref.core is None and com.core is not None

@@ -19,7 +19,6 @@ from compiled_pairs import (
     PRESETS,
     TOL_N,
     assert_same,
-    compiled_config,
     pair,
     run_both,
     walk_samples,
@@ -156,8 +155,8 @@ def test_known_orientation_holds_match(paper_walk):
 def test_batch_entry_point_equals_single_samples(paper_walk):
     """update_arrays on a control step's substeps == update() per Sample, bit for bit."""
     robot = suralp_robot(paper_walk.env)
-    single = ContactForceEstimator(robot, compiled_config(robot, "effort-aware"))
-    batch = ContactForceEstimator(robot, compiled_config(robot, "effort-aware"))
+    single = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))
+    batch = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))
     s, dt, k = paper_walk.sensors, 1e-3, 10
     for j in range(0, 500, k):
         sl = slice(j, j + k)
@@ -207,7 +206,7 @@ def test_unsupported_configs_run_the_python_path(biped_robot):
 def test_copies_mid_walk_continue_identically(paper_walk, how):
     robot = suralp_robot(paper_walk.env)
     samples = walk_samples(paper_walk)[:400]
-    est = ContactForceEstimator(robot, compiled_config(robot, "effort-aware"))
+    est = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))
     assert est.core is not None
     for s in samples[:200]:
         est.update(s)
@@ -257,13 +256,12 @@ def _repo_root():
 @pytest.mark.slow
 def test_estimated_observation_uses_the_batch_path_and_matches_the_reference():
     import suralp_env
-    from wrappers import EstimatedForceObservation, suralp_robot_description
+    from wrappers import EstimatedForceObservation
 
-    robot = suralp_robot_description(suralp_env.SuralpWalkEnv())
     envs = [
         EstimatedForceObservation(
             suralp_env.SuralpWalkEnv(info_level="substeps"),
-            compiled_config(robot, "effort-aware", core=core),
+            EstimatorConfig.preset("effort-aware", core=core),
         )
         for core in ("compiled", "python")
     ]  # fmt: skip

@@ -13,7 +13,15 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
-from compiled_pairs import PRESETS, pair, run_batches, run_both, stack, walk_samples
+from compiled_pairs import (
+    PRESETS,
+    pair,
+    run_batches,
+    run_both,
+    run_rule_thresholds,
+    stack,
+    walk_samples,
+)
 from estimator_biped import joint_state, load_model, sensor
 
 from estimator import ConfigError, ContactForceEstimator, EstimatorConfig, MissingInputError, Sample
@@ -71,6 +79,19 @@ def test_bad_inputs_on_a_noisy_pushed_walk_with_estimated_contacts(noisy_push_wa
     robot = suralp_robot(noisy_push_walk.env)
     run_both(robot, preset, samples, contact_source="estimated")
     run_batches(robot, preset, samples, contact_source="estimated")
+
+
+@pytest.mark.slow
+def test_both_lift_off_rules_on_a_noisy_pushed_walk(noisy_push_walk):
+    """The windowed lift-off test with the touchdown height gate (the default) and the
+    run-length test without the gate: the core takes the reference's decisions."""
+    samples = walk_samples(noisy_push_walk)
+    robot = suralp_robot(noisy_push_walk.env)
+    ref, _ = pair(robot, "effort-aware")
+    assert ref.contact_estimator.th.off_leg_rule == "mean"
+    run_both(robot, "effort-aware", samples)
+    run_batches(robot, "effort-aware", samples)
+    run_both(robot, "effort-aware", samples, contact_thresholds=run_rule_thresholds(robot))
 
 
 def test_missing_fields_hold_in_both_entry_points(paper_walk):
