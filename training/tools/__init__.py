@@ -12,4 +12,8 @@ imports a tool.
 - ``python -m training.tools.throughput``: training frames/s per condition.
 - ``python -m training.tools.ray_cluster``: the grid on a loopback Ray cluster against
   the local run.
+- ``python -m training.tools.rl_grid``: residual policies on controller (b): train
+  (resumable at checkpoint level), test on the paired episodes, report.
+- ``python -m training.tools.rl_run``: train or continue one residual run.
+- ``python -m training.tools.rl_explore``: does the initial policy's exploration fall?
 """

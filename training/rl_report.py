@@ -1,0 +1,283 @@
+"""The report of the residual-policy grid (`training.tools.rl_grid`): the RL arms.
+
+Every figure comes from the grid's files (run folders, episode chunk files), so
+the report can be rebuilt at any time:
+
+    python -m training.rl_report OUT --runs none-s0 none-s1 none-s2 [--test-episodes 600] \
+        [--merge-into docs/results/feedback/summary.json]
+
+Statistics as in part 1 (`training.stats`): per seed a Wilson interval and the
+paired difference against controller (b) on the same test episodes with an exact
+McNemar p-value; across seeds the mean, the seed spread (sample standard
+deviation of the per-seed fall rates) and what that spread lets the run resolve.
+Controller (b)'s test outcomes are the committed part-1 run's
+(``docs/results/feedback/test_episodes.json``) when the task is part 1's, checked
+against (b) re-run on the first test chunk; otherwise (b)'s re-run chunk.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from training.stats import Z80, Z95, paired, wilson
+
+PART1_EPISODES = Path(__file__).resolve().parents[1] / "docs/results/feedback/test_episodes.json"
+GATE_POINTS = 5.0
+GATE_EPISODES = 200
+
+
+def _rows(out: Path, arm: str, split: str) -> list[dict]:
+    files = sorted(
+        (out / "episodes" / arm).glob(f"{split}-*.json"), key=lambda p: int(p.stem.split("-")[1])
+    )
+    return [r for f in files for r in json.loads(f.read_text())["rows"]]
+
+
+def _b_falls(out: Path, runs: list[str], n: int) -> tuple[dict[int, bool], dict]:
+    """Controller (b)'s fall per test seed, and where it came from (with the check)."""
+    from training.config import load_saved_config
+    from training.feedback_experiment import PRESETS, task_config
+
+    cfg, extra = load_saved_config(out / "runs" / runs[0] / "config.yml")
+    rerun = {r["seed"]: bool(r["fell"]) for r in _rows(out, "imu-ankle", "test")}
+    part1 = task_config(PRESETS["full"], extra["base_params"]["attitude_kp"])
+    if cfg.task == part1 and PART1_EPISODES.exists():
+        doc = json.loads(PART1_EPISODES.read_text())
+        committed = dict(
+            zip(doc["seeds"], map(bool, doc["arms"]["imu-ankle"]["fell"]), strict=True)
+        )
+        agree = sum(committed[s] == f for s, f in rerun.items())
+        source = {
+            "source": "docs/results/feedback/test_episodes.json (part 1)",
+            "rerun_check": f"{agree}/{len(rerun)} re-run episodes fall as committed",
+        }
+        return committed, source
+    return rerun, {"source": f"controller (b) re-run on {len(rerun)} episodes", "n": n}
+
+
+def _seed_interval(rates: np.ndarray) -> list[float]:
+    from scipy import stats as st
+
+    k = rates.size
+    if k < 2:
+        return [float("nan"), float("nan")]
+    half = st.t.ppf(0.975, k - 1) * rates.std(ddof=1) / math.sqrt(k)
+    return [max(0.0, float(rates.mean() - half)), min(1.0, float(rates.mean() + half))]
+
+
+def arm_summary(out: Path, runs: list[str], test_episodes: int) -> dict[str, dict]:
+    """One ``"kind": "rl"`` arm per feedback condition of ``runs`` (``<feedback>-s<seed>``)."""
+    from training.config import load_saved_config
+
+    b, b_source = _b_falls(out, runs, test_episodes)
+    arms: dict[str, dict] = {}
+    for name in runs:
+        cfg, extra = load_saved_config(out / "runs" / name / "config.yml")
+        rows = _rows(out, name, "test")[:test_episodes]
+        fell = [bool(r["fell"]) for r in rows]
+        seeds = [r["seed"] for r in rows]
+        if any(s not in b for s in seeds):
+            raise ValueError(f"{name}: test seeds without a controller (b) outcome")
+        lo, hi = wilson(int(sum(fell)), len(fell))
+        done = json.loads((out / "runs" / name / "done.json").read_text())
+        arm = arms.setdefault(
+            f"rl-{extra['feedback']}",
+            {
+                "kind": "rl",
+                "feedback": extra["feedback"],
+                "base": "imu-ankle",
+                "base_params": extra["base_params"],
+                "seeds": [],
+                "per_seed": [],
+                "steps": cfg.n_timesteps,
+                "b_outcomes": b_source,
+                "commit": extra.get("commit", "unknown"),
+            },
+        )
+        arm["seeds"].append(int(extra["seed"]))
+        arm["per_seed"].append(
+            {
+                "seed": int(extra["seed"]),
+                "episodes": len(fell),
+                "fall_rate": float(np.mean(fell)),
+                "ci95": [lo, hi],
+                "vs_imu_ankle": paired(fell, [b[s] for s in seeds]),
+                "frames_per_s": done.get("frames_per_s"),
+                "train_wall_s": done.get("train_wall_s"),
+            }
+        )
+    for arm in arms.values():
+        per = arm["per_seed"]
+        rates = np.array([p["fall_rate"] for p in per])
+        diffs = np.array([p["vs_imu_ankle"]["diff_points"] for p in per])
+        k = len(per)
+        spread = float(100 * rates.std(ddof=1)) if k > 1 else float("nan")
+        arm.update(
+            {
+                "episodes": min(p["episodes"] for p in per),
+                "fall_rate": float(rates.mean()),
+                # 95% t interval of the mean over seeds (the seed, not the episode, is the unit)
+                "ci95": _seed_interval(rates),
+                "seed_spread_points": spread,
+                "mean_diff_vs_imu_ankle_points": float(diffs.mean()),
+                # two conditions of k seeds each, compared by their seed means
+                "resolvable_between_conditions_points": (Z95 + Z80) * spread * math.sqrt(2 / k)
+                if k > 1
+                else float("nan"),
+            }
+        )
+    return arms
+
+
+def gate(arms: dict[str, dict]) -> dict:
+    """The pilot gate: every seed beats (b) by >= 5 points on >= 200 paired episodes."""
+    seeds = [p for a in arms.values() for p in a["per_seed"]]
+    ok = [
+        p["vs_imu_ankle"]["diff_points"] <= -GATE_POINTS and p["episodes"] >= GATE_EPISODES
+        for p in seeds
+    ]
+    return {
+        "criterion": f"every seed beats imu-ankle by >= {GATE_POINTS:g} points on >= "
+        f"{GATE_EPISODES} paired test episodes",
+        "seeds_passing": int(sum(ok)),
+        "seeds": len(ok),
+        "passed": bool(ok) and all(ok),
+    }
+
+
+def plot_curves(out: Path, runs: list[str], path: Path) -> None:
+    """Fall rate against training steps, per seed: monitoring episodes (deterministic,
+    markers) and training episodes (stochastic, dashed, per monitoring interval)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    for i, name in enumerate(runs):
+        curve = json.loads((out / "runs" / name / "curve.json").read_text())
+        steps = [0] + [m["steps"] for m in curve["monitor"]]
+        color = f"C{i}"
+        mon = [m["fall_rate"] for m in curve["monitor"]]
+        ax.plot(steps[1:], np.array(mon) * 100, "o-", color=color, label=f"{name} monitoring")
+        ep = np.array(curve["episodes"], dtype=float).reshape(-1, 4)
+        rate = [
+            ep[(ep[:, 0] > a) & (ep[:, 0] <= b), 3].mean() * 100
+            if ((ep[:, 0] > a) & (ep[:, 0] <= b)).any()
+            else np.nan
+            for a, b in zip(steps[:-1], steps[1:], strict=True)
+        ]
+        ax.plot(steps[1:], rate, "--", color=color, alpha=0.6, label=f"{name} training episodes")
+    b = _rows(out, "imu-ankle", "monitor")
+    if b:
+        rate_b = 100 * np.mean([r["fell"] for r in b])
+        ax.axhline(rate_b, color="k", lw=1, label=f"controller (b), {len(b)} monitoring episodes")
+    ax.set_xlabel("training steps")
+    ax.set_ylabel("fall rate, %")
+    ax.set_title("Residual PPO on controller (b): falls during training")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def markdown(summary: dict) -> str:
+    """``results.md`` of the RL arms."""
+    lines = [
+        "# Residual policies on controller (b)",
+        "",
+        f"Commands: `{summary['command']}`; commit `{summary['commit']}`.",
+        "",
+        "| arm | seed | test episodes | fall rate % [95% Wilson] | vs imu-ankle, points "
+        "[95% CI] | policy fell, (b) not | (b) fell, policy not | McNemar p | frames/s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, a in summary["arms"].items():
+        for p in a["per_seed"]:
+            v, (lo, hi) = p["vs_imu_ankle"], p["ci95"]
+            fps = p["frames_per_s"]
+            lines.append(
+                f"| {name} | {p['seed']} | {p['episodes']} | {100 * p['fall_rate']:.1f} "
+                f"[{100 * lo:.1f}, {100 * hi:.1f}] | {v['diff_points']:+.1f} [{v['ci95'][0]:+.1f}, "
+                f"{v['ci95'][1]:+.1f}] | {v['a_only']} | {v['b_only']} | {v['p']:.2g} | "
+                f"{'-' if fps is None else f'{fps:.0f}'} |"
+            )
+    for name, a in summary["arms"].items():
+        lines += [
+            "",
+            f"`{name}`: mean fall rate {100 * a['fall_rate']:.1f}% over "
+            f"{len(a['seeds'])} seeds, seed spread {a['seed_spread_points']:.1f} points; "
+            f"mean change against imu-ankle {a['mean_diff_vs_imu_ankle_points']:+.1f} points. "
+            f"With this spread, {len(a['seeds'])} seeds per condition resolve differences of "
+            f"~{a['resolvable_between_conditions_points']:.1f} points between two conditions' "
+            "seed means (power 0.8, alpha 0.05). Controller (b)'s outcomes: "
+            f"{a['b_outcomes']['source']}"
+            + (f"; {a['b_outcomes']['rerun_check']}." if "rerun_check" in a["b_outcomes"] else "."),
+        ]
+    g = summary["gate"]
+    lines += [
+        "",
+        f"Pilot gate ({g['criterion']}): {g['seeds_passing']}/{g['seeds']} seeds pass: "
+        f"{'passed' if g['passed'] else 'not passed'}.",
+        "",
+        "![training curves](training_curves.png)",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def write_report(out: Path, runs: list[str], test_episodes: int) -> dict:
+    """Write ``summary.json``, ``results.md`` and ``training_curves.png`` into ``out``."""
+    command = (out / "command.txt").read_text() if (out / "command.txt").exists() else ""
+    commits = [ln.split()[1] for ln in command.splitlines() if ln.startswith("commit ")]
+    arms = arm_summary(out, runs, test_episodes)
+    summary = {
+        "command": " / ".join(
+            ln.split(": ", 1)[-1]
+            for ln in command.splitlines()
+            if ln and not ln.startswith("commit ")
+        ),
+        "commit": commits[-1] if commits else "unknown",
+        "arms": arms,
+        "gate": gate(arms),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    plot_curves(out, runs, out / "training_curves.png")
+    (out / "results.md").write_text(markdown(summary))
+    return summary
+
+
+def merge_into(summary: dict, path: Path) -> None:
+    """Add (replace) the RL arms in a feedback-experiment ``summary.json``."""
+    doc = json.loads(path.read_text())
+    doc["arms"].update(summary["arms"])
+    doc["rl_gate"] = summary["gate"]
+    path.write_text(json.dumps(doc, indent=1))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m training.rl_report",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--runs", nargs="+", required=True, help="run names, e.g. none-s0")
+    ap.add_argument("--test-episodes", type=int, default=600)
+    ap.add_argument("--merge-into", type=Path, default=None)
+    args = ap.parse_args(argv)
+    summary = write_report(args.out, args.runs, args.test_episodes)
+    if args.merge_into is not None:
+        merge_into(summary, args.merge_into)
+    print(json.dumps(summary["gate"]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,357 @@
+"""Train a residual policy on controller (b), resumable at checkpoint level.
+
+A run trains PPO (`training.asymmetric.AsymmetricPolicy`) in the residual task
+(`training.residual.ResidualTask`) of one feedback condition, in chunks of
+``eval.freq`` env steps (a whole number of PPO rollouts, <= 100k). After every
+chunk it evaluates the deterministic policy on the monitoring episodes (the
+feedback experiment's selection seeds, 1000000 onwards) and writes a checkpoint:
+policy and optimizer state, the `VecNormalize` statistics (running returns
+included), the training envs mid-episode (pickled: MuJoCo state, wrappers, every
+random stream), PPO's counters and last observations, and the torch, numpy and
+Python RNG states. A stopped run started again continues from its last
+checkpoint and ends bit-identical to a run never stopped (tested on the
+``small`` preset in a fresh process).
+
+Run folder: ``config.yml`` (resolved config, condition, seed, base gains,
+commit), ``checkpoint.pt`` (latest), ``curve.json`` (monitoring evaluations and
+training episodes), and when done ``model.zip`` + ``vecnormalize.pkl`` (the
+final model: no checkpoint selection) and ``done.json`` (steps, wall time,
+frames/s).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import pickle
+import random
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from training.config import TrainConfig, load_config, save_config
+from training.residual import ResidualTask
+
+CONFIG_PATH = Path(__file__).resolve().parent / "configs" / "residual.yml"
+BASE_SUMMARY = Path(__file__).resolve().parents[1] / "docs/results/feedback/summary.json"
+MAX_CHECKPOINT_STEPS = 100_000
+RESIDUAL_SCALE = 1.0
+"""Task action per unit residual: the policy may move a footstep by up to 0.10 m and
+the ankles by up to 0.05 rad on top of controller (b)."""
+
+PRESETS: dict[str, list[str]] = {
+    "pilot": [],
+    # the resume test: a few PPO updates on short episodes with an early push
+    "small": [
+        "n_timesteps=512",
+        "hyperparams.n_steps=64",
+        "hyperparams.batch_size=64",
+        "hyperparams.n_epochs=2",
+        "hyperparams.net_arch=[16,16]",
+        "eval.freq=256",
+        "eval.episodes=1",
+        "task.max_episode_steps=60",
+        "task.push_window_s=[0.2,0.4]",
+    ],
+}
+
+
+def base_params(summary: str | Path = BASE_SUMMARY) -> dict[str, float]:
+    """Controller (b)'s chosen gains (``attitude_kp``, ``kp``, ``kd_s``) from a
+    feedback-experiment ``summary.json``."""
+    doc = json.loads(Path(summary).read_text())
+    try:
+        return {k: float(v) for k, v in doc["arms"]["imu-ankle"]["params"].items()}
+    except KeyError as exc:
+        raise ValueError(f"{summary} has no arms.imu-ankle.params") from exc
+
+
+def residual_config(
+    preset: str = "pilot", overrides: list[str] | None = None, attitude_kp: float = 0.02
+) -> TrainConfig:
+    """The residual run's `TrainConfig` (``configs/residual.yml``, a preset, overrides),
+    with the base controller's attitude-filter gain; checks the checkpoint interval."""
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {preset!r}")
+    extra = [*PRESETS[preset], *(overrides or []), f"task.attitude_kp={attitude_kp}"]
+    cfg = load_config("ppo", extra, path=CONFIG_PATH)
+    rollout = cfg.hyperparams.n_steps * cfg.n_envs
+    if cfg.eval.freq % rollout or cfg.eval.freq > MAX_CHECKPOINT_STEPS:
+        raise ValueError(
+            f"eval.freq (the checkpoint interval) must be a multiple of n_steps x n_envs = "
+            f"{rollout} and <= {MAX_CHECKPOINT_STEPS}, got {cfg.eval.freq}"
+        )
+    if cfg.task.gravity_source != "imu":
+        raise ValueError("controller (b) needs task.gravity_source=imu")
+    return cfg
+
+
+def train_seed(seed: int) -> int:
+    """First training env seed of run seed ``seed`` (env i: +i), apart from the
+    selection (1e6) and test (2e6) seeds."""
+    return 1000 * seed
+
+
+# ------------------------------------------------------------------ building
+def _env_thunk(feedback: str, cfg: TrainConfig, base: dict[str, float]):
+    def thunk():
+        from stable_baselines3.common.monitor import Monitor
+
+        from training.envs import make_env
+
+        gains = {k: v for k, v in base.items() if k != "attitude_kp"}
+        env = ResidualTask(make_env(feedback, cfg.task), gains, RESIDUAL_SCALE)
+        return Monitor(env, None, info_keywords=("fell", "diverged"))
+
+    return thunk
+
+
+def make_training_venv(feedback: str, cfg: TrainConfig, base: dict[str, float]):
+    """``cfg.n_envs`` residual envs in a `DummyVecEnv` inside `VecNormalize`."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    dummy = DummyVecEnv([_env_thunk(feedback, cfg, base) for _ in range(cfg.n_envs)])
+    return VecNormalize(
+        dummy,
+        norm_obs=cfg.normalize.obs,
+        norm_reward=cfg.normalize.reward,
+        clip_obs=cfg.normalize.clip_obs,
+        gamma=cfg.hyperparams.gamma,
+    )
+
+
+def build_model(cfg: TrainConfig, venv, seed: int):
+    """PPO with the asymmetric policy on ``venv`` (weights from ``seed``)."""
+    from stable_baselines3 import PPO
+
+    from training.asymmetric import AsymmetricPolicy
+
+    layout = venv.get_attr("layout")[0]
+    h = cfg.hyperparams
+    return PPO(
+        AsymmetricPolicy,
+        venv,
+        learning_rate=h.learning_rate,
+        n_steps=h.n_steps,
+        batch_size=h.batch_size,
+        n_epochs=h.n_epochs,
+        gamma=h.gamma,
+        gae_lambda=h.gae_lambda,
+        clip_range=h.clip_range,
+        ent_coef=h.ent_coef,
+        vf_coef=h.vf_coef,
+        max_grad_norm=h.max_grad_norm,
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        policy_kwargs={
+            "net_arch": list(h.net_arch),
+            "log_std_init": h.log_std_init,
+            "n_common": layout.n_common,
+            "n_force": layout.n_force,
+            "n_privileged": layout.n_privileged,
+            "init_seed": seed,
+        },
+    )
+
+
+# --------------------------------------------------------------- checkpoint
+def _rng_state() -> dict[str, Any]:
+    import torch
+
+    # SB3 shuffles minibatches with numpy's legacy global RNG: its state is what counts
+    legacy = np.random.get_state()  # noqa: NPY002
+    return {"torch": torch.get_rng_state(), "numpy": legacy, "python": random.getstate()}
+
+
+def _set_rng_state(state: dict[str, Any]) -> None:
+    import torch
+
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])  # noqa: NPY002
+    random.setstate(state["python"])
+
+
+def save_checkpoint(path: Path, model, log: dict, wall_s: float) -> None:
+    """Everything a continued run needs (module docstring), written atomically."""
+    import torch
+
+    norm = model.get_env()
+    doc = {
+        "format": 1,
+        "num_timesteps": model.num_timesteps,
+        "n_updates": model._n_updates,
+        "episode_num": model._episode_num,
+        "policy": model.policy.state_dict(),
+        "optimizer": model.policy.optimizer.state_dict(),
+        "last_obs": model._last_obs,
+        "last_episode_starts": model._last_episode_starts,
+        "last_original_obs": model._last_original_obs,
+        "ep_info_buffer": list(model.ep_info_buffer),
+        "ep_success_buffer": list(model.ep_success_buffer),
+        "venv": pickle.dumps(norm.venv),
+        "norm_state": norm.__getstate__(),
+        "norm_returns": norm.returns.copy(),
+        "rng": _rng_state(),
+        "log": log,
+        "wall_s": wall_s,
+    }
+    tmp = path.with_suffix(".tmp")
+    torch.save(doc, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: Path, cfg: TrainConfig, seed: int):
+    """(model, log, wall_s) restored from a checkpoint; RNG states restored last."""
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    doc = torch.load(path, weights_only=False)
+    dummy = pickle.loads(doc["venv"])
+    norm = VecNormalize.__new__(VecNormalize)
+    norm.__setstate__(doc["norm_state"])
+    norm.set_venv(dummy)
+    norm.returns = doc["norm_returns"]
+    model = build_model(cfg, norm, seed)
+    dummy._reset_seeds()  # PPO's constructor set seeds for a reset that never comes
+    model.policy.load_state_dict(doc["policy"])
+    model.policy.optimizer.load_state_dict(doc["optimizer"])
+    model.num_timesteps = doc["num_timesteps"]
+    model._n_updates = doc["n_updates"]
+    model._episode_num = doc["episode_num"]
+    model._last_obs = doc["last_obs"]
+    model._last_episode_starts = doc["last_episode_starts"]
+    model._last_original_obs = doc["last_original_obs"]
+    model.ep_info_buffer = deque(doc["ep_info_buffer"], maxlen=model._stats_window_size)
+    model.ep_success_buffer = deque(doc["ep_success_buffer"], maxlen=model._stats_window_size)
+    _set_rng_state(doc["rng"])
+    return model, doc["log"], float(doc["wall_s"])
+
+
+# ---------------------------------------------------------------- monitoring
+def policy_controller(model, task_env, base: dict[str, float]):
+    """The model's deterministic policy as a controller of a task env."""
+    from training.residual import PolicyController
+
+    gains = {k: v for k, v in base.items() if k != "attitude_kp"}
+    return PolicyController(
+        task_env, model.policy, gains, RESIDUAL_SCALE, normalize=model.get_env().normalize_obs
+    )
+
+
+def monitor(model, feedback: str, cfg: TrainConfig, base: dict[str, float]) -> dict:
+    """Deterministic policy on the monitoring episodes: their falls (seed order)."""
+    from training.envs import make_env
+    from training.feedback_experiment import SELECT_SEED, run_episode
+
+    env = make_env(feedback, cfg.task, pushes_per_episode=cfg.eval.pushes_per_episode)
+    ctrl = policy_controller(model, env, base)
+    rows = [run_episode(env, ctrl, SELECT_SEED + i) for i in range(cfg.eval.episodes)]
+    env.close()
+    fell = [r["fell"] for r in rows]
+    return {"steps": int(model.num_timesteps), "fell": fell, "fall_rate": float(np.mean(fell))}
+
+
+def episode_log_callback(log: dict):
+    """An SB3 callback appending every finished training episode to ``log["episodes"]``
+    as [steps, return, length, fell]."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EpisodeLog(BaseCallback):
+        def _on_step(self) -> bool:
+            for info in self.locals["infos"]:
+                ep = info.get("episode")
+                if ep is not None:
+                    fell = bool(ep["fell"]) or bool(ep["diverged"])
+                    log["episodes"].append(
+                        [int(self.num_timesteps), float(ep["r"]), int(ep["l"]), fell]
+                    )
+            return True
+
+    return EpisodeLog()
+
+
+# ---------------------------------------------------------------------- run
+def run(
+    feedback: str,
+    seed: int,
+    run_dir: str | Path,
+    cfg: TrainConfig,
+    base: dict[str, float],
+    *,
+    stop_after: int | None = None,
+    commit: str = "unknown",
+) -> dict:
+    """Train (or continue) one run; returns its ``done.json`` document, or the
+    progress so far when ``stop_after`` steps stopped it (a simulated kill).
+
+    Raises:
+        ValueError: a run folder made with another config, condition or seed.
+    """
+    import torch
+
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    done = run_dir / "done.json"
+    if done.exists():
+        return json.loads(done.read_text())
+    torch.set_num_threads(cfg.torch_threads)
+    meta = {
+        "feedback": feedback,
+        "seed": seed,
+        "base_params": base,
+        "residual_scale": RESIDUAL_SCALE,
+    }
+    cfg_file, ck = run_dir / "config.yml", run_dir / "checkpoint.pt"
+    if cfg_file.exists():
+        from training.config import load_saved_config
+
+        old, extra = load_saved_config(cfg_file)
+        if old.to_dict() != cfg.to_dict() or {k: extra.get(k) for k in meta} != meta:
+            raise ValueError(f"{run_dir} holds a run of another config; use another folder")
+    else:
+        save_config(cfg, cfg_file, **meta, commit=commit)
+    if ck.exists():
+        model, log, wall = load_checkpoint(ck, cfg, seed)
+    else:
+        model = build_model(cfg, make_training_venv(feedback, cfg, base), seed)
+        model.get_env().seed(train_seed(seed))
+        torch.manual_seed(seed)  # sampling noise independent of how the policy was built
+        log, wall = {"monitor": [], "episodes": []}, 0.0
+    callback = episode_log_callback(log)
+    while model.num_timesteps < cfg.n_timesteps:
+        t0 = time.perf_counter()
+        chunk = min(cfg.eval.freq, cfg.n_timesteps - model.num_timesteps)
+        model.learn(chunk, callback=callback, reset_num_timesteps=False, progress_bar=False)
+        wall += time.perf_counter() - t0
+        log["monitor"].append(monitor(model, feedback, cfg, base))
+        save_checkpoint(ck, model, log, wall)
+        (run_dir / "curve.json").write_text(json.dumps(log))
+        print(
+            f"{run_dir.name}: {model.num_timesteps} steps, monitoring fall rate "
+            f"{log['monitor'][-1]['fall_rate']:.3f}, {model.num_timesteps / wall:.0f} "
+            "frames/s",
+            flush=True,
+        )
+        if stop_after is not None and model.num_timesteps >= stop_after:
+            return {"stopped_at": model.num_timesteps}
+    model.save(run_dir / "model.zip")
+    model.get_env().save(str(run_dir / "vecnormalize.pkl"))
+    result = {
+        "steps": int(model.num_timesteps),
+        "train_wall_s": wall,
+        "frames_per_s": model.num_timesteps / wall if wall else None,
+        "monitor_fall_rate": log["monitor"][-1]["fall_rate"],
+    }
+    done.write_text(json.dumps(result))
+    model.get_env().close()
+    return result
+
+
+def config_replace(cfg: TrainConfig, **task) -> TrainConfig:
+    """``cfg`` with task fields replaced (helper for tests and tools)."""
+    return dataclasses.replace(cfg, task=dataclasses.replace(cfg.task, **task))

@@ -1,0 +1,130 @@
+"""Does exploration knock the walker over? The initial policy before any training.
+
+    python -m training.tools.rl_explore [--episodes 30] [--pushed-episodes 60] \
+        [--log-std -2.5 -1.6] [--out FILE.json]
+
+The initial residual policy (`training.asymmetric`: zero mean, so deterministic it
+is exactly controller (b)) sampled as PPO samples it in training (Gaussian
+residual noise of std exp(log_std_init) per action unit), on unpushed walks
+(seeds 3000000 onwards: neither training, selection nor test seeds) and on the
+pushed selection episodes (1000000 onwards), beside controller (b) alone
+(the same policy, deterministic) on the same episodes; every fall counted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from training.feedback_experiment import SELECT_SEED
+from training.rl_train import base_params, build_model, make_training_venv, residual_config
+from training.stats import paired, wilson
+
+UNPUSHED_SEED = 3_000_000
+
+
+def episode_falls(
+    log_std: float, pushes: int, seeds: list[int], deterministic: bool, feedback: str = "none"
+) -> list[bool]:
+    """Falls of the initial policy (log std ``log_std``) on the seeded episodes."""
+    import torch
+
+    base = base_params()
+    cfg = residual_config(
+        "pilot",
+        ["n_envs=1", f"task.pushes_per_episode={pushes}", f"hyperparams.log_std_init={log_std}"],
+        attitude_kp=base["attitude_kp"],
+    )
+    venv = make_training_venv(feedback, cfg, base)
+    model = build_model(cfg, venv, seed=0)
+    torch.manual_seed(0)
+    falls = []
+    for s in seeds:
+        venv.seed(s)
+        obs = venv.reset()
+        while True:
+            act, _ = model.predict(obs, deterministic=deterministic)
+            obs, _, done, info = venv.step(act)
+            if done[0]:
+                falls.append(bool(info[0].get("fell")) or bool(info[0].get("diverged")))
+                break
+    venv.close()
+    return falls
+
+
+def _row(name: str, falls: list[bool]) -> dict:
+    lo, hi = wilson(int(sum(falls)), len(falls))
+    return {
+        "what": name,
+        "episodes": len(falls),
+        "falls": int(sum(falls)),
+        "fall_rate": float(np.mean(falls)),
+        "ci95": [lo, hi],
+        "fell": falls,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m training.tools.rl_explore",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("--episodes", type=int, default=30, help="unpushed walks per policy")
+    ap.add_argument("--pushed-episodes", type=int, default=60, help="pushed walks per policy")
+    ap.add_argument(
+        "--log-std",
+        type=float,
+        nargs="+",
+        default=[-2.5],
+        help="initial log std(s); the pushed walks use the first",
+    )
+    ap.add_argument("--out", default=None, help="write the results as JSON here")
+    args = ap.parse_args(argv)
+    t0 = time.time()
+    quiet = list(range(UNPUSHED_SEED, UNPUSHED_SEED + args.episodes))
+    pushed = list(range(SELECT_SEED, SELECT_SEED + args.pushed_episodes))
+    rows = [_row("controller (b), unpushed", episode_falls(-2.5, 0, quiet, True))]
+    for ls in args.log_std:
+        rows.append(
+            _row(f"initial policy, log_std {ls:g}, unpushed", episode_falls(ls, 0, quiet, False))
+        )
+    if args.pushed_episodes:
+        b = episode_falls(-2.5, 1, pushed, True)
+        rows.append(_row("controller (b), pushed", b))
+        ls = args.log_std[0]  # the first: the training setting
+        r = episode_falls(ls, 1, pushed, False)
+        rows.append({**_row(f"initial policy, log_std {ls:g}, pushed", r), "vs_b": paired(r, b)})
+    for r in rows:
+        extra = ""
+        if "vs_b" in r:
+            v = r["vs_b"]
+            extra = f"; vs (b) {v['diff_points']:+.1f} points, McNemar p {v['p']:.2g}"
+        print(
+            f"{r['what']}: {r['falls']}/{r['episodes']} falls "
+            f"({100 * r['fall_rate']:.1f}% [{100 * r['ci95'][0]:.1f}, "
+            f"{100 * r['ci95'][1]:.1f}]){extra}",
+            flush=True,
+        )
+    print(f"wall {time.time() - t0:.0f} s")
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as f:
+            json.dump(
+                {
+                    "command": "python -m training.tools.rl_explore "
+                    + " ".join(sys.argv[1:] if argv is None else argv),
+                    "rows": rows,
+                    "wall_s": time.time() - t0,
+                },
+                f,
+                indent=1,
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

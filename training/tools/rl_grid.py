@@ -1,0 +1,235 @@
+"""The residual-policy grid: train, test on the paired test episodes, report; resumable.
+
+    python -m training.tools.rl_grid --out OUT --feedback none --seeds 0 1 2 \
+        [--preset pilot] [--steps N] [--test-episodes 600] [--workers 2]
+    python -m training.tools.rl_grid --out OUT ... --status      # progress only
+
+Stages, each resuming where it stopped (run the same command again):
+
+1. training: one `training.tools.rl_run` process per (condition, seed), at most
+   ``--workers`` at a time, each continuing from its last checkpoint
+   (``OUT/runs/<feedback>-s<seed>/``, log in ``log.txt`` there);
+2. test: every finished policy, deterministic, on the feedback experiment's test
+   episodes (seeds 2000000 onwards, the same pushes, payloads, friction and noise
+   as every part-1 arm), in chunk files (``OUT/episodes/``); controller (b) is
+   re-run on the monitoring episodes (for the curves) and on the first test chunk
+   (a check that it still falls exactly where the committed part-1 run fell);
+3. report (`training.rl_report`): ``summary.json`` (``"kind": "rl"`` arms with
+   their ``"seeds"``), ``results.md``, ``training_curves.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from training.config import FEEDBACKS
+from training.feedback_experiment import SELECT_SEED, TEST_SEED, git_commit, run_episode
+
+CHUNK = 50
+"""Test episodes per chunk file."""
+
+
+def run_dir(out: Path, feedback: str, seed: int) -> Path:
+    """The run folder of (condition, seed)."""
+    return out / "runs" / f"{feedback}-s{seed}"
+
+
+def _train(args: tuple) -> int:
+    out, feedback, seed, preset, steps, overrides = args
+    d = run_dir(Path(out), feedback, seed)
+    d.mkdir(parents=True, exist_ok=True)
+    if (d / "done.json").exists():
+        return 0
+    cmd = [
+        sys.executable,
+        "-m",
+        "training.tools.rl_run",
+        "--feedback",
+        feedback,
+        "--seed",
+        str(seed),
+        "--run-dir",
+        str(d),
+        "--preset",
+        preset,
+    ]
+    if steps is not None:
+        cmd += ["--steps", str(steps)]
+    cmd += list(overrides)
+    with open(d / "log.txt", "a", encoding="utf-8") as log:
+        log.write(f"# {time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime())} UTC: {' '.join(cmd)}\n")
+        log.flush()
+        rc = subprocess.run(
+            cmd, stdout=log, stderr=subprocess.STDOUT, cwd=Path(__file__).resolve().parents[2]
+        ).returncode
+    if rc:
+        print(f"  {d.name}: exit code {rc}, see {d / 'log.txt'}", flush=True)
+    return rc
+
+
+def load_policy(d: Path):
+    """(controller factory, run config) of a finished run folder: the final model."""
+    import pickle
+
+    from stable_baselines3 import PPO
+
+    from training.config import load_saved_config
+    from training.residual import PolicyController
+
+    cfg, extra = load_saved_config(d / "config.yml")
+    model = PPO.load(d / "model.zip", device="cpu")
+    with open(d / "vecnormalize.pkl", "rb") as f:
+        norm = pickle.load(f)
+    gains = {k: v for k, v in extra["base_params"].items() if k != "attitude_kp"}
+
+    def factory(env):
+        return PolicyController(
+            env, model.policy, gains, extra["residual_scale"], normalize=norm.normalize_obs
+        )
+
+    return factory, cfg, extra
+
+
+def _chunk_path(out: Path, arm: str, split: str, first: int) -> Path:
+    return out / "episodes" / arm / f"{split}-{first}.json"
+
+
+def _episodes(job: tuple) -> str:
+    """Worker: one chunk of episodes of a run's policy (or of controller (b))."""
+    import torch
+
+    from training.envs import make_env
+
+    out, arm, split, seeds, source = job
+    path = _chunk_path(Path(out), arm, split, seeds[0])
+    if path.exists():
+        return str(path)
+    torch.set_num_threads(1)
+    t0 = time.time()
+    if arm == "imu-ankle":
+        from training.config import load_saved_config
+        from training.controllers import ImuAnkleStabiliser
+
+        cfg, extra = load_saved_config(Path(out) / "runs" / source / "config.yml")
+        base = extra["base_params"]
+        env = make_env("none", cfg.task, pushes_per_episode=cfg.eval.pushes_per_episode)
+        ctrl = ImuAnkleStabiliser(env, kp=base["kp"], kd_s=base["kd_s"])
+    else:
+        factory, cfg, extra = load_policy(Path(out) / "runs" / arm)
+        env = make_env(extra["feedback"], cfg.task, pushes_per_episode=cfg.eval.pushes_per_episode)
+        ctrl = factory(env)
+    rows = [run_episode(env, ctrl, s) for s in seeds]
+    env.close()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(
+        json.dumps({"arm": arm, "split": split, "rows": rows, "wall_s": time.time() - t0})
+    )
+    os.replace(tmp, path)
+    return str(path)
+
+
+def episode_jobs(out: Path, runs: list[str], test_episodes: int) -> list:
+    """Every chunk of the test stage: each run's test episodes, and controller (b)'s
+    monitoring episodes and first test chunk (in the task of the first run)."""
+    from training.config import load_saved_config
+
+    cfg, _ = load_saved_config(out / "runs" / runs[0] / "config.yml")
+    first = list(range(TEST_SEED, TEST_SEED + min(CHUNK, test_episodes)))
+    monitor = list(range(SELECT_SEED, SELECT_SEED + cfg.eval.episodes))
+    jobs = [
+        (str(out), "imu-ankle", "monitor", monitor, runs[0]),
+        (str(out), "imu-ankle", "test", first, runs[0]),
+    ]
+    for name in runs:
+        for i in range(0, test_episodes, CHUNK):
+            seeds = list(range(TEST_SEED + i, TEST_SEED + min(i + CHUNK, test_episodes)))
+            jobs.append((str(out), name, "test", seeds, name))
+    return jobs
+
+
+def status(out: Path, names: list[str]) -> str:
+    """One line per run: steps so far, last monitoring fall rate, state."""
+    lines = []
+    for name in names:
+        d = out / "runs" / name
+        curve = d / "curve.json"
+        state = "done" if (d / "done.json").exists() else "training"
+        if curve.exists():
+            mon = json.loads(curve.read_text())["monitor"]
+            steps, rate = mon[-1]["steps"], mon[-1]["fall_rate"]
+            lines.append(f"{name}: {steps} steps, monitoring falls {100 * rate:.1f}%, {state}")
+        else:
+            lines.append(f"{name}: no checkpoint yet")
+    done = len(list((out / "episodes").glob("*/test-*.json"))) if (out / "episodes").exists() else 0
+    lines.append(f"test chunk files: {done}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m training.tools.rl_grid",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--feedback", nargs="+", choices=FEEDBACKS, default=["none"])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("--preset", default="pilot")
+    ap.add_argument("--steps", type=int, default=None, help="override n_timesteps")
+    ap.add_argument("--test-episodes", type=int, default=600)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--status", action="store_true", help="print progress and exit")
+    ap.add_argument("overrides", nargs="*", metavar="key=value", help="config keys (rl_run)")
+    args = ap.parse_args(argv)
+    if args.workers < 1:
+        ap.error(f"--workers must be >= 1, got {args.workers}")
+    names = [f"{f}-s{s}" for f in args.feedback for s in args.seeds]
+    if args.status:
+        print(status(args.out, names))
+        return 0
+    args.out.mkdir(parents=True, exist_ok=True)
+    cmd = "python -m training.tools.rl_grid " + " ".join(sys.argv[1:] if argv is None else argv)
+    with open(args.out / "command.txt", "a", encoding="utf-8") as f:
+        f.write(
+            f"{time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime())} UTC: {cmd}\n"
+            f"commit {git_commit()}\n"
+        )
+    t0 = time.time()
+    jobs = [
+        (str(args.out), f, s, args.preset, args.steps, args.overrides)
+        for f in args.feedback
+        for s in args.seeds
+    ]
+    print(f"training {len(jobs)} runs, {args.workers} at a time", flush=True)
+    with ThreadPoolExecutor(args.workers) as pool:
+        codes = list(pool.map(_train, jobs))
+    if any(codes):
+        print("some runs failed; fix and run the same command again", flush=True)
+        return 1
+    print(f"training done ({time.time() - t0:.0f} s); testing", flush=True)
+    todo = [
+        j
+        for j in episode_jobs(args.out, names, args.test_episodes)
+        if not _chunk_path(args.out, j[1], j[2], j[3][0]).exists()
+    ]
+    with mp.get_context("fork").Pool(args.workers, maxtasksperchild=1) as pool:
+        for i, path in enumerate(pool.imap_unordered(_episodes, todo), 1):
+            print(f"  [{i}/{len(todo)}] {path} ({time.time() - t0:.0f} s)", flush=True)
+    from training.rl_report import write_report
+
+    summary = write_report(args.out, names, args.test_episodes)
+    print(f"done in {time.time() - t0:.0f} s: {summary['gate']}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
