@@ -21,7 +21,6 @@ frames/s).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import pickle
@@ -176,7 +175,7 @@ def _set_rng_state(state: dict[str, Any]) -> None:
     random.setstate(state["python"])
 
 
-def save_checkpoint(path: Path, model, log: dict, wall_s: float) -> None:
+def save_checkpoint(path: Path, model, log: dict, wall_s: float, cpu_s: float = 0.0) -> None:
     """Everything a continued run needs (module docstring), written atomically."""
     import torch
 
@@ -199,6 +198,7 @@ def save_checkpoint(path: Path, model, log: dict, wall_s: float) -> None:
         "rng": _rng_state(),
         "log": log,
         "wall_s": wall_s,
+        "cpu_s": cpu_s,
     }
     tmp = path.with_suffix(".tmp")
     torch.save(doc, tmp)
@@ -206,7 +206,7 @@ def save_checkpoint(path: Path, model, log: dict, wall_s: float) -> None:
 
 
 def load_checkpoint(path: Path, cfg: TrainConfig, seed: int):
-    """(model, log, wall_s) restored from a checkpoint; RNG states restored last."""
+    """(model, log, wall_s, cpu_s) restored from a checkpoint; RNG states restored last."""
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -229,7 +229,7 @@ def load_checkpoint(path: Path, cfg: TrainConfig, seed: int):
     model.ep_info_buffer = deque(doc["ep_info_buffer"], maxlen=model._stats_window_size)
     model.ep_success_buffer = deque(doc["ep_success_buffer"], maxlen=model._stats_window_size)
     _set_rng_state(doc["rng"])
-    return model, doc["log"], float(doc["wall_s"])
+    return model, doc["log"], float(doc["wall_s"]), float(doc.get("cpu_s", 0.0))
 
 
 # ---------------------------------------------------------------- monitoring
@@ -316,25 +316,27 @@ def run(
     else:
         save_config(cfg, cfg_file, **meta, commit=commit)
     if ck.exists():
-        model, log, wall = load_checkpoint(ck, cfg, seed)
+        model, log, wall, cpu = load_checkpoint(ck, cfg, seed)
     else:
         model = build_model(cfg, make_training_venv(feedback, cfg, base), seed)
         model.get_env().seed(train_seed(seed))
         torch.manual_seed(seed)  # sampling noise independent of how the policy was built
-        log, wall = {"monitor": [], "episodes": []}, 0.0
+        log, wall, cpu = {"monitor": [], "episodes": []}, 0.0, 0.0
     callback = episode_log_callback(log)
     while model.num_timesteps < cfg.n_timesteps:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         chunk = min(cfg.eval.freq, cfg.n_timesteps - model.num_timesteps)
         model.learn(chunk, callback=callback, reset_num_timesteps=False, progress_bar=False)
         wall += time.perf_counter() - t0
+        cpu += time.process_time() - c0
         log["monitor"].append(monitor(model, feedback, cfg, base))
-        save_checkpoint(ck, model, log, wall)
+        save_checkpoint(ck, model, log, wall, cpu)
         (run_dir / "curve.json").write_text(json.dumps(log))
         print(
             f"{run_dir.name}: {model.num_timesteps} steps, monitoring fall rate "
-            f"{log['monitor'][-1]['fall_rate']:.3f}, {model.num_timesteps / wall:.0f} "
-            "frames/s",
+            f"{log['monitor'][-1]['fall_rate']:.3f}, {model.num_timesteps / wall:.0f} frames/s "
+            f"({model.num_timesteps / cpu:.0f} per CPU-second), "
+            f"{time.strftime('%H:%M:%S', time.gmtime())} UTC",
             flush=True,
         )
         if stop_after is not None and model.num_timesteps >= stop_after:
@@ -345,13 +347,10 @@ def run(
         "steps": int(model.num_timesteps),
         "train_wall_s": wall,
         "frames_per_s": model.num_timesteps / wall if wall else None,
+        "train_cpu_s": cpu,
+        "frames_per_cpu_s": model.num_timesteps / cpu if cpu else None,
         "monitor_fall_rate": log["monitor"][-1]["fall_rate"],
     }
     done.write_text(json.dumps(result))
     model.get_env().close()
     return result
-
-
-def config_replace(cfg: TrainConfig, **task) -> TrainConfig:
-    """``cfg`` with task fields replaced (helper for tests and tools)."""
-    return dataclasses.replace(cfg, task=dataclasses.replace(cfg.task, **task))

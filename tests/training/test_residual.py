@@ -1,0 +1,227 @@
+"""Residual policies on controller (b): the task, the condition-blind start, the resume."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from training.config import TaskConfig
+from training.controllers import ImuAnkleStabiliser
+from training.envs import make_env
+from training.residual import PRIVILEGED, ResidualTask
+from training.rl_train import (
+    base_params,
+    build_model,
+    make_training_venv,
+    residual_config,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+BASE = base_params()
+GAINS = {"kp": BASE["kp"], "kd_s": BASE["kd_s"]}
+
+
+def _task(**kw) -> TaskConfig:
+    base = dict(gravity_source="imu", attitude_kp=BASE["attitude_kp"], max_episode_steps=120,
+                push_window_s=(0.5, 0.6), push_force_range_n=(300.0, 300.0))  # fmt: skip
+    base.update(kw)
+    return dataclasses.replace(TaskConfig(), **base)
+
+
+def test_zero_residual_is_controller_b_exactly():
+    """The residual env with zero residual walks bit-identically to (b) alone."""
+    ref = make_env("none", _task())
+    ctrl = ImuAnkleStabiliser(ref, **GAINS)
+    res = ResidualTask(make_env("none", _task()), GAINS)
+    obs_b, _ = ref.reset(seed=5)
+    res.reset(seed=5)
+    for _ in range(120):
+        obs_b, _, term_b, trunc_b, info_b = ref.step(ctrl(obs_b))
+        _, _, term_r, trunc_r, info_r = res.step(np.zeros(4))
+        assert np.array_equal(info_b["truth"]["base_pos"], info_r["truth"]["base_pos"])
+        assert (term_b, trunc_b) == (term_r, trunc_r)
+        if term_b or trunc_b:
+            break
+
+
+def test_privileged_inputs_are_the_simulators_truth():
+    """CoM error against the plan, the push as scheduled, payload and friction."""
+    env = ResidualTask(make_env("none", _task()), GAINS)
+    obs, info = env.reset(seed=2)
+    inner = env.unwrapped
+    (start, force, duration), = info["pushes"]  # fmt: skip
+    priv = slice(env.layout.n_actor, None)
+    p = dict(zip(PRIVILEGED, obs[priv], strict=True))
+    assert p["payload_kg"] == pytest.approx(inner.payload_kg, abs=1e-5)
+    assert 0.7 <= p["friction"] <= 1.0
+    seen_push = []
+    for _ in range(80):
+        obs, _, term, trunc, info = env.step(np.zeros(4))
+        p = dict(zip(PRIVILEGED, obs[priv].astype(float), strict=True))
+        k = inner.plan.index(inner.time_s)
+        err = info["truth"]["com_pos"][-1, :2] - inner.plan.com[k, :2]
+        assert [p["com_err_x"], p["com_err_y"]] == pytest.approx(err, abs=1e-6)
+        seen_push.append(np.hypot(p["push_x_kn"], p["push_y_kn"]) * 1000)
+        if term or trunc:
+            break
+    t = np.arange(1, len(seen_push) + 1) * inner.dt
+    on = (t - inner.dt >= start - 1e-9) & (t <= start + duration + 1e-9)
+    assert max(seen_push) == pytest.approx(np.hypot(*force[:2]), rel=1e-6)
+    assert np.allclose(np.array(seen_push)[~on], 0.0)
+
+
+def _models(seed=3):
+    cfg = residual_config("small", attitude_kp=BASE["attitude_kp"])
+    return {fb: build_model(cfg, make_training_venv(fb, cfg, BASE), seed)
+            for fb in ("none", "sensed", "estimated")}  # fmt: skip
+
+
+def test_every_condition_starts_from_the_identical_policy():
+    """Same weights outside the force inputs, force weights zero, the same action
+    distribution and value whatever the forces say, and a zero mean residual."""
+    models = _models()
+    ref = models["none"].policy
+    rng = np.random.default_rng(0)
+    lay = models["none"].get_env().get_attr("layout")[0]
+    x = rng.normal(size=(16, lay.n_common + lay.n_privileged)).astype(np.float32)
+    with torch.no_grad():
+        out_ref = ref.get_distribution(torch.as_tensor(x))
+        v_ref = ref.predict_values(torch.as_tensor(x))
+    for fb, m in models.items():
+        sd = m.policy.state_dict()
+        for k, v in ref.state_dict().items():
+            assert torch.equal(sd[k], v), f"{fb}: {k} differs from the none condition's"
+        if fb != "none":
+            assert torch.count_nonzero(sd["mlp_extractor.actor_force.weight"]) == 0
+        n_f = m.get_env().get_attr("layout")[0].n_force
+        forces = rng.normal(scale=5.0, size=(16, n_f)).astype(np.float32)
+        xf = np.concatenate([x[:, : lay.n_common], forces, x[:, lay.n_common :]], axis=1)
+        with torch.no_grad():
+            dist = m.policy.get_distribution(torch.as_tensor(xf))
+            v = m.policy.predict_values(torch.as_tensor(xf))
+        assert torch.equal(dist.distribution.mean, out_ref.distribution.mean)
+        assert torch.equal(dist.distribution.stddev, out_ref.distribution.stddev)
+        assert torch.equal(v, v_ref)
+    assert torch.count_nonzero(out_ref.distribution.mean) == 0
+    assert torch.allclose(out_ref.distribution.stddev, torch.tensor(np.exp(-2.5)).float())
+
+
+def test_actor_and_critic_read_only_their_blocks():
+    """The actor ignores the privileged block, the critic the force block."""
+    m = _models()["sensed"]
+    pol = m.policy
+    with torch.no_grad():  # give the zero-initialised layers weights, so reading would show
+        pol.action_net.weight.normal_()
+        pol.mlp_extractor.actor_force.weight.normal_()
+    lay = m.get_env().get_attr("layout")[0]
+    x = torch.randn(8, lay.n_total)
+    y = x.clone()
+    y[:, lay.n_actor :] += 3.0  # privileged
+    z = x.clone()
+    z[:, lay.n_common : lay.n_actor] += 3.0  # forces
+    with torch.no_grad():
+        mean = lambda t: pol.get_distribution(t).distribution.mean  # noqa: E731
+        assert torch.equal(mean(x), mean(y)) and not torch.equal(mean(x), mean(z))
+        assert torch.equal(pol.predict_values(x), pol.predict_values(z))
+        assert not torch.equal(pol.predict_values(x), pol.predict_values(y))
+
+
+def _run(tmp: Path, *extra: str) -> None:
+    cmd = [sys.executable, "-m", "training.tools.rl_run", "--feedback", "none", "--seed", "1",
+           "--preset", "small", *extra]  # fmt: skip
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+
+
+def _state(run: Path) -> dict:
+    return torch.load(run / "checkpoint.pt", weights_only=False)
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, np.random.Generator):
+        return a.bit_generator.state == b.bit_generator.state
+    if isinstance(a, torch.Tensor):
+        return torch.equal(a, b)
+    if isinstance(a, np.ndarray):
+        return a.dtype == b.dtype and np.array_equal(a, b)
+    if hasattr(a, "__dict__") and not isinstance(a, type):
+        return _same(vars(a), vars(b))
+    return a == b
+
+
+def _same_futures(pickled_a: bytes, pickled_b: bytes, steps: int = 40) -> None:
+    """Two pickled training vec envs: same state and the same next ``steps`` steps
+    (their Monitors' wall-clock times aside, the only thing that may differ)."""
+    import pickle
+
+    va, vb = pickle.loads(pickled_a), pickle.loads(pickled_b)
+    for ea, eb in zip(va.envs, vb.envs, strict=True):
+        assert np.array_equal(ea.unwrapped.data.qpos, eb.unwrapped.data.qpos)
+        assert np.array_equal(ea.unwrapped.data.qvel, eb.unwrapped.data.qvel)
+        assert ea.episode_returns == eb.episode_returns and ea.rewards == eb.rewards
+        for a in np.random.default_rng(0).uniform(-1, 1, (steps, 4)).astype(np.float32):
+            ra, rb = ea.step(a), eb.step(a)
+            assert np.array_equal(ra[0], rb[0]) and ra[1:4] == rb[1:4]
+            if ra[2] or ra[3]:
+                assert np.array_equal(ea.reset()[0], eb.reset()[0])
+
+
+@pytest.mark.slow
+def test_a_stopped_run_resumes_bit_identically(tmp_path, monkeypatch):
+    """Stopped after its first checkpoint and continued in a new process, a run ends
+    with the same weights, optimizer, normalisation, envs, RNGs and episode log as a
+    run never stopped; continued without its RNG states it would not."""
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    _run(tmp_path, "--run-dir", str(whole))
+    _run(tmp_path, "--run-dir", str(split), "--stop-after", "256")
+    assert not (split / "done.json").exists()
+    assert _state(split)["num_timesteps"] == 256
+    _run(tmp_path, "--run-dir", str(split))
+    a, b = _state(whole), _state(split)
+    for key in ("policy", "optimizer", "norm_state", "norm_returns", "last_obs", "rng", "log",
+                "num_timesteps", "n_updates", "episode_num"):  # fmt: skip
+        assert _same(a[key], b[key]), f"{key} differs after the resume"
+    _same_futures(a["venv"], b["venv"])
+    assert json.loads((whole / "done.json").read_text())["steps"] == 512
+    assert a["log"]["episodes"], "the small run should finish training episodes"
+
+    # the negative control: the same resume without restoring the RNG states
+    import training.rl_train as rl
+
+    again = tmp_path / "again"
+    _run(tmp_path, "--run-dir", str(again), "--stop-after", "256")
+    monkeypatch.setattr(rl, "_set_rng_state", lambda state: None)
+    torch.manual_seed(12345)
+    cfg = residual_config("small", attitude_kp=BASE["attitude_kp"])
+    from training.feedback_experiment import git_commit
+
+    rl.run("none", 1, again, cfg, BASE, commit=git_commit())
+    c = _state(again)
+    assert not _same(a["policy"], c["policy"])
+
+
+def test_a_run_folder_of_another_config_is_refused(tmp_path):
+    run = tmp_path / "r"
+    _run(tmp_path, "--run-dir", str(run), "--stop-after", "256")
+    cfg = residual_config("small", ["hyperparams.gamma=0.99"], attitude_kp=BASE["attitude_kp"])
+    from training.rl_train import run as train_run
+
+    with pytest.raises(ValueError, match="another config"):
+        train_run("none", 1, run, cfg, BASE)
+
+
+def test_checkpoint_interval_is_checked():
+    with pytest.raises(ValueError, match="multiple of"):
+        residual_config("small", ["eval.freq=200"])
+    with pytest.raises(ValueError, match="<= 100000"):
+        residual_config("pilot", ["eval.freq=102400"])
