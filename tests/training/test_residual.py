@@ -35,6 +35,7 @@ def _task(**kw) -> TaskConfig:
     return dataclasses.replace(TaskConfig(), **base)
 
 
+@pytest.mark.slow
 def test_zero_residual_is_controller_b_exactly():
     """The residual env with zero residual walks bit-identically to (b) alone."""
     ref = make_env("none", _task())
@@ -51,6 +52,7 @@ def test_zero_residual_is_controller_b_exactly():
             break
 
 
+@pytest.mark.slow
 def test_privileged_inputs_are_the_simulators_truth():
     """CoM error against the plan, the push as scheduled, payload and friction."""
     env = ResidualTask(make_env("none", _task()), GAINS)
@@ -83,6 +85,7 @@ def _models(seed=3):
             for fb in ("none", "sensed", "estimated")}  # fmt: skip
 
 
+@pytest.mark.slow
 def test_every_condition_starts_from_the_identical_policy():
     """Same weights outside the force inputs, force weights zero, the same action
     distribution and value whatever the forces say, and a zero mean residual."""
@@ -113,6 +116,7 @@ def test_every_condition_starts_from_the_identical_policy():
     assert torch.allclose(out_ref.distribution.stddev, torch.tensor(np.exp(-2.5)).float())
 
 
+@pytest.mark.slow
 def test_actor_and_critic_read_only_their_blocks():
     """The actor ignores the privileged block, the critic the force block."""
     m = _models()["sensed"]
@@ -210,6 +214,7 @@ def test_a_stopped_run_resumes_bit_identically(tmp_path, monkeypatch):
     assert not _same(a["policy"], c["policy"])
 
 
+@pytest.mark.slow
 def test_a_run_folder_of_another_config_is_refused(tmp_path):
     run = tmp_path / "r"
     _run(tmp_path, "--run-dir", str(run), "--stop-after", "256")
@@ -225,3 +230,32 @@ def test_checkpoint_interval_is_checked():
         residual_config("small", ["eval.freq=200"])
     with pytest.raises(ValueError, match="<= 100000"):
         residual_config("pilot", ["eval.freq=102400"])
+
+
+@pytest.mark.slow
+def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
+    """The small grid end to end: the RL arm in summary.json (kind rl, seeds), its
+    figures recomputed here from the episode files, and a second run that redoes nothing."""
+    from training.stats import paired, wilson
+
+    out = tmp_path / "grid"
+    cmd = [sys.executable, "-m", "training.tools.rl_grid", "--out", str(out), "--seeds", "0",
+           "--preset", "small", "--test-episodes", "2", "--workers", "2"]  # fmt: skip
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+    summary = json.loads((out / "summary.json").read_text())
+    arm = summary["arms"]["rl-none"]
+    assert arm["kind"] == "rl" and arm["seeds"] == [0] and arm["episodes"] == 2
+    rows = json.loads((out / "episodes/none-s0/test-2000000.json").read_text())["rows"]
+    b = json.loads((out / "episodes/imu-ankle/test-2000000.json").read_text())["rows"]
+    assert [r["seed"] for r in rows] == [r["seed"] for r in b] == [2000000, 2000001]
+    fell = [r["fell"] for r in rows]
+    (seed,) = arm["per_seed"]
+    assert seed["fall_rate"] == np.mean(fell)
+    assert seed["ci95"] == list(wilson(sum(fell), 2))
+    assert seed["vs_imu_ankle"] == paired(fell, [r["fell"] for r in b])
+    assert (out / "training_curves.png").stat().st_size > 0
+    assert summary["commit"] in (out / "command.txt").read_text()
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if p.name != "summary.json"}
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    assert json.loads((out / "summary.json").read_text())["arms"] == summary["arms"]

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import os
 import subprocess
 import sys
@@ -137,14 +136,12 @@ def _episodes(job: tuple) -> str:
     return str(path)
 
 
-def episode_jobs(out: Path, runs: list[str], test_episodes: int) -> list:
-    """Every chunk of the test stage: each run's test episodes, and controller (b)'s
-    monitoring episodes and first test chunk (in the task of the first run)."""
-    from training.config import load_saved_config
-
-    cfg, _ = load_saved_config(out / "runs" / runs[0] / "config.yml")
+def episode_jobs(out: Path, runs: list[str], test_episodes: int, monitor_episodes: int) -> list:
+    """Every chunk of the test stage, as (out, arm, split, seeds, source run): each run's
+    test episodes, and controller (b)'s monitoring episodes and first test chunk (in the
+    task of the first run)."""
     first = list(range(TEST_SEED, TEST_SEED + min(CHUNK, test_episodes)))
-    monitor = list(range(SELECT_SEED, SELECT_SEED + cfg.eval.episodes))
+    monitor = list(range(SELECT_SEED, SELECT_SEED + monitor_episodes))
     jobs = [
         (str(out), "imu-ankle", "monitor", monitor, runs[0]),
         (str(out), "imu-ankle", "test", first, runs[0]),
@@ -154,6 +151,39 @@ def episode_jobs(out: Path, runs: list[str], test_episodes: int) -> list:
             seeds = list(range(TEST_SEED + i, TEST_SEED + min(i + CHUNK, test_episodes)))
             jobs.append((str(out), name, "test", seeds, name))
     return jobs
+
+
+def _chunk_task(job: tuple, wait) -> int:
+    """Run one chunk in its own process once its source run has trained."""
+    out, arm, split, seeds, source = job
+    if _chunk_path(Path(out), arm, split, seeds[0]).exists():
+        return 0
+    if wait.result():
+        return 1
+    cmd = [
+        sys.executable,
+        "-m",
+        "training.tools.rl_grid",
+        "--out",
+        out,
+        "--chunk",
+        arm,
+        split,
+        str(seeds[0]),
+        str(len(seeds)),
+        source,
+    ]
+    log = Path(out) / "episodes.log"
+    with open(log, "a", encoding="utf-8") as f:
+        rc = subprocess.run(
+            cmd, stdout=f, stderr=subprocess.STDOUT, cwd=Path(__file__).resolve().parents[2]
+        ).returncode
+    print(
+        f"  {arm} {split}-{seeds[0]}: {'done' if rc == 0 else f'exit code {rc}, see {log}'} "
+        f"({time.strftime('%H:%M:%S', time.gmtime())} UTC)",
+        flush=True,
+    )
+    return rc
 
 
 def status(out: Path, names: list[str]) -> str:
@@ -188,6 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--test-episodes", type=int, default=600)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--status", action="store_true", help="print progress and exit")
+    ap.add_argument(
+        "--chunk",
+        nargs=5,
+        metavar=("ARM", "SPLIT", "FIRST", "N", "SOURCE"),
+        help="(internal) run one chunk of episodes",
+    )
     ap.add_argument("overrides", nargs="*", metavar="key=value", help="config keys (rl_run)")
     args = ap.parse_args(argv)
     if args.workers < 1:
@@ -195,6 +231,11 @@ def main(argv: list[str] | None = None) -> int:
     names = [f"{f}-s{s}" for f in args.feedback for s in args.seeds]
     if args.status:
         print(status(args.out, names))
+        return 0
+    if args.chunk:
+        arm, split, first, n, source = args.chunk
+        seeds = list(range(int(first), int(first) + int(n)))
+        print(_episodes((str(args.out), arm, split, seeds, source)), flush=True)
         return 0
     args.out.mkdir(parents=True, exist_ok=True)
     cmd = "python -m training.tools.rl_grid " + " ".join(sys.argv[1:] if argv is None else argv)
@@ -204,26 +245,34 @@ def main(argv: list[str] | None = None) -> int:
             f"commit {git_commit()}\n"
         )
     t0 = time.time()
-    jobs = [
-        (str(args.out), f, s, args.preset, args.steps, args.overrides)
-        for f in args.feedback
-        for s in args.seeds
-    ]
-    print(f"training {len(jobs)} runs, {args.workers} at a time", flush=True)
+    from training.rl_train import residual_config
+
+    over = [*args.overrides, *([f"n_timesteps={args.steps}"] if args.steps else [])]
+    monitor_episodes = residual_config(args.preset, over).eval.episodes
+    chunks = episode_jobs(args.out, names, args.test_episodes, monitor_episodes)
+    print(f"{len(names)} runs and {len(chunks)} test chunks, {args.workers} at a time", flush=True)
+    # one queue: the runs first, then the chunks, each chunk waiting for its run only, so
+    # a worker freed by a finished run tests it while the other still trains
     with ThreadPoolExecutor(args.workers) as pool:
-        codes = list(pool.map(_train, jobs))
+        trained = {
+            n: pool.submit(
+                _train,
+                (
+                    str(args.out),
+                    n.rsplit("-s", 1)[0],
+                    int(n.rsplit("-s", 1)[1]),
+                    args.preset,
+                    args.steps,
+                    args.overrides,
+                ),
+            )
+            for n in names
+        }
+        tested = [pool.submit(_chunk_task, j, trained[j[4]]) for j in chunks]
+        codes = [f.result() for f in trained.values()] + [f.result() for f in tested]
     if any(codes):
-        print("some runs failed; fix and run the same command again", flush=True)
+        print("some runs or chunks failed; fix and run the same command again", flush=True)
         return 1
-    print(f"training done ({time.time() - t0:.0f} s); testing", flush=True)
-    todo = [
-        j
-        for j in episode_jobs(args.out, names, args.test_episodes)
-        if not _chunk_path(args.out, j[1], j[2], j[3][0]).exists()
-    ]
-    with mp.get_context("fork").Pool(args.workers, maxtasksperchild=1) as pool:
-        for i, path in enumerate(pool.imap_unordered(_episodes, todo), 1):
-            print(f"  [{i}/{len(todo)}] {path} ({time.time() - t0:.0f} s)", flush=True)
     from training.rl_report import write_report
 
     summary = write_report(args.out, names, args.test_episodes)
