@@ -160,6 +160,8 @@ def plot_curves(out: Path, runs: list[str], path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 3.8))
     for i, name in enumerate(runs):
+        if not (out / "runs" / name / "curve.json").exists():
+            continue
         curve = json.loads((out / "runs" / name / "curve.json").read_text())
         steps = [0] + [m["steps"] for m in curve["monitor"]]
         color = f"C{i}"
@@ -271,7 +273,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", nargs="+", required=True, help="run names, e.g. none-s0")
     ap.add_argument("--test-episodes", type=int, default=600)
     ap.add_argument("--merge-into", type=Path, default=None)
+    ap.add_argument(
+        "--curves-only",
+        type=Path,
+        default=None,
+        metavar="PNG",
+        help="only draw the training curves so far (runs may be unfinished)",
+    )
     args = ap.parse_args(argv)
+    if args.curves_only is not None:
+        plot_curves(args.out, args.runs, args.curves_only)
+        return 0
     summary = write_report(args.out, args.runs, args.test_episodes)
     if args.merge_into is not None:
         merge_into(summary, args.merge_into)
