@@ -259,3 +259,30 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
     subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
     assert json.loads((out / "summary.json").read_text())["arms"] == summary["arms"]
+
+
+@pytest.mark.slow
+def test_the_test_controller_acts_as_the_trained_policy_did():
+    """`PolicyController` on a task observation gives the action the policy gave in
+    its training env (normalised observation, privileged block unread)."""
+    from training.rl_train import policy_controller
+
+    cfg = residual_config("small", attitude_kp=BASE["attitude_kp"])
+    venv = make_training_venv("sensed", cfg, BASE)
+    model = build_model(cfg, venv, 0)
+    with torch.no_grad():  # a policy that does something
+        model.policy.action_net.weight.normal_(std=0.5)
+        model.policy.mlp_extractor.actor_force.weight.normal_(std=0.1)
+    obs = venv.reset()
+    for _ in range(20):
+        obs, *_ = venv.step(model.predict(obs, deterministic=True)[0])
+    venv.training = False
+    residual_env = venv.venv.envs[0].env
+    task_obs = residual_env._task_obs
+    act, _ = model.predict(obs[:1], deterministic=True)  # env 0 alone: a batch of one
+    ctrl = policy_controller(model, residual_env.env, BASE)
+    assert np.array_equal(ctrl(task_obs), residual_env.total_action(task_obs, act[0]))
+    assert np.any(act[0] != 0)
+    # in the batch of both training envs only float rounding differs
+    batch, _ = model.predict(obs, deterministic=True)
+    assert np.allclose(batch[0], act[0], atol=1e-5)
