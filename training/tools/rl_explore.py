@@ -88,28 +88,31 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.time()
     quiet = list(range(UNPUSHED_SEED, UNPUSHED_SEED + args.episodes))
     pushed = list(range(SELECT_SEED, SELECT_SEED + args.pushed_episodes))
-    rows = [_row("controller (b), unpushed", episode_falls(-2.5, 0, quiet, True))]
-    for ls in args.log_std:
-        rows.append(
-            _row(f"initial policy, log_std {ls:g}, unpushed", episode_falls(ls, 0, quiet, False))
-        )
-    if args.pushed_episodes:
-        b = episode_falls(-2.5, 1, pushed, True)
-        rows.append(_row("controller (b), pushed", b))
-        ls = args.log_std[0]  # the first: the training setting
-        r = episode_falls(ls, 1, pushed, False)
-        rows.append({**_row(f"initial policy, log_std {ls:g}, pushed", r), "vs_b": paired(r, b)})
-    for r in rows:
+    rows: list[dict] = []
+
+    def add(row: dict) -> None:  # printed as it comes: the whole check takes a while
+        rows.append(row)
         extra = ""
-        if "vs_b" in r:
-            v = r["vs_b"]
+        if "vs_b" in row:
+            v = row["vs_b"]
             extra = f"; vs (b) {v['diff_points']:+.1f} points, McNemar p {v['p']:.2g}"
+        lo, hi = row["ci95"]
         print(
-            f"{r['what']}: {r['falls']}/{r['episodes']} falls "
-            f"({100 * r['fall_rate']:.1f}% [{100 * r['ci95'][0]:.1f}, "
-            f"{100 * r['ci95'][1]:.1f}]){extra}",
+            f"{row['what']}: {row['falls']}/{row['episodes']} falls "
+            f"({100 * row['fall_rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]){extra} "
+            f"({time.time() - t0:.0f} s)",
             flush=True,
         )
+
+    add(_row("controller (b), unpushed", episode_falls(-2.5, 0, quiet, True)))
+    for ls in args.log_std:
+        add(_row(f"initial policy, log_std {ls:g}, unpushed", episode_falls(ls, 0, quiet, False)))
+    if args.pushed_episodes:
+        b = episode_falls(-2.5, 1, pushed, True)
+        add(_row("controller (b), pushed", b))
+        ls = args.log_std[0]  # the first: the training setting
+        r = episode_falls(ls, 1, pushed, False)
+        add({**_row(f"initial policy, log_std {ls:g}, pushed", r), "vs_b": paired(r, b)})
     print(f"wall {time.time() - t0:.0f} s")
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:
