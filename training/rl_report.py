@@ -1,10 +1,7 @@
 """The report of the residual-policy grid (`training.tools.rl_grid`): the RL arms.
 
 Every figure comes from the grid's files (run folders, episode chunk files), so
-the report can be rebuilt at any time:
-
-    python -m training.rl_report OUT --runs none-s0 none-s1 none-s2 [--test-episodes 600] \
-        [--merge-into docs/results/feedback/summary.json]
+the report can be rebuilt at any time (``python -m training.tools.rl_report``).
 
 Statistics as in part 1 (`training.stats`): per seed a Wilson interval and the
 paired difference against controller (b) on the same test episodes with an exact
@@ -17,7 +14,6 @@ against (b) re-run on the first test chunk; otherwise (b)'s re-run chunk.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
@@ -41,7 +37,7 @@ def _rows(out: Path, arm: str, split: str) -> list[dict]:
 def _b_falls(out: Path, runs: list[str], n: int) -> tuple[dict[int, bool], dict]:
     """Controller (b)'s fall per test seed, and where it came from (with the check)."""
     from training.config import load_saved_config
-    from training.feedback_experiment import PRESETS, task_config
+    from training.experiment import PRESETS, task_config
 
     cfg, extra = load_saved_config(out / "runs" / runs[0] / "config.yml")
     rerun = {r["seed"]: bool(r["fell"]) for r in _rows(out, "imu-ankle", "test")}
@@ -261,35 +257,3 @@ def merge_into(summary: dict, path: Path) -> None:
     doc["arms"].update(summary["arms"])
     doc["rl_gate"] = summary["gate"]
     path.write_text(json.dumps(doc, indent=1))
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m training.rl_report",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    ap.add_argument("out", type=Path)
-    ap.add_argument("--runs", nargs="+", required=True, help="run names, e.g. none-s0")
-    ap.add_argument("--test-episodes", type=int, default=600)
-    ap.add_argument("--merge-into", type=Path, default=None)
-    ap.add_argument(
-        "--curves-only",
-        type=Path,
-        default=None,
-        metavar="PNG",
-        help="only draw the training curves so far (runs may be unfinished)",
-    )
-    args = ap.parse_args(argv)
-    if args.curves_only is not None:
-        plot_curves(args.out, args.runs, args.curves_only)
-        return 0
-    summary = write_report(args.out, args.runs, args.test_episodes)
-    if args.merge_into is not None:
-        merge_into(summary, args.merge_into)
-    print(json.dumps(summary["gate"]))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

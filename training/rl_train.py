@@ -34,6 +34,7 @@ import numpy as np
 
 from training.config import TrainConfig, load_config, save_config
 from training.residual import ResidualTask
+from training.resume import write_json
 
 CONFIG_PATH = Path(__file__).resolve().parent / "configs" / "residual.yml"
 BASE_SUMMARY = Path(__file__).resolve().parents[1] / "docs/results/feedback/summary.json"
@@ -246,7 +247,7 @@ def policy_controller(model, task_env, base: dict[str, float]):
 def monitor(model, feedback: str, cfg: TrainConfig, base: dict[str, float]) -> dict:
     """Deterministic policy on the monitoring episodes: their falls (seed order)."""
     from training.envs import make_env
-    from training.feedback_experiment import SELECT_SEED, run_episode
+    from training.experiment import SELECT_SEED, run_episode
 
     env = make_env(feedback, cfg.task, pushes_per_episode=cfg.eval.pushes_per_episode)
     ctrl = policy_controller(model, env, base)
@@ -331,7 +332,7 @@ def run(
         cpu += time.process_time() - c0
         log["monitor"].append(monitor(model, feedback, cfg, base))
         save_checkpoint(ck, model, log, wall, cpu)
-        (run_dir / "curve.json").write_text(json.dumps(log))
+        write_json(run_dir / "curve.json", log)
         print(
             f"{run_dir.name}: {model.num_timesteps} steps, monitoring fall rate "
             f"{log['monitor'][-1]['fall_rate']:.3f}, {model.num_timesteps / wall:.0f} frames/s "
@@ -351,6 +352,6 @@ def run(
         "frames_per_cpu_s": model.num_timesteps / cpu if cpu else None,
         "monitor_fall_rate": log["monitor"][-1]["fall_rate"],
     }
-    done.write_text(json.dumps(result))
+    write_json(done, result)
     model.get_env().close()
     return result

@@ -13,16 +13,16 @@ pushed selection episodes (1000000 onwards), beside controller (b) alone
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 
 import numpy as np
 
-from training.feedback_experiment import SELECT_SEED
+from training.experiment import SELECT_SEED
 from training.rl_train import base_params, build_model, make_training_venv, residual_config
 from training.stats import paired, wilson
+from training.tools._cli import parser
 
 UNPUSHED_SEED = 3_000_000
 
@@ -69,11 +69,7 @@ def _row(name: str, falls: list[bool]) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m training.tools.rl_explore",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    ap = parser("training.tools.rl_explore", __doc__)
     ap.add_argument("--episodes", type=int, default=30, help="unpushed walks per policy")
     ap.add_argument("--pushed-episodes", type=int, default=60, help="pushed walks per policy")
     ap.add_argument(

@@ -20,9 +20,7 @@ Stages, each resuming where it stopped (run the same command again):
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
 import subprocess
 import sys
 import time
@@ -30,7 +28,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from training.config import FEEDBACKS
-from training.feedback_experiment import SELECT_SEED, TEST_SEED, git_commit, run_episode
+from training.experiment import SELECT_SEED, TEST_SEED, git_commit, run_episode
+from training.resume import write_json
+from training.tools._cli import parser
 
 CHUNK = 50
 """Test episodes per chunk file."""
@@ -128,11 +128,7 @@ def _episodes(job: tuple) -> str:
     rows = [run_episode(env, ctrl, s) for s in seeds]
     env.close()
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(
-        json.dumps({"arm": arm, "split": split, "rows": rows, "wall_s": time.time() - t0})
-    )
-    os.replace(tmp, path)
+    write_json(path, {"arm": arm, "split": split, "rows": rows, "wall_s": time.time() - t0})
     return str(path)
 
 
@@ -205,11 +201,7 @@ def status(out: Path, names: list[str]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m training.tools.rl_grid",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    ap = parser("training.tools.rl_grid", __doc__)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--feedback", nargs="+", choices=FEEDBACKS, default=["none"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])

@@ -10,20 +10,16 @@ after the first checkpoint at or beyond N steps (what a killed session leaves).
 
 from __future__ import annotations
 
-import argparse
 import json
 
 from training.config import FEEDBACKS
-from training.feedback_experiment import git_commit
+from training.experiment import git_commit
 from training.rl_train import BASE_SUMMARY, PRESETS, base_params, residual_config, run
+from training.tools._cli import parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m training.tools.rl_run",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    ap = parser("training.tools.rl_run", __doc__)
     ap.add_argument("--feedback", choices=FEEDBACKS, required=True)
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--run-dir", required=True)

@@ -1,0 +1,44 @@
+"""Rebuild the residual-policy grid's report; merge its RL arms into a summary.json.
+
+    python -m training.tools.rl_report OUT --runs none-s0 none-s1 none-s2 \
+        [--test-episodes 600] [--merge-into docs/results/feedback/summary.json]
+    python -m training.tools.rl_report OUT --runs none-s0 none-s1 --curves-only curves.png
+
+See `training.rl_report` for what the report holds.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from training.rl_report import merge_into, plot_curves, write_report
+from training.tools._cli import parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = parser("training.tools.rl_report", __doc__)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--runs", nargs="+", required=True, help="run names, e.g. none-s0")
+    ap.add_argument("--test-episodes", type=int, default=600)
+    ap.add_argument("--merge-into", type=Path, default=None)
+    ap.add_argument(
+        "--curves-only",
+        type=Path,
+        default=None,
+        metavar="PNG",
+        help="only draw the training curves so far (runs may be unfinished)",
+    )
+    args = ap.parse_args(argv)
+    if args.curves_only is not None:
+        plot_curves(args.out, args.runs, args.curves_only)
+        return 0
+    summary = write_report(args.out, args.runs, args.test_episodes)
+    if args.merge_into is not None:
+        merge_into(summary, args.merge_into)
+    print(json.dumps(summary["gate"]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
