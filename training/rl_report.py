@@ -146,14 +146,22 @@ def gate(arms: dict[str, dict]) -> dict:
     }
 
 
-def plot_curves(out: Path, runs: list[str], path: Path) -> None:
+def plot_curves(
+    out: Path, runs: list[str], path: Path, b_monitor: list[bool] | None = None
+) -> None:
     """Fall rate against training steps, per seed: monitoring episodes (deterministic,
-    markers) and training episodes (stochastic, dashed, per monitoring interval)."""
+    markers; at step 0 the policy is controller (b) exactly, so the curve starts from
+    (b)'s rate there) and training episodes (stochastic, dashed, per monitoring
+    interval). ``b_monitor``: (b)'s falls on the monitoring episodes, if the grid has
+    not run them (its ``imu-ankle`` monitor chunk) yet."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    rows = _rows(out, "imu-ankle", "monitor")
+    b = [bool(r["fell"]) for r in rows] if rows else b_monitor
+    rate_b = None if not b else 100 * float(np.mean(b))
     fig, ax = plt.subplots(figsize=(7, 3.8))
     for i, name in enumerate(runs):
         if not (out / "runs" / name / "curve.json").exists():
@@ -161,23 +169,26 @@ def plot_curves(out: Path, runs: list[str], path: Path) -> None:
         curve = json.loads((out / "runs" / name / "curve.json").read_text())
         steps = [0] + [m["steps"] for m in curve["monitor"]]
         color = f"C{i}"
-        mon = [m["fall_rate"] for m in curve["monitor"]]
-        ax.plot(steps[1:], np.array(mon) * 100, "o-", color=color, label=f"{name} monitoring")
+        mon = [100 * m["fall_rate"] for m in curve["monitor"]]
+        if rate_b is not None:
+            xs, ys = steps, [rate_b, *mon]
+        else:
+            xs, ys = steps[1:], mon
+        ax.plot(xs, ys, "o-", color=color, label=f"{name} monitoring")
         ep = np.array(curve["episodes"], dtype=float).reshape(-1, 4)
         rate = [
-            ep[(ep[:, 0] > a) & (ep[:, 0] <= b), 3].mean() * 100
-            if ((ep[:, 0] > a) & (ep[:, 0] <= b)).any()
+            ep[(ep[:, 0] > a) & (ep[:, 0] <= b_), 3].mean() * 100
+            if ((ep[:, 0] > a) & (ep[:, 0] <= b_)).any()
             else np.nan
-            for a, b in zip(steps[:-1], steps[1:], strict=True)
+            for a, b_ in zip(steps[:-1], steps[1:], strict=True)
         ]
         ax.plot(steps[1:], rate, "--", color=color, alpha=0.6, label=f"{name} training episodes")
-    b = _rows(out, "imu-ankle", "monitor")
-    if b:
-        rate_b = 100 * np.mean([r["fell"] for r in b])
+    if rate_b is not None:
         ax.axhline(rate_b, color="k", lw=1, label=f"controller (b), {len(b)} monitoring episodes")
     ax.set_xlabel("training steps")
     ax.set_ylabel("fall rate, %")
     ax.set_title("Residual PPO on controller (b): falls during training")
+    ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()

@@ -207,7 +207,7 @@ def test_a_stopped_run_resumes_bit_identically(tmp_path, monkeypatch):
     monkeypatch.setattr(rl, "_set_rng_state", lambda state: None)
     torch.manual_seed(12345)
     cfg = residual_config("small", attitude_kp=BASE["attitude_kp"])
-    from training.feedback_experiment import git_commit
+    from training.experiment import git_commit
 
     rl.run("none", 1, again, cfg, BASE, commit=git_commit())
     c = _state(again)

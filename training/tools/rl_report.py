@@ -22,6 +22,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", nargs="+", required=True, help="run names, e.g. none-s0")
     ap.add_argument("--test-episodes", type=int, default=600)
     ap.add_argument("--merge-into", type=Path, default=None)
+    ap.add_argument("--monitor-episodes", type=int, default=30)
+    ap.add_argument(
+        "--b-monitor",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="with --curves-only: (b)'s monitoring falls from an rl_explore JSON (its pushed "
+        "(b) row on the selection seeds, the first --monitor-episodes entries)",
+    )
     ap.add_argument(
         "--curves-only",
         type=Path,
@@ -31,7 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     if args.curves_only is not None:
-        plot_curves(args.out, args.runs, args.curves_only)
+        b = None
+        if args.b_monitor is not None:
+            rows = json.loads(args.b_monitor.read_text())["rows"]
+            fell = next(r["fell"] for r in rows if r["what"] == "controller (b), pushed")
+            b = fell[: args.monitor_episodes]
+        plot_curves(args.out, args.runs, args.curves_only, b)
         return 0
     summary = write_report(args.out, args.runs, args.test_episodes)
     if args.merge_into is not None:
