@@ -35,6 +35,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from suralp_env import substeps
 from training.controllers import ImuAnkleStabiliser, _task
 
 GRAVITY_M_S2 = 9.81
@@ -81,24 +82,26 @@ def task_index(task_env: gym.Env) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(~force), np.flatnonzero(force)
 
 
-def privileged_features(inner, info: dict | None) -> np.ndarray:
-    """(8,) privileged values (`PRIVILEGED`) of a `SuralpWalkEnv` ``inner`` now.
+def privileged_features(env: gym.Env, after_step: bool) -> np.ndarray:
+    """(8,) privileged values (`PRIVILEGED`) of a SURALP env (any wrapper) now.
 
-    ``info`` is the step's info (its ``truth``); None at reset, where the CoM is read
-    from the simulator state and the push is zero.
+    After a step they come from its substeps' truth (`suralp_env.substeps`, at any
+    info level); at reset (``after_step`` False) or after a diverged step the CoM is
+    read from the simulator state and the push is zero.
     """
+    inner = env.unwrapped
     plan = inner.plan
     k = plan.index(inner.time_s)
     dt = plan.params.dt_s
     omega = np.sqrt(GRAVITY_M_S2 / plan.params.com_height_m)
     lo, hi = max(k - 1, 0), min(k + 1, len(plan) - 1)
     plan_vel = (plan.com[hi, :2] - plan.com[lo, :2]) / (max(hi - lo, 1) * dt)
-    if info is None or "truth" not in info:
+    truth = substeps(env).get("truth") if after_step else None
+    if truth is None:
         com = inner.data.subtree_com[inner.physics.trunk_body, :2].copy()
         vel = np.zeros(2)
         push = np.zeros(2)
     else:
-        truth = info["truth"]
         com, vel = truth["com_pos"][-1, :2], truth["com_vel"][-1, :2]
         push = truth["push_force"][:, :2].mean(axis=0)
     com_err = com - plan.com[k, :2]
@@ -136,9 +139,9 @@ class ResidualTask(gym.Wrapper):
         self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         self._task_obs: np.ndarray | None = None
 
-    def _obs(self, task_obs: np.ndarray, info: dict | None) -> np.ndarray:
+    def _obs(self, task_obs: np.ndarray, after_step: bool) -> np.ndarray:
         self._task_obs = task_obs
-        priv = privileged_features(self.env.unwrapped, info)
+        priv = privileged_features(self.env, after_step)
         return np.concatenate([task_obs[self._common], task_obs[self._force], priv]).astype(
             np.float32
         )
@@ -159,7 +162,7 @@ class ResidualTask(gym.Wrapper):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
         self.base.reset()
-        return self._obs(obs, None), info
+        return self._obs(obs, False), info
 
     def step(self, action):
         r = np.asarray(action, dtype=np.float64)
@@ -173,7 +176,7 @@ class ResidualTask(gym.Wrapper):
             new = -self.action_weight * float(np.mean(r**2))
             reward += new - info["reward_action"]
             info["reward_action"] = new
-        return self._obs(obs, info), float(reward), terminated, truncated, info
+        return self._obs(obs, True), float(reward), terminated, truncated, info
 
 
 class PolicyController:

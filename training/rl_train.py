@@ -101,11 +101,13 @@ def _env_thunk(feedback: str, cfg: TrainConfig, base: dict[str, float]):
     def thunk():
         from stable_baselines3.common.monitor import Monitor
 
+        import suralp_env
         from training.envs import make_env
 
         gains = {k: v for k, v in base.items() if k != "attitude_kp"}
         env = ResidualTask(make_env(feedback, cfg.task), gains, RESIDUAL_SCALE)
-        return Monitor(env, None, info_keywords=("fell", "diverged"))
+        # the 1 kHz arrays stay below (the vec env deep-copies every step's info)
+        return Monitor(suralp_env.StepLevelInfo(env), None, info_keywords=("fell", "diverged"))
 
     return thunk
 

@@ -277,7 +277,9 @@ def test_the_test_controller_acts_as_the_trained_policy_did():
     for _ in range(20):
         obs, *_ = venv.step(model.predict(obs, deterministic=True)[0])
     venv.training = False
-    residual_env = venv.venv.envs[0].env
+    residual_env = venv.venv.envs[0]
+    while not isinstance(residual_env, ResidualTask):
+        residual_env = residual_env.env
     task_obs = residual_env._task_obs
     act, _ = model.predict(obs[:1], deterministic=True)  # env 0 alone: a batch of one
     ctrl = policy_controller(model, residual_env.env, BASE)

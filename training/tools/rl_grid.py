@@ -21,6 +21,7 @@ Stages, each resuming where it stopped (run the same command again):
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -182,6 +183,21 @@ def _chunk_task(job: tuple, wait) -> int:
     return rc
 
 
+def claim(out: Path) -> None:
+    """Refuse to start while another grid process works in ``out`` (two would train the
+    same runs at once); otherwise note this process's id in ``out/grid.pid``."""
+    pid_file = out / "grid.pid"
+    if pid_file.exists():
+        try:
+            pid = int(pid_file.read_text().split()[0])
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+        except (ValueError, IndexError, OSError):
+            cmdline = b""
+        if b"rl_grid" in cmdline and pid != os.getpid():
+            raise SystemExit(f"another grid (pid {pid}) is running in {out}; poll it with --status")
+    pid_file.write_text(f"{os.getpid()}\n")
+
+
 def status(out: Path, names: list[str]) -> str:
     """One line per run: steps so far, last monitoring fall rate, state."""
     lines = []
@@ -230,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         print(_episodes((str(args.out), arm, split, seeds, source)), flush=True)
         return 0
     args.out.mkdir(parents=True, exist_ok=True)
+    claim(args.out)
     cmd = "python -m training.tools.rl_grid " + " ".join(sys.argv[1:] if argv is None else argv)
     with open(args.out / "command.txt", "a", encoding="utf-8") as f:
         f.write(
