@@ -18,7 +18,6 @@ an empty cache). Targets (issue 12): ``paper`` <= 15 us and <= 0.5 x mj_step,
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import os
 import subprocess
@@ -34,6 +33,7 @@ from estimator.config import EstimatorConfig
 from estimator.errors import ConfigError
 from estimator.pipeline import ContactForceEstimator
 from estimator.sample import Sample
+from suralp_env.cli import parser, positive_float
 
 BACKENDS = ("daqp", "osqp", "qpsolvers:quadprog", "qpsolvers:osqp")
 
@@ -126,10 +126,14 @@ def _row(name: str, backend: str, t: np.ndarray, step_us: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=3.0, help="walk time to sample")
-    ap.add_argument("--variants", default="paper,full-dynamics,effort-aware")
-    ap.add_argument("--backends", default="daqp,osqp")
+    ap = parser("estimator.tools.bench", __doc__)
+    ap.add_argument(
+        "--seconds", type=positive_float, default=3.0, help="walk time to sample, s (1 kHz samples)"
+    )
+    ap.add_argument(
+        "--variants", default="paper,full-dynamics,effort-aware", help="comma-separated presets"
+    )
+    ap.add_argument("--backends", default="daqp,osqp", help=f"comma-separated, of {BACKENDS}")
     ap.add_argument("--cold", action="store_true", help="also time a compile from scratch")
     args = ap.parse_args(argv)
     from suralp_env.rollout import record_walk

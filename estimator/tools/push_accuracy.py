@@ -24,7 +24,6 @@ overrides the preset's push-force prior (0: none), written as
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -32,6 +31,7 @@ import numpy as np
 
 from estimator.config import EstimatorConfig
 from estimator.tools.walk_accuracy import run_variant
+from suralp_env.cli import parser, positive_int
 from wrappers.suralp import suralp_robot
 
 WINDOWS_S = ((1.5, 3.3), (4.0, 5.8), (6.5, 8.3))
@@ -140,8 +140,8 @@ def table(summary: list[dict], command: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--seeds", type=int, default=20)
+    ap = parser("estimator.tools.push_accuracy", __doc__)
+    ap.add_argument("--seeds", type=positive_int, default=20, help="seeded walks per magnitude")
     ap.add_argument("--magnitudes", default="0,100,200,300,400", help="push magnitudes, N")
     ap.add_argument("--external-force-sigma", type=float, default=None,
                     help="push-force prior [N] instead of the preset's (0: none)")  # fmt: skip

@@ -111,7 +111,7 @@ class LoopbackCluster:
         """The environment a driver of this cluster runs in (the nodes run in it too)."""
         return _node_env(self.auth_env)
 
-    def _start(self, name: str, args: list[str]) -> None:
+    def _start(self, name: str, args: list[str], slot: int | None = None) -> None:
         ray = _ray_cli()
         if ray is None:
             raise RuntimeError("the ray command is not installed (pip install 'ray[default]')")
@@ -126,7 +126,10 @@ class LoopbackCluster:
             start_new_session=True,  # its own process group: stopped as one
         )
         log.close()
-        self._procs.append(proc)
+        if slot is None:
+            self._procs.append(proc)
+        else:
+            self._procs[slot] = proc
 
     def __enter__(self) -> LoopbackCluster:
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -136,7 +139,7 @@ class LoopbackCluster:
             self._start("head", [*head, "--include-dashboard=false", "--temp-dir", self._temp])
             self._wait_for_port(60.0)
             for i in range(self.workers):
-                self._start(f"worker{i}", ["--address", self.address, "--num-cpus", str(self.cpus)])
+                self._start(f"worker{i}", self._worker_args())
             self._wait_for_workers(120.0)
         except BaseException:
             self.stop()
@@ -147,6 +150,9 @@ class LoopbackCluster:
         self.stop()
         if exc[0] is None:  # the nodes' logs are kept when something failed
             shutil.rmtree(self._temp, ignore_errors=True)
+
+    def _worker_args(self) -> list[str]:
+        return ["--address", self.address, "--num-cpus", str(self.cpus)]
 
     def _check_alive(self) -> None:
         for p in self._procs:
@@ -163,7 +169,29 @@ class LoopbackCluster:
             time.sleep(0.5)
         raise RuntimeError(f"the Ray head did not listen on {self.address} in {timeout_s:.0f} s")
 
-    def _wait_for_workers(self, timeout_s: float) -> None:
+    def _wait_for_workers(self, timeout_s: float, retries: int = 2) -> None:
+        """Wait until every worker node has joined; a worker that exited while starting
+        (Ray's own start-up timeout, seen on a loaded machine) is started again, up to
+        ``retries`` times, each attempt logged to ``worker<i>-retry<k>.log``."""
+        for attempt in range(retries + 1):
+            joined = self._probe(timeout_s)
+            if self._procs[0].poll() is not None:
+                self._check_alive()  # the head exited: nothing to retry
+            dead = [i for i, p in enumerate(self._procs[1:], start=1) if p.poll() is not None]
+            if joined and not dead:
+                return
+            if not dead or attempt == retries:
+                break
+            for slot in dead:
+                self._start(f"worker{slot - 1}-retry{attempt + 1}", self._worker_args(), slot)
+        self._check_alive()
+        raise RuntimeError(
+            f"{self.workers} worker node(s) did not join in {timeout_s:.0f} s: "
+            f"see {self.log_dir} and {self._temp}"
+        )
+
+    def _probe(self, timeout_s: float) -> bool:
+        """True when ``self.workers`` nodes with CPUs are alive within ``timeout_s``."""
         # in a driver of its own: Ray reads the auth settings when it is imported
         probe = (
             "import sys, time, ray\n"
@@ -177,14 +205,9 @@ class LoopbackCluster:
             "sys.exit(1)\n"
         )
         cmd = [sys.executable, "-c", probe, self.address, str(self.workers), str(timeout_s)]
-        with open(self.log_dir / "probe.log", "w") as log:
+        with open(self.log_dir / "probe.log", "a") as log:
             proc = subprocess.run(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT)
-        self._check_alive()
-        if proc.returncode != 0:
-            raise RuntimeError(
-                f"{self.workers} worker node(s) did not join in {timeout_s:.0f} s: "
-                f"see {self.log_dir} and {self._temp}"
-            )
+        return proc.returncode == 0
 
     def stop(self) -> None:
         """Stop the nodes started here: workers first, SIGTERM, then SIGKILL after 30 s."""

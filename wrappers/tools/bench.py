@@ -18,7 +18,6 @@ from its on-disk cache or compiled; and the wall time from creating an
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
 import multiprocessing
@@ -29,6 +28,7 @@ import numpy as np
 
 import suralp_env
 from estimator import ConfigError, EstimatorConfig
+from suralp_env.cli import parser, positive_int, user_errors
 from suralp_env.rollout import steps_per_second
 from wrappers import EstimatedForceObservation, SensorForceObservation
 
@@ -66,13 +66,14 @@ def vector_env_start(preset: str, n: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--steps", type=int, default=500)
-    ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--preset", default="effort-aware")
+    ap = parser("wrappers.tools.bench", __doc__)
+    ap.add_argument("--steps", type=positive_int, default=500, help="env steps per timing")
+    ap.add_argument("--repeats", type=positive_int, default=2, help="timings per env (best kept)")
+    ap.add_argument("--preset", default="effort-aware", help="estimator preset")
     ap.add_argument("--workers", type=int, default=2, help="spawned workers to start (0: none)")
     args = ap.parse_args(argv)
-    cfg = EstimatorConfig.preset(args.preset)
+    with user_errors(ap):
+        cfg = EstimatorConfig.preset(args.preset)
     variants = {
         "bare SuralpWalk-v0": lambda: suralp_env.SuralpWalkEnv(),
         "SensorForceObservation": lambda: SensorForceObservation(suralp_env.SuralpWalkEnv()),
