@@ -109,7 +109,7 @@ class CompiledCore:
         self.m1 = m1 = max(len(p[0].lower) for p in probs1)
         a1, lo1, up1 = _f(3, m1 * 12), _f(3, m1), _f(3, m1)
         se1, feet1 = np.zeros((3, m1), dtype=np.int32), -np.ones((3, 2), dtype=np.int64)
-        for j, (prob, feet, _, _) in enumerate(probs1):
+        for j, (prob, feet, _) in enumerate(probs1):
             m = len(prob.lower)
             a1[j, : prob.A.size] = prob.A.ravel()
             lo1[j, :m], up1[j, :m], se1[j, :m] = prob.lower, prob.upper, prob.sense
@@ -124,12 +124,12 @@ class CompiledCore:
         self.m2 = m2 = max(len(p[0].lower) for p in probs2)
         nv2 = np.array([p[0].nb for p in probs2], dtype=np.int64)
         m2s = np.array([len(p[0].lower) for p in probs2], dtype=np.int64)
-        rmax = max(p[4].shape[1] for p in probs2)
+        rmax = max(p[3].shape[1] for p in probs2)
         p2, a2 = _f(3, (2 * n) ** 2), _f(3, max(p[0].A.size for p in probs2))
         lo2, up2, se2 = _f(3, m2), _f(3, m2), np.zeros((3, m2), dtype=np.int32)
         ct2, sc2, lin2 = _f(3, 2 * n * 4), _f(3, 4), _f(3, 2 * n * rmax)
         rlen = np.zeros(3, dtype=np.int64)
-        for j, (prob, ct, scale, _, lin, _) in enumerate(probs2):
+        for j, (prob, ct, scale, lin, _) in enumerate(probs2):
             m = len(prob.lower)
             p2[j, : prob.P.size] = prob.P.ravel()
             a2[j, : prob.A.size] = prob.A.ravel()

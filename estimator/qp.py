@@ -133,15 +133,14 @@ class FootWrenchQP(RebindsViews):
             nb=0, key=("qp1", contact, self.swing_as_equalities, id(self)), names=tuple(names),
             var_names=tuple(f"{SIDE[i]}.{v}" for i in feet for v in _WRENCH),
         )  # fmt: skip
-        entry = (prob, feet, np.zeros((6, nv)), _diagonal(prob.P))
+        entry = (prob, feet, _diagonal(prob.P))
         self._cache[contact] = entry
         return entry
 
     def _bind_views(self) -> None:
         """Each cached problem's diagonal view of its P, added to in place."""
         self._cache = {
-            k: (prob, feet, cmat, _diagonal(prob.P))
-            for k, (prob, feet, cmat, _) in self._cache.items()
+            k: (prob, feet, _diagonal(prob.P)) for k, (prob, feet, _) in self._cache.items()
         }
 
     def build(
@@ -169,7 +168,7 @@ class FootWrenchQP(RebindsViews):
             the problem (variables: foot-frame ``[F, M]`` per foot) and its feet.
         """
         entry = self._cache.get(contact)
-        prob, feet, _, diag = entry if entry is not None else self._make(contact)
+        prob, feet, diag = entry if entry is not None else self._make(contact)
         # C (6, 6 n_feet) built in plain floats (cheaper than many tiny numpy writes):
         # per foot the columns [R, 0; f x R, R] map the foot-frame wrench to the world
         # force and the moment about the CoM.
@@ -213,7 +212,7 @@ class FootWrenchQP(RebindsViews):
             b: (m,) the (already weighted) right-hand side.
         """
         entry = self._cache.get(contact)
-        prob, feet, _, diag = entry if entry is not None else self._make(contact)
+        prob, feet, diag = entry if entry is not None else self._make(contact)
         c = np.concatenate([g[i] for i in feet], axis=1)
         np.matmul(c.T, c, out=prob.P)
         diag += self.weight
@@ -308,7 +307,7 @@ class CornerForceQP:
         else:
             lin = np.hstack([2.0 * kinv[:, :nv] @ ct, kinv[:, nv:]])
         rhs = np.zeros(lin.shape[1])
-        entry = (prob, ct, scale.reshape(-1), np.zeros(2 * nf), lin, rhs)
+        entry = (prob, ct, scale.reshape(-1), lin, rhs)
         self._cache[feet] = entry
         return entry
 
@@ -319,7 +318,7 @@ class CornerForceQP:
         If it has no negative entry it is the QP's solution (the KKT conditions hold
         with zero bound multipliers), which saves a solver call.
         """
-        _, _, _, _, lin, rhs = self._cache[feet]
+        _, _, _, lin, rhs = self._cache[feet]
         return lin @ rhs
 
     def build(self, feet: tuple[int, ...], fz: np.ndarray, cop: np.ndarray) -> QuadraticProblem:
@@ -330,7 +329,7 @@ class CornerForceQP:
             fz: (2,) [N] normal force per foot [right, left]; cop: (4,) [m] foot frames.
         """
         entry = self._cache.get(feet)
-        prob, ct, scale, _, _, rhs = entry if entry is not None else self._make(feet)
+        prob, ct, scale, _, rhs = entry if entry is not None else self._make(feet)
         nv = prob.nb
         lower, upper = prob.lower, prob.upper
         if self.mode == "exact":
