@@ -131,22 +131,14 @@ def build_model(cfg: TrainConfig, venv, seed: int):
     from stable_baselines3 import PPO
 
     from training.asymmetric import AsymmetricPolicy
+    from training.train import ppo_hyperparams
 
     layout = venv.get_attr("layout")[0]
     h = cfg.hyperparams
     return PPO(
         AsymmetricPolicy,
         venv,
-        learning_rate=h.learning_rate,
-        n_steps=h.n_steps,
-        batch_size=h.batch_size,
-        n_epochs=h.n_epochs,
-        gamma=h.gamma,
-        gae_lambda=h.gae_lambda,
-        clip_range=h.clip_range,
-        ent_coef=h.ent_coef,
-        vf_coef=h.vf_coef,
-        max_grad_norm=h.max_grad_norm,
+        **ppo_hyperparams(h),
         seed=seed,
         device="cpu",
         verbose=0,

@@ -141,6 +141,22 @@ def _callbacks(eval_env, cfg: TrainConfig, run_dir: Path):
     )
 
 
+def ppo_hyperparams(h) -> dict:
+    """The PPO keyword arguments of a config's ``hyperparams`` (learning rate to grad norm)."""
+    return {
+        "learning_rate": h.learning_rate,
+        "n_steps": h.n_steps,
+        "batch_size": h.batch_size,
+        "n_epochs": h.n_epochs,
+        "gamma": h.gamma,
+        "gae_lambda": h.gae_lambda,
+        "clip_range": h.clip_range,
+        "ent_coef": h.ent_coef,
+        "vf_coef": h.vf_coef,
+        "max_grad_norm": h.max_grad_norm,
+    }
+
+
 def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
     """A stable-baselines3 PPO or SAC model of the config on ``venv``."""
     from stable_baselines3 import PPO, SAC
@@ -150,16 +166,7 @@ def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
         return PPO(
             "MlpPolicy",
             venv,
-            learning_rate=h.learning_rate,
-            n_steps=h.n_steps,
-            batch_size=h.batch_size,
-            n_epochs=h.n_epochs,
-            gamma=h.gamma,
-            gae_lambda=h.gae_lambda,
-            clip_range=h.clip_range,
-            ent_coef=h.ent_coef,
-            vf_coef=h.vf_coef,
-            max_grad_norm=h.max_grad_norm,
+            **ppo_hyperparams(h),
             policy_kwargs={
                 "net_arch": {"pi": list(h.net_arch), "vf": list(h.net_arch)},
                 "log_std_init": h.log_std_init,
