@@ -24,10 +24,10 @@ _F_SIZES = ("corners", "smoothed", 12, 4, 6, 18, 12, 1, 2)
 _I_SIZES = (2, 1, 1, 1, 2, "m1", "m2")
 
 
-def segments(k: int, n_corners: int, m1: int, m2: int) -> tuple[list[int], list[int]]:
+def segments(k: int, n_total: int, m1: int, m2: int) -> tuple[list[int], list[int]]:
     """Offsets of the fields in the flat float and int output buffers of k samples
-    (the order of ``core_step.outputs``)."""
-    sub = {"corners": 2 * n_corners, "smoothed": 2 * n_corners, "m1": m1, "m2": m2}
+    (the order of ``core_step.outputs``; ``n_total``: the corners of both feet)."""
+    sub = {"corners": n_total, "smoothed": n_total, "m1": m1, "m2": m2}
     f, i = [0], [0]
     for s in _F_SIZES:
         f.append(f[-1] + k * sub.get(s, s))
@@ -41,7 +41,8 @@ class EstimateBatch:
     made when first read: a control step that reads two fields pays for two).
 
     Attributes:
-        corner_forces, corner_forces_smoothed: (k, 2n) [N].
+        corner_forces, corner_forces_smoothed: (k, n_right + n_left) [N], the right
+            foot's corners first.
         force_in_foot, moment_in_foot: (k, 2, 3) [N], [N*m], foot frames.
         force_in_world, moment_in_world: (k, 2, 3) [N], [N*m], world axes.
         cop_in_foot: (k, 4) [m]. target_wrench: (k, 6) [N, N*m] world.
@@ -70,11 +71,11 @@ class EstimateBatch:
 
     @cached_property
     def corner_forces(self) -> np.ndarray:
-        return self._fv(0, (self.k, 2 * self._core.n))
+        return self._fv(0, (self.k, self._core.n_total))
 
     @cached_property
     def corner_forces_smoothed(self) -> np.ndarray:
-        return self._fv(1, (self.k, 2 * self._core.n))
+        return self._fv(1, (self.k, self._core.n_total))
 
     @cached_property
     def force_in_foot(self) -> np.ndarray:

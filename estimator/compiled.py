@@ -9,13 +9,14 @@ Kalman, last estimate) lives in the core's arrays while the core runs.
 
 Supported: every preset (``paper``, ``full-dynamics``, ``effort-aware``), centroidal and
 effort rows, the pyramid-CoP and the contact-wrench-cone rows, estimated or planned
-contacts, any number of contact points, any chain length, IMU on any body, feet as sites
+contacts, any number of contact points on each foot (the feet's counts may differ: the
+corner vectors hold the right foot's ``n_right`` values, then the left's, as in the
+reference), any chain length, IMU on any body, feet as sites
 or bodies, the ``known``/``auto`` orientation sources, the paper's literal options, and
 every rule of the reference (`InputLimits` checks, flags against foot heights, flight,
 holds of bad samples and failed or non-finite results, the push-force elimination).
 Not supported (the Python path runs): ``method="pinv"``, a solver other than
-``"daqp"``, kinematics other than `MujocoKinematics`, feet with different numbers of
-contact points. `supported` says why not.
+``"daqp"``, kinematics other than `MujocoKinematics`. `supported` says why not.
 
 The compiled code is cached on disk by numba (``cache=True``, in ``__pycache__`` next
 to these modules or ``NUMBA_CACHE_DIR``): the first process compiles (tens of seconds),
@@ -50,9 +51,6 @@ def supported(est) -> str | None:
         return f"solver={cfg.solver!r}"
     if not isinstance(est.robot.kinematics, MujocoKinematics):
         return "kinematics other than MujocoKinematics"
-    pts = getattr(est.contact_estimator, "points", None)
-    if not (isinstance(pts, np.ndarray) and pts.ndim == 3 and pts.shape[0] == 2):
-        return "feet with different numbers of contact points"
     if not native.available():
         return "numba or the MuJoCo/DAQP libraries are not loadable"
     if not native.daqp_layout_ok():
@@ -93,7 +91,8 @@ class CompiledCore:
 
     def __init__(self, est) -> None:
         self.est = est
-        self.n = est.n_corners
+        self.counts = tuple(int(c) for c in est.corner_counts)  # (n_right, n_left)
+        self.n_total = sum(self.counts)  # length of a corner vector
         self._build_constants()
         self._state = self._new_state()
         self._bind()
@@ -101,7 +100,7 @@ class CompiledCore:
 
     # ----------------------------------------------------------------- set-up
     def _build_constants(self) -> None:
-        est, cfg, n = self.est, self.est.config, self.est.n_corners
+        est, cfg, nt = self.est, self.est.config, self.n_total
         self._rne_ok = est.dynamics is not None and native.rne_matches_inverse(est.dynamics.model)
         q1, q2 = est.qp1, est.qp2
         probs1 = [q1._cache.get(c) or q1._make(c) for c in _PATTERNS1]
@@ -125,9 +124,9 @@ class CompiledCore:
         nv2 = np.array([p[0].nb for p in probs2], dtype=np.int64)
         m2s = np.array([len(p[0].lower) for p in probs2], dtype=np.int64)
         rmax = max(p[3].shape[1] for p in probs2)
-        p2, a2 = _f(3, (2 * n) ** 2), _f(3, max(p[0].A.size for p in probs2))
+        p2, a2 = _f(3, nt**2), _f(3, max(p[0].A.size for p in probs2))
         lo2, up2, se2 = _f(3, m2), _f(3, m2), np.zeros((3, m2), dtype=np.int32)
-        ct2, sc2, lin2 = _f(3, 2 * n * 4), _f(3, 4), _f(3, 2 * n * rmax)
+        ct2, sc2, lin2 = _f(3, nt * 4), _f(3, 4), _f(3, nt * rmax)
         rlen = np.zeros(3, dtype=np.int64)
         for j, (prob, ct, scale, lin, _) in enumerate(probs2):
             m = len(prob.lower)
@@ -139,7 +138,7 @@ class CompiledCore:
             lin2[j, : lin.size] = lin.ravel()
             rlen[j] = lin.shape[1]
         self._qp2 = (nv2, m2s, p2, a2, lo2, up2, se2, ct2, sc2, lin2, rlen, _f(m2), _f(m2),
-                     _f(rmax), _f(2 * n), _f(2 * n), _f(m2), np.zeros(m2, dtype=np.int32),
+                     _f(rmax), _f(nt), _f(nt), _f(m2), np.zeros(m2, dtype=np.int32),
                      _i(32))  # fmt: skip
         kmax = max(len(h[1]) for h in est._hulls)
         hk, hn, ho, hv = _i(2), _f(2, kmax, 2), _f(2, kmax), _f(2, kmax, 2)
@@ -150,8 +149,11 @@ class CompiledCore:
         ce = est.contact_estimator
         th = ce.th
         flight = -1.0 if ce.flight_force_n is None else float(ce.flight_force_n)
+        pts = _f(2, max(self.counts), 2)  # each foot's points, padded to the longer
+        for i, foot in enumerate(ce.points):
+            pts[i, : len(foot)] = foot
         self._contact_const = (
-            np.ascontiguousarray(ce.points, dtype=np.float64),
+            pts, _ints(self.counts),
             np.array([th.on_planned_n, th.off_planned_n, th.on_unplanned_n,
                       th.off_unplanned_n, th.max_height_m, th.touch_height_m, flight,
                       th.off_qp_n, float(th.off_leg_samples),
@@ -167,7 +169,7 @@ class CompiledCore:
         self._cfg = L.Cfg(
             dyn_mode, int(cfg.contact_source == "estimated"),
             {"filter": 0, "known": 1, "auto": 2}[cfg.orientation_source],
-            int(est.dynamics is not None), int(est.effort_rows is not None), n,
+            int(est.dynamics is not None), int(est.effort_rows is not None), *self.counts,
             int(cfg.qp2_mode == "exact"), int(cfg.project_cop_into_hull),
             int(cfg.qp2_fast_path), int(cfg.paper_cop_sign), float(est.robot.mass),
             est.orientation.kp, est.orientation.ki, est.orientation.gravity_norm,
@@ -177,7 +179,7 @@ class CompiledCore:
         )  # fmt: skip
 
     def _new_state(self) -> dict:
-        n, est = self.n, self.est
+        nt, est = self.n_total, self.est
         nj = est.n_joints
         return dict(
             dyn=L.DynState(_f(nj), _f(nj), _f(3), _f(nj), _f(3)),
@@ -187,9 +189,9 @@ class CompiledCore:
             on_n=_i(2),
             state=L.State(
                 _f(16),
-                _f(2 * n),
-                _f(2 * n),
-                _f(2 * n),
+                _f(nt),
+                _f(nt),
+                _f(nt),
                 _f(2, 6),
                 _f(4),
                 _i(2),
@@ -255,9 +257,9 @@ class CompiledCore:
         self._groups = groups  # keeps every array of the table alive
         self._table, self._ftab = L.pack(groups)
         self._flags = np.zeros(3, dtype=np.int64)
-        self._wf, self._wi = _out_widths(self.n, self.m1, self.m2)
+        self._wf, self._wi = _out_widths(self.n_total, self.m1, self.m2)
         self._con1, self._dt1 = np.zeros((1, 2), dtype=np.int64), np.zeros(1)
-        self._seg1 = segments(1, self.n, self.m1, self.m2)
+        self._seg1 = segments(1, self.n_total, self.m1, self.m2)
         f = self._seg1[0]
         self._views1 = [slice(f[j], f[j + 1]) for j in range(len(f) - 1)]
         self._segs: dict[int, tuple] = {}
@@ -267,7 +269,7 @@ class CompiledCore:
         """`batch.segments` of k samples of this core (cached per k)."""
         seg = self._segs.get(k)
         if seg is None:
-            seg = self._segs[k] = segments(k, self.n, self.m1, self.m2)
+            seg = self._segs[k] = segments(k, self.n_total, self.m1, self.m2)
         return seg
 
     def __getstate__(self) -> dict:
@@ -411,10 +413,10 @@ def _rows(name: str, value, width: int, k: int | None = None) -> np.ndarray:
     return a if a.flags.c_contiguous else np.ascontiguousarray(a)
 
 
-def _out_widths(n: int, m1: int, m2: int) -> tuple[int, int]:
+def _out_widths(n_total: int, m1: int, m2: int) -> tuple[int, int]:
     from .core_step import out_widths
 
-    return out_widths(n, m1, m2)
+    return out_widths(n_total, m1, m2)
 
 
 def _run(*args) -> None:

@@ -10,13 +10,14 @@ from .core_kernels import SC_CON_FRESH
 
 
 @njit(cache=True)
-def lowest_point_heights(points, feet_pos, feet_rot, out):
+def lowest_point_heights(points, npts, feet_pos, feet_rot, out):
     """(2,) height of each foot's lowest contact point above the other foot's [m]
-    (``ContactEstimator.lowest_point_heights``)."""
+    (``ContactEstimator.lowest_point_heights``); foot i's points are the first
+    ``npts[i]`` of ``points[i]``."""
     z0, z1 = np.inf, np.inf
     for i in range(2):
         best = np.inf
-        for j in range(points.shape[1]):
+        for j in range(npts[i]):
             zz = feet_pos[i, 2] + (points[i, j, 0] * feet_rot[i, 2, 0]
                                    + points[i, j, 1] * feet_rot[i, 2, 1])  # fmt: skip
             best = min(best, zz)

@@ -20,7 +20,7 @@ from numba import carray, njit, types
 from numba.extending import intrinsic
 
 Cfg = namedtuple("Cfg", [
-    "dyn_mode", "contact_est", "orient_src", "has_dyn", "has_effort", "n", "qp2_exact",
+    "dyn_mode", "contact_est", "orient_src", "has_dyn", "has_effort", "n_r", "n_l", "qp2_exact",
     "project", "fast_path", "paper_cop_sign", "mass", "kp", "ki", "g_norm", "gate",
     "linear_factor", "qp1_weight", "share_weight", "min_force", "kal_q", "kal_r",
     "max_flag_h", "gravity", "limits",
@@ -41,7 +41,8 @@ Effort = namedtuple("Effort", [
     "nv", "row_scale", "joint_dofs", "g", "b", "prior_r0", "prior_k", "prior_scale",
     "leg_dofs", "leg_n", "feet_pos", "feet_rot", "jacp", "jacr", "ext_sigma",
 ])  # fmt: skip
-Contact = namedtuple("Contact", ["points", "th", "state", "low", "win", "on_n"])
+# points (2, max count, 2) padded past each foot's ``npts`` (2,) [n_right, n_left]
+Contact = namedtuple("Contact", ["points", "npts", "th", "state", "low", "win", "on_n"])
 QP1 = namedtuple("QP1", [
     "nfeet", "feet", "m", "a", "lower", "upper", "sense", "p", "q", "x", "lam", "ws", "c",
     "ce", "buf",
@@ -171,10 +172,10 @@ def unpack(t, f):
     """The groups of `GROUPS` rebuilt from a table (compiled code only)."""
     c = np.zeros(1, dtype=np.int64)
     cf = Cfg(_i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c),
-             _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _f(t, f, c), _f(t, f, c),
+             _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c),
              _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c),
-             _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f1(t, f, c),
-             _f1(t, f, c))  # fmt: skip
+             _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c),
+             _f1(t, f, c), _f1(t, f, c))  # fmt: skip
     k = Kin(_i(t, f, c), _i(t, f, c), _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
             _f2(t, f, c), _f2(t, f, c), _i(t, f, c), _i1(t, f, c), _i(t, f, c), _i(t, f, c),
             _f1(t, f, c), _i1(t, f, c), _i1(t, f, c), _f2(t, f, c), _f3(t, f, c),
@@ -189,8 +190,8 @@ def unpack(t, f):
                _i1(t, f, c), _i1(t, f, c), _f1(t, f, c), _i2(t, f, c), _i1(t, f, c),
                _f2(t, f, c), _f3(t, f, c), _f2(t, f, c), _f2(t, f, c),
                _f(t, f, c))  # fmt: skip
-    con = Contact(_f3(t, f, c), _f1(t, f, c), _i1(t, f, c), _i1(t, f, c), _f2(t, f, c),
-                  _i1(t, f, c))  # fmt: skip
+    con = Contact(_f3(t, f, c), _i1(t, f, c), _f1(t, f, c), _i1(t, f, c), _i1(t, f, c),
+                  _f2(t, f, c), _i1(t, f, c))  # fmt: skip
     q1 = QP1(_i1(t, f, c), _i2(t, f, c), _i1(t, f, c), _f2(t, f, c), _f2(t, f, c),
              _f2(t, f, c), _j2(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
              _f1(t, f, c), _j1(t, f, c), _f2(t, f, c), _f2(t, f, c), _i1(t, f, c))  # fmt: skip

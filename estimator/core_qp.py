@@ -158,7 +158,6 @@ def _project(h, i, x, y):
 def qp2(cf, q2, h, s, o, i, wrench, cop, loaded0, loaded1):
     """QP 2 (``CornerForceQP``) of the loaded feet into ``o.corners[i]``; returns the
     DAQP exit flag (1 if the equality solution served) and the solve time [s]."""
-    n = cf.n
     p = 2 if (loaded0 and loaded1) else (0 if loaded0 else 1)
     nf = 2 if p == 2 else 1
     nv, m = q2.nv[p], q2.m[p]
@@ -213,8 +212,10 @@ def qp2(cf, q2, h, s, o, i, wrench, cop, loaded0, loaded1):
         for j in range(m):
             o.act2[i, j] = q2.lam[j] != 0.0 and q2.sense[p, j] != EQ
     o.pattern[i, 1] = p
+    # the right foot's corners, then the left's (``feet.FeetGeometry.slices``)
     if p == 2:
-        o.corners[i, : 2 * n] = x[: 2 * n]
+        o.corners[i, :nv] = x[:nv]
     else:
-        o.corners[i, n * p : n * p + n] = x[:n]
+        o0 = 0 if p == 0 else cf.n_r
+        o.corners[i, o0 : o0 + nv] = x[:nv]
     return flag, t

@@ -56,15 +56,17 @@ Out = namedtuple("Out", [
 ])  # fmt: skip
 
 
-def out_widths(n_corners: int, m1: int, m2: int) -> tuple[int, int]:
-    """Floats and ints per sample of the flat output buffers (see `outputs`)."""
-    return 4 * n_corners + 12 + 4 + 6 + 18 + 12 + 1 + 2, 2 + 1 + 1 + 1 + 2 + m1 + m2
+def out_widths(n_total: int, m1: int, m2: int) -> tuple[int, int]:
+    """Floats and ints per sample of the flat output buffers (see `outputs`);
+    ``n_total``: the corners of both feet."""
+    return 2 * n_total + 12 + 4 + 6 + 18 + 12 + 1 + 2, 2 + 1 + 1 + 1 + 2 + m1 + m2
 
 
 @njit(cache=True)
 def outputs(out_f, out_i, k, nc, m1, m2):
-    """Field views of the flat output buffers, each field one contiguous segment."""
-    sizes_f = (2 * nc, 2 * nc, 12, 4, 6, 18, 12, 1, 2)
+    """Field views of the flat output buffers, each field one contiguous segment
+    (``nc``: the corners of both feet)."""
+    sizes_f = (nc, nc, 12, 4, 6, 18, 12, 1, 2)
     a = np.zeros(10, dtype=np.int64)
     for j in range(9):
         a[j + 1] = a[j] + k * sizes_f[j]
@@ -73,7 +75,7 @@ def outputs(out_f, out_i, k, nc, m1, m2):
     for j in range(7):
         b[j + 1] = b[j] + k * sizes_i[j]
     return Out(
-        out_f[a[0] : a[1]].reshape(k, 2 * nc), out_f[a[1] : a[2]].reshape(k, 2 * nc),
+        out_f[a[0] : a[1]].reshape(k, nc), out_f[a[1] : a[2]].reshape(k, nc),
         out_f[a[2] : a[3]].reshape(k, 2, 6), out_f[a[3] : a[4]].reshape(k, 4),
         out_f[a[4] : a[5]].reshape(k, 6), out_f[a[5] : a[6]].reshape(k, 2, 3, 3),
         out_f[a[6] : a[7]].reshape(k, 2, 2, 3), out_f[a[7] : a[8]],
@@ -188,7 +190,8 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
     n_s = dt.shape[0]
     inp = Inp(accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
               flags[0] != 0, flags[1] != 0, flags[2] != 0)  # fmt: skip
-    o = outputs(out_f, out_i, n_s, cf.n, m1, m2)
+    nc = cf.n_r + cf.n_l  # corners of both feet, the right foot's first
+    o = outputs(out_f, out_i, n_s, nc, m1, m2)
     quat = np.empty(4)
     root_q = np.empty(4)
     rot9 = np.empty(9)
@@ -197,7 +200,6 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
     leg = np.zeros((2, 6))
     lfz, loaded_fz = np.zeros(2), np.zeros(2)
     cflag = np.zeros(2, dtype=np.int64)
-    nc = cf.n
     heights = np.zeros(2)
     for i in range(n_s):
         o.flag[i] = 0
@@ -254,7 +256,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         rows = cf.has_effort != 0 and inp.has_eff
         if rows:
             effort_rows(e, dy, k, inp.effort[i], e.g, e.b)
-        lowest_point_heights(con.points, fp, fr, heights)
+        lowest_point_heights(con.points, con.npts, fp, fr, heights)
         c0, c1 = inp.contact[i, 0] != 0, inp.contact[i, 1] != 0
         if cf.contact_est:
             if rows:
@@ -334,7 +336,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         o.contact[i, 0], o.contact[i, 1] = c0, c1
         # the result must be finite (``pipeline``: the same sums, in the same order)
         total = 0.0
-        for j in range(2 * nc):
+        for j in range(nc):
             total += cor[j]
         t2 = 0.0
         for j in range(6):
@@ -348,7 +350,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         # Kalman smoother (``kalman.CornerKalman``): one variance for every corner
         pm = s.sc[SC_KAL_P] + cf.kal_q
         kg = pm / (pm + cf.kal_r)
-        for j in range(2 * nc):
+        for j in range(nc):
             s.kal_x[j] += kg * (cor[j] - s.kal_x[j])
         s.sc[SC_KAL_P] = (1.0 - kg) * pm
         o.smoothed[i] = s.kal_x

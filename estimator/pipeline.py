@@ -72,7 +72,7 @@ class ContactForceEstimator(RebindsViews):
         pts = robot.foot_points
         self.feet = feet = FeetGeometry(pts)
         self.corner_counts = feet.counts
-        # per-foot count (the compiled core's layout); None when the feet differ
+        # per-foot count; None when the feet differ (`corner_counts` holds both)
         self.n_corners = feet.counts[0] if feet.counts[0] == feet.counts[1] else None
         box = None
         if cfg.symmetric_cop_box:
@@ -127,20 +127,16 @@ class ContactForceEstimator(RebindsViews):
     _VIEWS = ("_force3",)
 
     def _make_core(self):
-        """The compiled core where it runs this estimator; None on the Python path.
+        """The compiled core where it runs this estimator; None on the Python path
+        (``core="python"``, or a configuration ``compiled.supported`` refuses:
+        ``core_unsupported`` says why)."""
+        if self.config.core == "python":
+            self._last_batch = None
+            self.core_unsupported = "core='python'"
+            return None
+        from .compiled import make_core  # imports numba: only when a core may be built
 
-        Features of the Python reference the core does not mirror are refused here,
-        before the core sees the estimator (`python_only_reason`)."""
-        why = python_only_reason(self)
-        if why is None:
-            from .compiled import make_core  # imports numba: only when one is built
-
-            return make_core(self)
-        if self.config.core == "compiled":
-            raise ConfigError(f"core='compiled' cannot run this configuration: {why}")
-        self._last_batch = None
-        self.core_unsupported = "core='python'" if self.config.core == "python" else why
-        return None
+        return make_core(self)
 
     def _bind_views(self) -> None:
         self._force3 = self._target[:3]  # a view, written in place
@@ -353,19 +349,3 @@ class ContactForceEstimator(RebindsViews):
         warnings.warn(f"estimator: {reason}; holding the previous estimate", EstimatorWarning,
                       stacklevel=3)  # fmt: skip
         return self._hold(reason, t0)
-
-
-def python_only_reason(est: ContactForceEstimator) -> str | None:
-    """Why ``est`` runs only on the Python path, or None.
-
-    The compiled core (``compiled.py``) mirrors this module's stages; what the
-    reference does and the core does not yet mirror is listed here, so
-    ``core="auto"`` falls back to Python for it and ``core="compiled"`` refuses it:
-
-    - feet with different numbers of contact points (the core's tables hold one
-      count per foot pair).
-    """
-    nr, nl = est.corner_counts
-    if nr != nl:
-        return f"feet with different numbers of contact points ({nr} and {nl})"
-    return None

@@ -97,9 +97,11 @@ def stack(samples: list[Sample]) -> dict:
     return out
 
 
-def run_batches(robot, preset: str, samples, k: int = 10, **kw) -> list[str]:
+def run_batches(robot, preset: str, samples, k: int = 10, contacts: list | None = None,
+                **kw) -> list[str]:  # fmt: skip
     """The reference's `update` per sample against the compiled ``update_arrays`` on
-    ``k``-sample batches; the reasons seen."""
+    ``k``-sample batches; the reasons seen (and the reference's contact flags appended
+    to ``contacts`` if given)."""
     ref, com = pair(robot, preset, **kw)
     reasons = []
     with warnings.catch_warnings():
@@ -111,6 +113,8 @@ def run_batches(robot, preset: str, samples, k: int = 10, **kw) -> list[str]:
                 a = ref.update(s)
                 assert_batch_row(a, batch, i, f"{preset} sample {j + i}")
                 reasons.append(a.reason)
+                if contacts is not None:
+                    contacts.append(tuple(a.contact.tolist()))
     last_ref, last_com = ref.last, com.last
     assert_same(last_ref, last_com, "last")
     return reasons

@@ -11,7 +11,6 @@ import dataclasses
 import pickle
 import subprocess
 import sys
-import warnings
 
 import numpy as np
 import pytest
@@ -20,6 +19,7 @@ from compiled_pairs import (
     TOL_N,
     assert_same,
     pair,
+    run_batches,
     run_both,
     walk_samples,
 )
@@ -30,7 +30,6 @@ from estimator import (
     ConfigError,
     ContactForceEstimator,
     EstimatorConfig,
-    EstimatorWarning,
     RobotDescription,
     Sample,
 )
@@ -89,23 +88,53 @@ def test_six_contact_points_per_foot(noisy_push_walk):
         run_both(robot, preset, samples)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(set(BIPEDS) - {"uneven-feet"}))  # (Python only:
-def test_synthetic_bipeds_match_the_reference(name):  # pipeline.python_only_reason)
-    """5-joint legs, a waist with the IMU above it, feet as body + offset."""
-    b = BIPEDS[name]()
-    robot = describe(b)
-    rec = simulate(b, duration_s=1.5)
-    samples = [
+def _biped_samples(rec: dict) -> list[Sample]:
+    return [
         Sample(accelerometer=rec["accelerometer"][i], gyro=rec["gyro"][i],
                joint_pos=rec["joint_pos"][i], joint_vel=rec["joint_vel"][i],
                joint_effort=rec["joint_effort"][i], orientation=rec["imu_quat"][i],
                contact=rec["planned"][i], dt_s=1e-3)
         for i in range(len(rec["t_s"]))
     ]  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(BIPEDS))
+def test_synthetic_bipeds_match_the_reference(name):
+    """5-joint legs, a waist with the IMU above it, feet as body + offset, feet of
+    different shapes and of different contact-point counts."""
+    b = BIPEDS[name]()
+    robot = describe(b)
+    samples = _biped_samples(simulate(b, duration_s=1.5))
     for preset in PRESETS:
         run_both(robot, preset, samples)
     run_both(robot, "effort-aware", samples, orientation_source="known")
+
+
+@pytest.fixture(scope="module")
+def uneven_feet():
+    """``uneven-feet`` (4 contact points on the right foot, 6 on the left): its
+    description and the whole scenario's samples (double support, the weight on the
+    left foot, the right foot lifted and put back)."""
+    b = BIPEDS["uneven-feet"]()
+    return describe(b), _biped_samples(simulate(b))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", PRESETS)
+def test_feet_of_different_point_counts_match_the_reference_on_the_whole_scenario(
+    uneven_feet, preset
+):
+    """Every contact pattern of QP 1 and QP 2 (right only, left only, both), each
+    foot's corners in its slice: `update_arrays` on the whole scenario, `update` from
+    the weight shift to the end."""
+    robot, samples = uneven_feet
+    assert robot.corner_counts == (4, 6)
+    contacts: list = []
+    reasons = run_batches(robot, preset, samples, k=10, contacts=contacts)
+    assert "flight" not in reasons
+    assert {(False, True), (True, True)} <= set(contacts)  # the left foot alone, and both
+    run_both(robot, preset, samples[3000:])
 
 
 def _bad(s: Sample, k: int) -> Sample:
@@ -126,21 +155,28 @@ def _bad(s: Sample, k: int) -> Sample:
     return dataclasses.replace(s, joint_effort=np.full_like(s.joint_pos, np.nan))  # QP fails
 
 
+def _spoiled(samples: list[Sample]) -> list[Sample]:
+    """``samples`` with every 37th spoiled by `_bad` (each kind of glitch in turn)."""
+    return [_bad(s, i // 37) if i % 37 == 5 else s for i, s in enumerate(samples)]
+
+
 @pytest.mark.parametrize("preset", PRESETS)
 def test_bad_inputs_are_handled_as_the_reference_does(paper_walk, preset):
     robot = suralp_robot(paper_walk.env)
-    samples = walk_samples(paper_walk)[:600]
-    ref, com = pair(robot, preset)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", EstimatorWarning)
-        held = 0
-        for i, s in enumerate(samples):
-            if i % 37 == 5:
-                s = _bad(s, i // 37)
-            a, b = ref.update(s), com.update(s)
-            held += not a.found
-            assert_same(a, b, f"{preset} sample {i}")
-    assert held >= 9
+    reasons = run_both(robot, preset, _spoiled(walk_samples(paper_walk)[:600]))
+    assert sum(r.startswith(("non-finite", "implausible", "QP")) for r in reasons) >= 9
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", PRESETS)
+def test_bad_inputs_on_feet_of_different_point_counts(uneven_feet, preset):
+    """Glitches in single support (the right foot lifted: the left foot's six corners
+    alone) and in double support, one sample at a time and in batches."""
+    robot, samples = uneven_feet
+    spoiled = _spoiled(samples[3300:4300])
+    for run in (run_both, run_batches):
+        reasons = run(robot, preset, spoiled)
+        assert sum(r.startswith(("non-finite", "implausible", "QP")) for r in reasons) >= 20
 
 
 def test_known_orientation_holds_match(paper_walk):

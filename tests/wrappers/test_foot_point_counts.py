@@ -4,8 +4,8 @@ The estimator is told the left foot has six contact points (SURALP's four corner
 the midpoints of its long edges: the same support polygon) and the right foot four.
 Truth: the simulator's contact forces while SURALP stands in double support; each
 foot's total normal force and CoP do not depend on how many points describe its sole.
-The compiled core does not take feet of different counts: `core="auto"` runs the
-Python reference and `core="compiled"` refuses with the reason.
+The compiled core (the default) runs them; the Python reference gives the same
+estimates through the wrapper's batch path.
 """
 
 import dataclasses
@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from estimator import ConfigError, ContactForceEstimator, EstimatorConfig
+from estimator import ConfigError, EstimatorConfig
 from suralp_env import SuralpWalkEnv
 from wrappers import EstimatedForceObservation, suralp_robot_description
 from wrappers.features import cop_from_corner_forces
@@ -39,7 +39,7 @@ def test_an_estimator_with_six_points_on_one_foot_runs_through_the_wrapper():
     assert obs.shape == env.observation_space.shape == (n_base + 10 + 4 + 2,)
     sl = env.observation_structure["corner_forces"]
     assert (sl.start, sl.stop) == (n_base, n_base + 10)
-    assert env.estimator.core is None and "different numbers" in env.estimator.core_unsupported
+    assert env.estimator.core is not None
     est_fz, true_fz, est_cop, true_cop = [], [], [], []
     for k in range(40):  # standing in double support (the first step starts at 0.5 s)
         obs, *_, info = env.step(ZERO)
@@ -58,13 +58,26 @@ def test_an_estimator_with_six_points_on_one_foot_runs_through_the_wrapper():
     np.testing.assert_allclose(est_cop, true_cop, atol=0.01)  # m
 
 
-def test_the_compiled_core_refuses_feet_of_different_counts():
-    base = SuralpWalkEnv()
+def test_the_compiled_core_gives_the_reference_estimates_through_the_wrapper():
+    base = SuralpWalkEnv(info_level="substeps")
     right, left = _six_point_left(base)
     robot = dataclasses.replace(suralp_robot_description(base), contact_points=(right, left))
-    with pytest.raises(ConfigError, match="different numbers of contact points"):
-        ContactForceEstimator(robot, EstimatorConfig.preset("paper", core="compiled"))
-    est = ContactForceEstimator(robot, EstimatorConfig.preset("paper", core="auto"))
-    assert est.core is None and est.last.corner_forces.shape == (10,)
     with pytest.raises(ConfigError, match="corner_counts"):
         _ = robot.n_corners
+    envs = [
+        EstimatedForceObservation(
+            SuralpWalkEnv(info_level="substeps") if core == "python" else base,
+            EstimatorConfig.preset("effort-aware", core=core), robot=robot,
+        )
+        for core in ("compiled", "python")
+    ]  # fmt: skip
+    assert envs[0].estimator.core is not None and envs[1].estimator.core is None
+    for env in envs:
+        env.reset(seed=0)
+    key = "estimated_corner_forces_substeps"
+    for _ in range(60):  # double support, then the first step's lift-off (0.5 s)
+        (o1, *_, i1), (o2, *_, i2) = (env.step(ZERO) for env in envs)
+        assert i1[key].shape[-1] == 10
+        np.testing.assert_allclose(i1[key], i2[key], atol=1e-6, rtol=0)
+        assert i1["estimator_reason"] == i2["estimator_reason"]
+        np.testing.assert_allclose(o1, o2, atol=1e-4, rtol=0)
