@@ -42,7 +42,8 @@ SC_INIT = 7  # Mahony initialised
 SC_KAL_P = 8  # Kalman variance
 SC_DYN_FRESH = 9  # differentiation history empty
 SC_CON_FRESH = 10  # contact estimator not started
-N_SC = 11
+SC_HAS_LAST = 11  # an estimate was found since the reset (its foot loads are evidence)
+N_SC = 12
 _OBJ_SITE = 6  # mjOBJ_SITE
 
 

@@ -22,6 +22,7 @@ from numba import njit
 from .core_contact import contact_flags, lowest_point_heights
 from .core_effort import effort_rows, leg_wrenches
 from .core_kernels import (
+    SC_HAS_LAST,
     SC_KAL_P,
     dynamics_target,
     feet_rel_com,
@@ -179,6 +180,7 @@ def _keep(s, o, i):
     s.act1[:] = o.act1[i]
     s.act2[:] = o.act2[i]
     s.pattern[:] = o.pattern[i]
+    s.sc[SC_HAS_LAST] = 1.0
 
 
 @njit(cache=True)
@@ -264,8 +266,9 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
             lfz[0], lfz[1] = leg[0, 2], leg[1, 2]
             ground = math.sqrt(tgt[0] * tgt[0] + tgt[1] * tgt[1] + tgt[2] * tgt[2])
             loaded_fz[0], loaded_fz[1] = s.wrench[0, 2], s.wrench[1, 2]
+            has_loaded = cf.dyn_mode == 2 and s.sc[SC_HAS_LAST] != 0.0
             contact_flags(con, s.sc, lfz, rows, heights, inp.contact[i], ground, loaded_fz,
-                          cf.dyn_mode == 2, cflag)  # fmt: skip
+                          has_loaded, cflag)  # fmt: skip
             c0, c1 = cflag[0] != 0, cflag[1] != 0
         notes = 0
         if c0 and heights[0] > cf.max_flag_h:  # flags against the kinematics

@@ -314,12 +314,15 @@ class ContactForceEstimator(RebindsViews):
     ) -> np.ndarray:
         """Contact flags (2,) bool: the sample's (``contact_source='plan'``) or the
         contact estimator's, fed the legs' implied forces, the feet heights (2,) [m], the
-        ground force |d[:3]| [N] and (``effort-aware``) the last estimate's foot loads."""
+        ground force |d[:3]| [N] and (``effort-aware``) the last estimate's foot loads,
+        once there is one (before, the all-zero placeholder would unflag every foot)."""
         if self.config.contact_source != "estimated":
             return flags
         leg_fz = self.effort_rows.leg_wrenches()[:, 2] if rows is not None else None
         ground = math.sqrt(float(target[:3] @ target[:3]))
-        loaded = self.last.force_in_foot[:, 2] if self.config.dynamics == "effort-aware" else None
+        loaded = None
+        if self.config.dynamics == "effort-aware" and self.last.found:
+            loaded = self.last.force_in_foot[:, 2]
         return self.contact_estimator.update(
             leg_fz, heights, flags, ground_force_n=ground, loaded_fz=loaded
         )

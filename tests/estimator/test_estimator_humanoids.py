@@ -118,6 +118,31 @@ def figures(request):
     return request.param, evaluate(request.param)
 
 
+@pytest.mark.parametrize("core", ["compiled", "python"])
+def test_a_fresh_estimator_keeps_both_standing_feet_down(core):
+    """The first sample of a standing robot: there is no previous estimate yet, so the
+    QP-1 "off" test (the last estimate's foot loads) must not read the all-zero
+    placeholder as two unloaded feet (it did: one foot dropped, the other given the
+    whole weight). Truth: the simulator's per-foot normal forces."""
+    b = BIPEDS["different-feet"]()
+    robot = describe(b)
+    rec = simulate(b, duration_s=0.01)
+    est = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware", core=core))
+    nr = robot.corner_counts[0]
+    for i in range(3):
+        e = est.update(Sample(
+            accelerometer=rec["accelerometer"][i], gyro=rec["gyro"][i],
+            joint_pos=rec["joint_pos"][i], joint_vel=rec["joint_vel"][i],
+            joint_effort=rec["joint_effort"][i], contact=rec["planned"][i], dt_s=1e-3,
+        ))  # fmt: skip
+        assert e.found and e.contact.tolist() == rec["true_contact"][i].tolist() == [True, True]
+        true = rec["corners"][i]
+        got = e.corner_forces
+        np.testing.assert_allclose([got[:nr].sum(), got[nr:].sum()],
+                                   [true[:nr].sum(), true[nr:].sum()],
+                                   atol=0.01 * robot.weight_n)  # fmt: skip
+
+
 # effort-aware / wrench floor: the issue's target is 1.2x. Measured 0.83-0.99x, and
 # 1.38x on different-feet, whose floor is the smallest (0.17% of m g): the differentiated
 # accelerations (1.21x with the simulator's own) and the contact transitions (1.10x with
