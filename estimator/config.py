@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields, replace
 
 from .contact import ContactThresholds
@@ -76,7 +77,10 @@ class EstimatorConfig:
         method: ``"qp"`` or ``"pinv"`` (the pseudo-inverse baseline of ref. [18]: both
             stages unconstrained; violations reported in the estimate).
         solver: ``"daqp"``, ``"osqp"`` (persistent) or ``"qpsolvers:<backend>"``.
-        kalman_q: [N^2], kalman_r: [N^2], kalman_p0: [N^2] of the corner smoother.
+        kalman_q: [N^2], kalman_r: [N^2], kalman_p0: [N^2] of the corner smoother;
+            ``kalman_p0`` 0 (the paper's zero start, trusted) or ``math.inf`` (no
+            prior: the first estimate is the state; the ``effort-aware`` preset's, as a
+            zero start contradicts a standing robot's weight for its first ~10 samples).
         joint_acc_cutoff_hz, angular_acc_cutoff_hz: [Hz] low-pass cut-offs of the
             differentiated encoder velocities and gyro (inverse dynamics only); 0 for
             none; None (default): scaled to the robot's legs
@@ -171,6 +175,7 @@ PRESETS: dict[str, EstimatorConfig] = {
         qp2_weight=0.01,
         contact_source="estimated",
         kalman_q=100.0,
+        kalman_p0=math.inf,
         external_force_sigma_n=None,
     ),  # fmt: skip
 }

@@ -352,10 +352,15 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
             continue
         # Kalman smoother (``kalman.CornerKalman``): one variance for every corner
         pm = s.sc[SC_KAL_P] + cf.kal_q
-        kg = pm / (pm + cf.kal_r)
-        for j in range(nc):
-            s.kal_x[j] += kg * (cor[j] - s.kal_x[j])
-        s.sc[SC_KAL_P] = (1.0 - kg) * pm
+        if pm == math.inf:  # no prior (P0 = inf): the measurement is the state
+            for j in range(nc):
+                s.kal_x[j] = cor[j]
+            s.sc[SC_KAL_P] = cf.kal_r
+        else:
+            kg = pm / (pm + cf.kal_r)
+            for j in range(nc):
+                s.kal_x[j] += kg * (cor[j] - s.kal_x[j])
+            s.sc[SC_KAL_P] = (1.0 - kg) * pm
         o.smoothed[i] = s.kal_x
         o.found[i] = 1
         o.code[i] = code

@@ -36,11 +36,21 @@ from estimator import ContactForceEstimator, EstimatorConfig  # noqa: E402
 from estimator.dynamics import free_joint_wrench  # noqa: E402
 
 
+def _python_dynamics(est: ContactForceEstimator):
+    """``est``'s `InverseDynamicsWrench`, which the injections below replace: only the
+    Python path calls it (the compiled core computes the same inside its own call)."""
+    if est.core is not None:
+        raise ValueError("injected dynamics need the Python path: build the estimator "
+                         "with core='python'")  # fmt: skip
+    return est.dynamics
+
+
 def with_true_accelerations(est: ContactForceEstimator, rec: dict) -> ContactForceEstimator:
-    """``est`` whose inverse dynamics ignores the sensors and takes sample k's state
-    and accelerations from the simulator (``rec["qpos"|"qvel"|"qacc"]``); samples must
-    be fed in order from the first. The effort rows then use that same state."""
-    dyn = est.dynamics
+    """``est`` (``core="python"``) whose inverse dynamics ignores the sensors and takes
+    sample k's state and accelerations from the simulator (``rec["qpos"|"qvel"|"qacc"]``);
+    samples must be fed in order from the first. The effort rows then use that same
+    state."""
+    dyn = _python_dynamics(est)
     kin, d, v = dyn.kin, dyn.data, dyn.kin.root_dofadr
     a = kin.root_qposadr
     k = iter(range(len(rec["t_s"])))
@@ -59,12 +69,12 @@ def with_true_accelerations(est: ContactForceEstimator, rec: dict) -> ContactFor
 
 
 def with_true_base_accelerations(est: ContactForceEstimator, rec: dict) -> ContactForceEstimator:
-    """``est`` whose inverse dynamics differentiates as usual but then takes the base's
-    angular and linear acceleration (``rec["qacc"]``'s free-joint entries) from the
-    simulator: what the gyro's differentiation and the IMU lever arm cost. The linear
-    one goes in as specific force in the base frame, then through the estimator's own
-    orientation (its world may differ in yaw and, slightly, in tilt)."""
-    dyn = est.dynamics
+    """``est`` (``core="python"``) whose inverse dynamics differentiates as usual but
+    then takes the base's angular and linear acceleration (``rec["qacc"]``'s free-joint
+    entries) from the simulator: what the gyro's differentiation and the IMU lever arm
+    cost. The linear one goes in as specific force in the base frame, then through the
+    estimator's own orientation (its world may differ in yaw and, slightly, in tilt)."""
+    dyn = _python_dynamics(est)
     kin, d, v, own = dyn.kin, dyn.data, dyn.kin.root_dofadr, dyn.target
     a, g = kin.root_qposadr, np.array(dyn.model.opt.gravity)
     k = iter(range(len(rec["t_s"])))
@@ -99,7 +109,9 @@ def isolate(name: str, duration_s: float = DURATION_S) -> dict:
                                  / np.abs(rec["qacc"]).max())}  # fmt: skip
     plan, truth = {"contact_source": "plan"}, rec["true_contact"]
     for case, (over, inject, contact) in CASES.items():
-        cfg = EstimatorConfig.preset("effort-aware", **(plan if contact else over))
+        # the injections replace a Python object the compiled core does not call
+        core = {"core": "python"} if inject is not None else {}
+        cfg = EstimatorConfig.preset("effort-aware", **(plan if contact else over), **core)
         est = ContactForceEstimator(robot, cfg)
         if inject is not None:
             inject(est, rec)

@@ -70,3 +70,25 @@ def test_kalman_starts_at_zero_and_reaches_its_steady_gain():
     np.testing.assert_allclose(k.x, 100.0, rtol=1e-9)
     k.reset()
     assert np.all(k.x == 0) and k.p == 0.0
+
+
+def test_kalman_without_a_prior_starts_at_its_first_measurement():
+    """P0 = inf: the limit of the Kalman equations (gain -> 1, posterior -> R); then the
+    ordinary recursion from P = R."""
+    q, r = 100.0, 100.0
+    k = CornerKalman(3, process_var=q, measurement_var=r, initial_var=np.inf)
+    assert k.gain == 1.0
+    z0 = np.array([26.9, 0.0, 101.3])
+    np.testing.assert_array_equal(k.update(z0), z0)
+    assert k.p == r
+    gain2 = (r + q) / (r + q + r)
+    assert k.gain == pytest.approx(gain2, rel=1e-15)
+    np.testing.assert_allclose(k.update(z0 + 10.0), z0 + 10.0 * gain2, rtol=1e-15)
+    big = CornerKalman(3, process_var=q, measurement_var=r, initial_var=1e15)
+    big.update(z0)
+    np.testing.assert_allclose(big.x, z0, rtol=1e-12)  # the limit it stands for
+    k.reset()
+    assert np.all(k.x == 0) and k.p == np.inf
+    for bad in (dict(initial_var=np.nan), dict(measurement_var=np.inf), dict(process_var=-1)):
+        with pytest.raises(ValueError, match="Kalman variances"):
+            CornerKalman(3, **bad)
