@@ -12,11 +12,19 @@ Per robot of ``estimator_humanoids.py``, the scenario of ``humanoid_table.py``, 
   dynamics fed the simulator's state and accelerations (``qpos``, ``qvel``, ``qacc``:
   base orientation, angular velocity and acceleration, joint accelerations) in place
   of the differentiated ones, with estimated and with true contacts (and those corners
-  before the Kalman smoother); and with only the base's accelerations from the
-  simulator (the differentiated gyro and the IMU lever arm's share).
+  before the Kalman smoother); with only the base's accelerations from the simulator
+  (the differentiated gyro and the IMU lever arm's share); and with the true contacts
+  alone (the differentiated accelerations kept).
 
 Corner RMSE in % of m g and as a multiple of the wrench floor (``humanoid_table``).
 Writes ``humanoids_isolation.md`` to ``--out``.
+
+    python tests/estimator/humanoid_isolation.py --budget different-feet [--out ...]
+
+instead says where in time one robot's error above its floor sits: per case, the
+squared corner error minus the floor's, summed over windows around each true lift-off
+and touchdown and over the rest of the scenario, in units of the floor's mean square
+(the cells add up to ratio^2 - 1); writes ``humanoids_budget_<robot>.md``.
 """
 
 from __future__ import annotations
@@ -29,8 +37,8 @@ import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from estimator_humanoids import BIPEDS, DURATION_S, simulate  # noqa: E402
-from humanoid_table import describe, run, wrench_floor_n  # noqa: E402
+from estimator_humanoids import BIPEDS, DURATION_S, SIDES, simulate  # noqa: E402
+from humanoid_table import describe, floor_part_n, run, wrench_floor_n  # noqa: E402
 
 from estimator import ContactForceEstimator, EstimatorConfig  # noqa: E402
 from estimator.dynamics import free_joint_wrench  # noqa: E402
@@ -126,6 +134,7 @@ def isolate(name: str, duration_s: float = DURATION_S) -> dict:
 CASES = {  # name: (config overrides, injection, true contacts)
     "default": ({}, None, False),
     "no low-pass": ({"joint_acc_cutoff_hz": 0.0, "angular_acc_cutoff_hz": 0.0}, None, False),
+    "true contacts": ({}, None, True),
     "true base accelerations": ({}, with_true_base_accelerations, False),
     "true accelerations": ({}, with_true_accelerations, False),
     "true accelerations, true contacts": ({}, with_true_accelerations, True),
@@ -133,11 +142,80 @@ CASES = {  # name: (config overrides, injection, true contacts)
 }
 
 
+WINDOWS_MS = ((-100, -20), (-20, 0), (0, 5), (5, 20), (20, 150))  # around each event
+BUDGET_CASES = ("default", "true contacts", "true accelerations",
+                "true accelerations, true contacts")  # fmt: skip
+
+
+def budget(name: str, duration_s: float = DURATION_S) -> list[str]:
+    """Markdown lines: where biped ``name``'s error above its floor sits (module
+    docstring), for each of `BUDGET_CASES`."""
+    b = BIPEDS[name]()
+    robot = describe(b)
+    rec = simulate(b, duration_s)
+    true, truth = rec["corners"], rec["true_contact"]
+    n, k = true.shape
+    f2 = np.sum(floor_part_n(true, robot.foot_points) ** 2, axis=1)  # (T,) per sample
+    unit = f2.sum()  # the floor's mean square, times n k
+    events = [
+        (int(t), i, "touchdown" if truth[t, i] else "lift-off")
+        for i in (0, 1)
+        for t in np.flatnonzero(np.diff(truth[:, i].astype(int))) + 1
+    ]
+    cols = [f"{SIDES[i]} {kind} at {t} ms, [{a}, {b_}) ms"
+            for t, i, kind in events for a, b_ in WINDOWS_MS] + ["elsewhere"]  # fmt: skip
+    lines = [
+        f"# Where {name}'s effort-aware error above its wrench floor sits",
+        "",
+        f"Command: `python tests/estimator/humanoid_isolation.py --budget {name}`",
+        "",
+        "Per window: sum of (squared corner error - squared floor part) over its "
+        "samples and corners, over the whole scenario's sum of squared floor parts; "
+        "the cells and 1 add up to ratio^2. Windows are relative to each true "
+        "lift-off / touchdown (a foot carrying > 1 N).",
+        "",
+        "| case | ratio | " + " | ".join(cols) + " |",
+        "|---|---|" + "---|" * len(cols),
+    ]
+    for case in BUDGET_CASES:
+        over, inject, contact = CASES[case]
+        core = {"core": "python"} if inject is not None else {}
+        cfg = EstimatorConfig.preset("effort-aware", **({"contact_source": "plan"} if contact
+                                                        else over), **core)  # fmt: skip
+        est = ContactForceEstimator(robot, cfg)
+        if inject is not None:
+            inject(est, rec)
+        out = run(robot, rec, cfg, truth if contact else None, estimator=est)
+        excess = np.sum((out["corners"] - true) ** 2, axis=1) - f2
+        rest = np.ones(n, bool)
+        cells = []
+        for t, _, _ in events:
+            for a, b_ in WINDOWS_MS:
+                sl = slice(max(t + a, 0), min(t + b_, n))
+                cells.append(excess[sl].sum() / unit)
+                rest[sl] = False
+        cells.append(excess[rest].sum() / unit)
+        ratio = float(np.sqrt(1.0 + sum(cells)))
+        lines.append(f"| {case} | {ratio:.2f}x | " + " | ".join(f"{c:+.3f}" for c in cells)
+                     + " |")  # fmt: skip
+        print(lines[-1])
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--out", default="docs/results")
     ap.add_argument("--duration", type=float, default=DURATION_S, help="scenario length [s]")
+    ap.add_argument("--budget", metavar="ROBOT", choices=sorted(BIPEDS),
+                    help="where in time this robot's error above its floor sits")  # fmt: skip
     args = ap.parse_args(argv)
+    if args.budget:
+        folder = Path(args.out)
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"humanoids_budget_{args.budget}.md"
+        path.write_text("\n".join(budget(args.budget, args.duration)) + "\n")
+        print(f"wrote {path}")
+        return 0
     cmd = "python tests/estimator/humanoid_isolation.py" + (
         f" --duration {args.duration}" if args.duration != DURATION_S else ""
     )

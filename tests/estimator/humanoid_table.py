@@ -70,10 +70,10 @@ def run(robot: RobotDescription, rec: dict, cfg: EstimatorConfig, contact=None,
     return out
 
 
-def wrench_floor_n(corners_true: np.ndarray, points) -> float:
-    """RMS [N] over samples and corners of the part of ``corners_true`` (T, n_r + n_l)
-    that no foot wrench determines (``points``: the (n_i, 2) arrays of [right, left],
-    foot frames)."""
+def floor_part_n(corners_true: np.ndarray, points) -> np.ndarray:
+    """The part (T, n_r + n_l) [N] of ``corners_true`` (T, n_r + n_l) that no foot wrench
+    determines: each foot's forces minus their projection onto what its (F_z, M_x, M_y)
+    fixes (``points``: the (n_i, 2) arrays of [right, left], foot frames)."""
     parts, k0 = [], 0
     for i in (0, 1):
         n = len(points[i])
@@ -81,7 +81,12 @@ def wrench_floor_n(corners_true: np.ndarray, points) -> float:
         proj = a.T @ np.linalg.solve(a @ a.T, a)
         parts.append(corners_true[:, k0 : k0 + n] @ (np.eye(n) - proj).T)
         k0 += n
-    return float(np.sqrt(np.mean(np.concatenate(parts, axis=1) ** 2)))
+    return np.concatenate(parts, axis=1)
+
+
+def wrench_floor_n(corners_true: np.ndarray, points) -> float:
+    """RMS [N] over samples and corners of `floor_part_n`: the wrench floor."""
+    return float(np.sqrt(np.mean(floor_part_n(corners_true, points) ** 2)))
 
 
 def evaluate(name: str, duration_s: float = DURATION_S, variants=None) -> dict:

@@ -143,26 +143,23 @@ def test_a_fresh_estimator_keeps_both_standing_feet_down(core):
                                    atol=0.01 * robot.weight_n)  # fmt: skip
 
 
-# effort-aware / wrench floor: the target is 1.2x. Measured 0.83-0.99x, and
-# 1.38x on different-feet, whose floor is the smallest (0.17% of m g): the differentiated
-# accelerations (1.21x with the simulator's own) and the contact transitions (1.10x with
-# the true contacts) limit it (humanoid_isolation.py), so that bound is the measured
-# value, not the target.
-OVER_FLOOR = {"light-5dof": 1.2, "waist-imu-torso": 1.2, "different-feet": 1.5,
-              "shared-waist": 1.2, "uneven-feet": 1.2}  # fmt: skip
+# effort-aware / wrench floor: the target, 1.2x. Measured 0.77-0.93x, and 1.18x
+# on different-feet, whose floor is the smallest (0.17% of m g; docs/humanoids.md says
+# where the rest sits: 40 ms around the right foot's lift-off and touchdown)
+OVER_FLOOR = 1.2
 
 
 @pytest.mark.slow
 def test_estimates_on_each_synthetic_biped(figures):
     name, r = figures
-    # measured (docs/results/humanoids.md): effort-aware 0.24-0.45% of m g, paper 3.3-4.6%:
-    # 0.05-0.08x paper, 0.14x on uneven-feet, whose six-point foot leaves a larger floor
+    # measured (docs/results/humanoids.md): effort-aware 0.21-0.43% of m g, paper 3.3-4.6%:
+    # 0.04-0.07x paper, 0.13x on uneven-feet, whose six-point foot leaves a larger floor
     ea = r["effort-aware"]["corner_rmse_pct_mg"]
     assert ea < 0.15 * r["paper"]["corner_rmse_pct_mg"]
-    assert r["effort_aware_over_floor"] <= OVER_FLOOR[name]
+    assert r["effort_aware_over_floor"] <= OVER_FLOOR
     for v in ("paper", "full-dynamics", "effort-aware"):
         assert r[v]["not_found"] == 0
-    # measured 99.63-99.72% (the plan: 99.23-99.35%): the 99% target
+    # measured 99.65-99.73% (the plan: 99.23-99.35%): the 99% target
     assert r["effort-aware"]["contact_agreement"] >= 0.99
 
 
