@@ -174,4 +174,3 @@ def differentiation_cutoff_hz(robot, value: float | None) -> float:
         return float(value)
     ratio = REFERENCE_LEG_LENGTH_M / leg_length_m(robot.kinematics)
     return REFERENCE_CUTOFF_HZ * float(np.sqrt(ratio))
-

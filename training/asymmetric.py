@@ -122,6 +122,14 @@ class AsymmetricPolicy(ActorCriticPolicy):
         self.action_net.weight.zero_()
         self.action_net.bias.zero_()
 
+    def actor_parameters(self) -> list[nn.Parameter]:
+        """The parameters of the action distribution only (the critic shares none)."""
+        ex = self.mlp_extractor
+        mods = [ex.actor_in, ex.actor_rest, self.action_net]
+        if ex.actor_force is not None:
+            mods.append(ex.actor_force)
+        return [p for m in mods for p in m.parameters()] + [self.log_std]
+
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()
         n_common, n_force, n_priv = self._layout

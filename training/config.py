@@ -50,7 +50,9 @@ class TaskConfig:
         estimator_config: estimator preset of the ``estimated`` condition.
         max_episode_steps: episode cap in control steps (1010 = the paper's 10.1 s walk).
         footstep_scale_m, ankle_scale_rad, action_filter_alpha, com_tolerance_m,
-            fall_penalty: `training.actions.FootstepAnkleTask` parameters.
+            com_weight, upright_weight, action_weight, fall_penalty:
+            `training.actions.FootstepAnkleTask` parameters (in the residual task
+            ``action_weight`` weighs the residual, `training.residual.ResidualTask`).
         gravity_source: the observed gravity direction: "truth" (the simulated trunk
             orientation, as the prototype and the committed `full` run) or "imu"
             (a Mahony filter on the IMU samples, what a real robot has).
@@ -70,6 +72,9 @@ class TaskConfig:
     ankle_scale_rad: float = 0.05
     action_filter_alpha: float = 0.25
     com_tolerance_m: float = 0.1
+    com_weight: float = 0.5
+    upright_weight: float = 1.0
+    action_weight: float = 0.1
     fall_penalty: float = 20.0
     gravity_source: Literal["truth", "imu"] = "truth"
     attitude_kp: float = 0.5
@@ -77,7 +82,14 @@ class TaskConfig:
 
 @dataclass
 class PPOParams:
-    """stable-baselines3 PPO arguments (see its documentation); ``net_arch`` for pi and vf."""
+    """stable-baselines3 PPO arguments (see its documentation); ``net_arch`` for pi and vf.
+
+    ``target_kl``: SB3's early stop of an update's epochs (None: none).
+    ``actor_warmup_steps``: the residual trainer (`training.rl_train`) keeps the actor
+    (its layers, action head and log std) frozen in every update whose rollout ends at
+    or before this many env steps, so the critic learns values of the unchanged
+    initial policy before the actor follows its advantages; 0: no warm-up.
+    """
 
     learning_rate: float = 3e-4
     n_steps: int = 1024
@@ -91,6 +103,8 @@ class PPOParams:
     max_grad_norm: float = 0.5
     net_arch: list[int] = field(default_factory=lambda: [128, 128])
     log_std_init: float = -1.6
+    target_kl: float | None = None
+    actor_warmup_steps: int = 0
 
 
 @dataclass
@@ -177,7 +191,12 @@ class TrainConfig:
             ("hyperparams.learning_rate", self.hyperparams.learning_rate > 0),
         ]
         if isinstance(self.hyperparams, PPOParams):
-            checks.append(("hyperparams.batch_size", self.hyperparams.batch_size >= 2))
+            h = self.hyperparams
+            checks += [
+                ("hyperparams.batch_size", h.batch_size >= 2),
+                ("hyperparams.target_kl", h.target_kl is None or h.target_kl > 0),
+                ("hyperparams.actor_warmup_steps", h.actor_warmup_steps >= 0),
+            ]
         for key, ok in checks:
             if not ok:
                 raise ConfigError(f"config key '{key}' is out of range")

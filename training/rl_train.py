@@ -57,6 +57,17 @@ PRESETS: dict[str, list[str]] = {
         "task.max_episode_steps=60",
         "task.push_window_s=[0.2,0.4]",
     ],
+    # design 2 (after the pilot gate failed): a smaller, KL-limited step, the actor
+    # frozen for the first checkpoint chunk while the critic learns (b)'s values, a
+    # reward of survival alone and a 10x residual penalty (docs/rl.md)
+    "survival": [
+        "hyperparams.learning_rate=1e-4",
+        "hyperparams.target_kl=0.01",
+        "hyperparams.actor_warmup_steps=98304",
+        "task.com_weight=0.0",
+        "task.upright_weight=0.0",
+        "task.action_weight=1.0",
+    ],
 }
 
 
@@ -105,7 +116,9 @@ def _env_thunk(feedback: str, cfg: TrainConfig, base: dict[str, float]):
         from training.envs import make_env
 
         gains = {k: v for k, v in base.items() if k != "attitude_kp"}
-        env = ResidualTask(make_env(feedback, cfg.task), gains, RESIDUAL_SCALE)
+        env = ResidualTask(
+            make_env(feedback, cfg.task), gains, RESIDUAL_SCALE, cfg.task.action_weight
+        )
         # the 1 kHz arrays stay below (the vec env deep-copies every step's info)
         return Monitor(suralp_env.StepLevelInfo(env), None, info_keywords=("fell", "diverged"))
 
@@ -251,6 +264,25 @@ def monitor(model, feedback: str, cfg: TrainConfig, base: dict[str, float]) -> d
     return {"steps": int(model.num_timesteps), "fell": fell, "fall_rate": float(np.mean(fell))}
 
 
+def actor_warmup_callback(steps: int):
+    """An SB3 callback freezing the actor (`AsymmetricPolicy.actor_parameters`) for
+    every update whose rollout ends at or before ``steps`` env steps, and releasing it
+    after: a function of the step count alone, so a resumed run freezes the same
+    updates."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class ActorWarmup(BaseCallback):
+        def _on_rollout_end(self) -> None:
+            frozen = self.num_timesteps <= steps
+            for p in self.model.policy.actor_parameters():
+                p.requires_grad_(not frozen)
+
+        def _on_step(self) -> bool:
+            return True
+
+    return ActorWarmup()
+
+
 def episode_log_callback(log: dict):
     """An SB3 callback appending every finished training episode to ``log["episodes"]``
     as [steps, return, length, fell]."""
@@ -317,7 +349,9 @@ def run(
         model.get_env().seed(train_seed(seed))
         torch.manual_seed(seed)  # sampling noise independent of how the policy was built
         log, wall, cpu = {"monitor": [], "episodes": []}, 0.0, 0.0
-    callback = episode_log_callback(log)
+    callback = [episode_log_callback(log)]
+    if cfg.hyperparams.actor_warmup_steps:
+        callback.append(actor_warmup_callback(cfg.hyperparams.actor_warmup_steps))
     while model.num_timesteps < cfg.n_timesteps:
         t0, c0 = time.perf_counter(), time.process_time()
         chunk = min(cfg.eval.freq, cfg.n_timesteps - model.num_timesteps)

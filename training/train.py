@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from training.config import ALGOS, FEEDBACKS, TrainConfig, save_config
+from training.config import ALGOS, FEEDBACKS, ConfigError, TrainConfig, save_config
 from training.envs import env_factory, make_vec_env
 
 RUN_FILES = (
@@ -154,6 +154,7 @@ def ppo_hyperparams(h) -> dict:
         "ent_coef": h.ent_coef,
         "vf_coef": h.vf_coef,
         "max_grad_norm": h.max_grad_norm,
+        "target_kl": h.target_kl,
     }
 
 
@@ -163,6 +164,11 @@ def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
 
     h = cfg.hyperparams
     if cfg.algo == "ppo":
+        if h.actor_warmup_steps:
+            raise ConfigError(
+                "hyperparams.actor_warmup_steps is a residual-trainer option "
+                "(python -m training.tools.rl_run); this trainer has none"
+            )
         return PPO(
             "MlpPolicy",
             venv,

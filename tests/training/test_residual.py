@@ -225,6 +225,53 @@ def test_a_run_folder_of_another_config_is_refused(tmp_path):
         train_run("none", 1, run, cfg, BASE)
 
 
+@pytest.mark.slow
+def test_actor_warmup_freezes_the_actor_then_releases_it(tmp_path):
+    """With ``actor_warmup_steps`` the updates of the first chunk leave every actor
+    parameter (layers, action head, log std) at its initial value while the critic
+    learns; the next chunk's updates move the actor."""
+    run = tmp_path / "w"
+    _run(tmp_path, "--run-dir", str(run), "--stop-after", "256",
+         "hyperparams.actor_warmup_steps=256", "hyperparams.target_kl=0.05")  # fmt: skip
+    cfg = residual_config("small", attitude_kp=BASE["attitude_kp"])
+    init = build_model(cfg, make_training_venv("none", cfg, BASE), 1).policy.state_dict()
+    after = _state(run)["policy"]
+    assert _state(run)["n_updates"] > 0
+    actor = ("mlp_extractor.actor_in.", "mlp_extractor.actor_rest.", "action_net.", "log_std")
+    for key, value in init.items():
+        moved = not torch.equal(value, after[key])
+        assert moved != key.startswith(actor), f"{key} {'moved' if moved else 'stayed'}"
+    _run(tmp_path, "--run-dir", str(run), "hyperparams.actor_warmup_steps=256",
+         "hyperparams.target_kl=0.05")  # fmt: skip
+    done = _state(run)["policy"]
+    assert not torch.equal(done["action_net.weight"], init["action_net.weight"])
+    assert not torch.equal(done["log_std"], init["log_std"])
+
+
+def test_survival_preset_rewards_survival_alone():
+    """The ``survival`` preset's task pays alive + fall + the residual penalty only:
+    the CoM and upright terms are zero and the residual penalty has weight 1."""
+    cfg = residual_config("survival", ["task.max_episode_steps=5"], BASE["attitude_kp"])
+    venv = make_training_venv("none", cfg, BASE)
+    assert venv.get_attr("action_weight") == [1.0, 1.0]
+    venv.reset()
+    r = np.full((2, 4), 0.5, dtype=np.float32)
+    _, _, _, infos = venv.step(r)
+    for info in infos:
+        assert info["reward_com"] == 0.0 and info["reward_upright"] == 0.0
+        assert info["reward_action"] == pytest.approx(-0.25)
+    venv.close()
+
+
+def test_warmup_is_refused_by_the_plain_trainer():
+    from training.config import ConfigError, load_config
+    from training.train import build_model as plain_build
+
+    cfg = load_config("ppo", ["hyperparams.actor_warmup_steps=10"])
+    with pytest.raises(ConfigError, match="residual-trainer option"):
+        plain_build(cfg, None, 0, None)
+
+
 def test_checkpoint_interval_is_checked():
     with pytest.raises(ValueError, match="multiple of"):
         residual_config("small", ["eval.freq=200"])
