@@ -66,7 +66,22 @@ def _seed_interval(rates: np.ndarray) -> list[float]:
     return [max(0.0, float(rates.mean() - half)), min(1.0, float(rates.mean() + half))]
 
 
-def arm_summary(out: Path, runs: list[str], test_episodes: int) -> dict[str, dict]:
+def arm_name(feedback: str, design: str = "pilot") -> str:
+    """The summary key of a design's RL arm: ``rl-<feedback>`` for the pilot design,
+    ``rl-<feedback>-<design>`` for another (`training.rl_train.PRESETS`)."""
+    return f"rl-{feedback}" if design == "pilot" else f"rl-{feedback}-{design}"
+
+
+DESIGN_KEYS = (
+    ("hyperparams", ("learning_rate", "target_kl", "actor_warmup_steps", "log_std_init")),
+    ("task", ("com_weight", "upright_weight", "action_weight", "fall_penalty")),
+)
+"""The config values that tell the designs apart, recorded with each arm."""
+
+
+def arm_summary(
+    out: Path, runs: list[str], test_episodes: int, design: str = "pilot"
+) -> dict[str, dict]:
     """One ``"kind": "rl"`` arm per feedback condition of ``runs`` (``<feedback>-s<seed>``)."""
     from training.config import load_saved_config
 
@@ -82,9 +97,15 @@ def arm_summary(out: Path, runs: list[str], test_episodes: int) -> dict[str, dic
         lo, hi = wilson(int(sum(fell)), len(fell))
         done = json.loads((out / "runs" / name / "done.json").read_text())
         arm = arms.setdefault(
-            f"rl-{extra['feedback']}",
+            arm_name(extra["feedback"], design),
             {
                 "kind": "rl",
+                "design": design,
+                "design_config": {
+                    f"{group}.{k}": getattr(getattr(cfg, group), k)
+                    for group, keys in DESIGN_KEYS
+                    for k in keys
+                },
                 "feedback": extra["feedback"],
                 "base": "imu-ankle",
                 "base_params": extra["base_params"],
@@ -241,11 +262,11 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def write_report(out: Path, runs: list[str], test_episodes: int) -> dict:
+def write_report(out: Path, runs: list[str], test_episodes: int, design: str = "pilot") -> dict:
     """Write ``summary.json``, ``results.md`` and ``training_curves.png`` into ``out``."""
     command = (out / "command.txt").read_text() if (out / "command.txt").exists() else ""
     commits = [ln.split()[1] for ln in command.splitlines() if ln.startswith("commit ")]
-    arms = arm_summary(out, runs, test_episodes)
+    arms = arm_summary(out, runs, test_episodes, design)
     summary = {
         "command": " / ".join(
             ln.split(": ", 1)[-1]
@@ -253,6 +274,7 @@ def write_report(out: Path, runs: list[str], test_episodes: int) -> dict:
             if ln and not ln.startswith("commit ")
         ),
         "commit": commits[-1] if commits else "unknown",
+        "design": design,
         "arms": arms,
         "gate": gate(arms),
     }
@@ -262,9 +284,63 @@ def write_report(out: Path, runs: list[str], test_episodes: int) -> dict:
     return summary
 
 
-def merge_into(summary: dict, path: Path) -> None:
-    """Add (replace) the RL arms in a feedback-experiment ``summary.json``."""
+def merge_into(summary: dict, path: Path) -> dict:
+    """Add (replace) a design's RL arms, its gate and its command in a
+    feedback-experiment ``summary.json``; returns the merged document."""
     doc = json.loads(path.read_text())
     doc["arms"].update(summary["arms"])
-    doc["rl_gate"] = summary["gate"]
+    design = summary.get("design", "pilot")
+    doc.setdefault("rl_gates", {})[design] = summary["gate"]
+    doc.setdefault("rl_runs", {})[design] = {
+        "command": summary["command"],
+        "commit": summary["commit"],
+    }
     path.write_text(json.dumps(doc, indent=1))
+    return doc
+
+
+def rl_section(doc: dict) -> list[str]:
+    """Markdown lines on a feedback summary's RL arms: per seed against (b), the seed
+    spread and what it resolves, each design's gate and command (empty: no RL arm)."""
+    arms = {n: a for n, a in doc["arms"].items() if a.get("kind") == "rl"}
+    if not arms:
+        return []
+    lines = [
+        "",
+        "## Residual policies on imu-ankle (the RL arms)",
+        "",
+        "Each a PPO residual on controller (b), the final model of each seed, tested on the "
+        "same episodes; paired against (b) per seed (a minus b).",
+        "",
+        "| arm | seed | fall rate % [95% Wilson] | vs imu-ankle, points [95% CI] | "
+        "policy fell, (b) not | (b) fell, policy not | McNemar p |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, a in arms.items():
+        for p in a["per_seed"]:
+            v, (lo, hi) = p["vs_imu_ankle"], p["ci95"]
+            lines.append(
+                f"| {name} | {p['seed']} | {100 * p['fall_rate']:.1f} [{100 * lo:.1f}, "
+                f"{100 * hi:.1f}] | {v['diff_points']:+.1f} [{v['ci95'][0]:+.1f}, "
+                f"{v['ci95'][1]:+.1f}] | {v['a_only']} | {v['b_only']} | {v['p']:.2g} |"
+            )
+    lines.append("")
+    for name, a in arms.items():
+        k = len(a["seeds"])
+        cfg = ", ".join(f"{key} {val}" for key, val in a.get("design_config", {}).items())
+        lines.append(
+            f"- `{name}` (design `{a.get('design', 'pilot')}`: {cfg or 'the pilot config'}): "
+            f"{k} seeds of {a['steps']} steps; mean fall rate {100 * a['fall_rate']:.1f}%, "
+            f"seed spread {a['seed_spread_points']:.1f} points, mean change against "
+            f"imu-ankle {a['mean_diff_vs_imu_ankle_points']:+.1f} points; {k} seeds per "
+            f"condition resolve ~{a['resolvable_between_conditions_points']:.1f} points "
+            "between two conditions' seed means (power 0.8, alpha 0.05)."
+        )
+    for design, g in doc.get("rl_gates", {}).items():
+        run = doc.get("rl_runs", {}).get(design, {})
+        lines.append(
+            f"- Gate of design `{design}` ({g['criterion']}): {g['seeds_passing']}/{g['seeds']} "
+            f"seeds pass, {'passed' if g['passed'] else 'not passed'}. Command: "
+            f"`{run.get('command', '?')}`, commit `{run.get('commit', '?')}`."
+        )
+    return lines

@@ -307,6 +307,26 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
     assert json.loads((out / "summary.json").read_text())["arms"] == summary["arms"]
 
+    # merged into (a copy of) part 1's summary under a design's name, rendered with it
+    import shutil
+
+    docs = tmp_path / "feedback"
+    shutil.copytree(ROOT / "docs/results/feedback", docs, ignore=shutil.ignore_patterns("media"))
+    part1 = json.loads((docs / "summary.json").read_text())["arms"]
+    cmd = [sys.executable, "-m", "training.tools.rl_report", str(out), "--runs", "none-s0",
+           "--test-episodes", "2", "--design", "survival", "--merge-into",
+           str(docs / "summary.json")]  # fmt: skip
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+    merged = json.loads((docs / "summary.json").read_text())
+    assert {k: v for k, v in merged["arms"].items() if k in part1} == part1
+    rl = merged["arms"]["rl-none-survival"]
+    assert rl["per_seed"] == arm["per_seed"] and rl["design"] == "survival"
+    assert merged["rl_gates"]["survival"]["seeds"] == 1
+    md = (docs / "results.md").read_text()
+    assert "| rl-none-survival | none |" in md and "Gate of design `survival`" in md
+    for name in part1:
+        assert f"| {name} |" in md
+
 
 @pytest.mark.slow
 def test_the_test_controller_acts_as_the_trained_policy_did():

@@ -118,11 +118,17 @@ def markdown(summary: dict, command: str) -> str:
     ]
     for name, a in summary["arms"].items():
         lo, hi = a["ci95"]
-        gains = ", ".join(f"{k} {v:g}" for k, v in a["params"].items()) or "-"
-        rmse = "-" if a["est_corner_rmse_pct_mg"] is None else f"{a['est_corner_rmse_pct_mg']:.2f}"
+        if a["kind"] == "rl":  # the mean of its seeds, a t interval over seeds
+            gains = f"PPO residual on {a['base']}, design `{a['design']}`"
+            n = f"{a['episodes']} x {len(a['seeds'])} seeds"
+        else:
+            gains = ", ".join(f"{k} {v:g}" for k, v in a["params"].items()) or "-"
+            n = str(a["episodes"])
+        rmse = a.get("est_corner_rmse_pct_mg")
+        rmse = "-" if rmse is None else f"{rmse:.2f}"
         lines.append(
             f"| {name} | {a['feedback']} | {_pct(a['fall_rate'])} [{_pct(lo)}, {_pct(hi)}] | "
-            f"{a['episodes']} | {gains} | {rmse} |"
+            f"{n} | {gains} | {rmse} |"
         )
     lines += [
         "",
@@ -157,14 +163,27 @@ def markdown(summary: dict, command: str) -> str:
         )
     lines += ["", "Selection (fall rate on the selection episodes per grid point):", ""]
     for name, a in summary["arms"].items():
-        if a["selection"]:
+        if a.get("selection"):
             pts = "; ".join(
                 ", ".join(f"{k} {v:g}" for k, v in s["params"].items())
                 + f": {_pct(s['fall_rate'])}%"
                 for s in a["selection"]
             )
             lines.append(f"- `{name}` ({a['selection_episodes']} episodes): {pts}")
-    return "\n".join(lines) + "\n"
+    from training.rl_report import rl_section
+
+    return "\n".join(lines + rl_section(summary)) + "\n"
+
+
+def render(summary: dict, folder: Path) -> None:
+    """Rewrite ``results.md`` and ``fall_rates.png`` in ``folder`` from a summary (the
+    experiment's command from the summary's ``command``, else ``command.txt``)."""
+    command = summary.get("command")
+    if command is None:
+        text = (folder / "command.txt").read_text() if (folder / "command.txt").exists() else ""
+        command = text.splitlines()[0] if text else "(unknown)"
+    (folder / "results.md").write_text(markdown(summary, command))
+    plot(summary, folder / "fall_rates.png")
 
 
 def plot(summary: dict, path: Path) -> None:
@@ -181,7 +200,9 @@ def plot(summary: dict, path: Path) -> None:
     y = np.arange(len(names))[::-1]
     err = np.clip([rate - ci[:, 0], ci[:, 1] - rate], 0.0, None)
     ax.errorbar(rate, y, xerr=err, fmt="o", capsize=4)
-    ax.set_yticks(y, names)
+    labels = [f"{n} ({len(summary['arms'][n]['seeds'])} seeds)"
+              if summary["arms"][n]["kind"] == "rl" else n for n in names]  # fmt: skip
+    ax.set_yticks(y, labels)
     ax.set_xlabel("fall rate, % of test episodes (95% Wilson interval)")
     n = summary["arms"][names[0]]["episodes"]
     ax.set_title(f"One push of 250-500 N per walk, {n} paired test episodes")

@@ -1,7 +1,7 @@
 """Rebuild the residual-policy grid's report; merge its RL arms into a summary.json.
 
     python -m training.tools.rl_report OUT --runs none-s0 none-s1 none-s2 \
-        [--test-episodes 600] [--merge-into docs/results/feedback/summary.json]
+        [--test-episodes 600] [--design pilot] [--merge-into docs/results/feedback/summary.json]
     python -m training.tools.rl_report OUT --runs none-s0 none-s1 --curves-only curves.png
 
 See `training.rl_report` for what the report holds.
@@ -21,7 +21,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("out", type=Path)
     ap.add_argument("--runs", nargs="+", required=True, help="run names, e.g. none-s0")
     ap.add_argument("--test-episodes", type=int, default=600)
-    ap.add_argument("--merge-into", type=Path, default=None)
+    ap.add_argument("--merge-into", type=Path, default=None,
+                    help="a feedback summary.json: add the arms, re-render its results.md "
+                    "and fall_rates.png")  # fmt: skip
+    ap.add_argument("--design", default="pilot",
+                    help="the runs' design (rl_grid --preset): names the arms")  # fmt: skip
     ap.add_argument("--monitor-episodes", type=int, default=30)
     ap.add_argument(
         "--b-monitor",
@@ -47,9 +51,11 @@ def main(argv: list[str] | None = None) -> int:
             b = fell[: args.monitor_episodes]
         plot_curves(args.out, args.runs, args.curves_only, b)
         return 0
-    summary = write_report(args.out, args.runs, args.test_episodes)
+    summary = write_report(args.out, args.runs, args.test_episodes, args.design)
     if args.merge_into is not None:
-        merge_into(summary, args.merge_into)
+        from training.tools.feedback_report import render
+
+        render(merge_into(summary, args.merge_into), args.merge_into.parent)
     print(json.dumps(summary["gate"]))
     return 0
 
