@@ -268,11 +268,7 @@ def write_report(out: Path, runs: list[str], test_episodes: int, design: str = "
     commits = [ln.split()[1] for ln in command.splitlines() if ln.startswith("commit ")]
     arms = arm_summary(out, runs, test_episodes, design)
     summary = {
-        "command": " / ".join(
-            ln.split(": ", 1)[-1]
-            for ln in command.splitlines()
-            if ln and not ln.startswith("commit ")
-        ),
+        "command": _commands(command),
         "commit": commits[-1] if commits else "unknown",
         "design": design,
         "arms": arms,
@@ -282,6 +278,17 @@ def write_report(out: Path, runs: list[str], test_episodes: int, design: str = "
     plot_curves(out, runs, out / "training_curves.png")
     (out / "results.md").write_text(markdown(summary))
     return summary
+
+
+def _commands(text: str) -> str:
+    """The distinct commands of a grid's ``command.txt`` in order (a resume repeats its
+    command: counted, not repeated)."""
+    runs: dict[str, int] = {}
+    for ln in text.splitlines():
+        if ln and not ln.startswith("commit "):
+            cmd = ln.split(": ", 1)[-1]
+            runs[cmd] = runs.get(cmd, 0) + 1
+    return " / ".join(c if n == 1 else f"{c} (started {n} times: resumed)" for c, n in runs.items())
 
 
 def merge_into(summary: dict, path: Path) -> dict:
@@ -310,7 +317,8 @@ def rl_section(doc: dict) -> list[str]:
         "## Residual policies on imu-ankle (the RL arms)",
         "",
         "Each a PPO residual on controller (b), the final model of each seed, tested on the "
-        "same episodes; paired against (b) per seed (a minus b).",
+        "first test episodes of the arms above (the number in the table); paired against (b) "
+        "on the same episodes, per seed (a minus b).",
         "",
         "| arm | seed | fall rate % [95% Wilson] | vs imu-ankle, points [95% CI] | "
         "policy fell, (b) not | (b) fell, policy not | McNemar p |",

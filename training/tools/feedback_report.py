@@ -107,8 +107,10 @@ def _pct(x: float) -> str:
 
 def markdown(summary: dict, command: str) -> str:
     """``results.md``: the arms, the paired differences, what the run could resolve."""
+    rl = any(a["kind"] == "rl" for a in summary["arms"].values())
     lines = [
-        "# The feedback experiment: deterministic controllers",
+        "# The feedback experiment: deterministic controllers"
+        + (" and residual policies" if rl else ""),
         "",
         f"Command: `{command.strip()}`; commit `{summary['commit']}`.",
         "",
