@@ -14,6 +14,7 @@ against (b) re-run on the first test chunk; otherwise (b)'s re-run chunk.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -25,6 +26,8 @@ from training.stats import Z80, Z95, paired, wilson
 PART1_EPISODES = Path(__file__).resolve().parents[1] / "docs/results/feedback/test_episodes.json"
 GATE_POINTS = 5.0
 GATE_EPISODES = 200
+REWARD_ONLY = ("com_tolerance_m", "com_weight", "upright_weight", "action_weight", "fall_penalty")
+"""Task config keys that only weigh the reward (`training.actions.FootstepAnkleTask`)."""
 
 
 def _rows(out: Path, arm: str, split: str) -> list[dict]:
@@ -42,7 +45,11 @@ def _b_falls(out: Path, runs: list[str], n: int) -> tuple[dict[int, bool], dict]
     cfg, extra = load_saved_config(out / "runs" / runs[0] / "config.yml")
     rerun = {r["seed"]: bool(r["fell"]) for r in _rows(out, "imu-ankle", "test")}
     part1 = task_config(PRESETS["full"], extra["base_params"]["attitude_kp"])
-    if cfg.task == part1 and PART1_EPISODES.exists():
+    # the reward's weights change what is learnt, not the episodes (b) meets
+    same_episodes = (
+        dataclasses.replace(cfg.task, **{k: getattr(part1, k) for k in REWARD_ONLY}) == part1
+    )
+    if same_episodes and PART1_EPISODES.exists():
         doc = json.loads(PART1_EPISODES.read_text())
         committed = dict(
             zip(doc["seeds"], map(bool, doc["arms"]["imu-ankle"]["fell"]), strict=True)

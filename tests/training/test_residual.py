@@ -355,3 +355,26 @@ def test_the_test_controller_acts_as_the_trained_policy_did():
     # in the batch of both training envs only float rounding differs
     batch, _ = model.predict(obs, deterministic=True)
     assert np.allclose(batch[0], act[0], atol=1e-5)
+
+
+def test_reward_weights_keep_part_1s_episodes_for_b(tmp_path):
+    """A design that changes only the reward's weights meets part 1's episodes, so (b)'s
+    committed outcomes pair with it; a changed push range does not."""
+    from training.config import save_config
+    from training.rl_report import _b_falls
+
+    doc = json.loads((ROOT / "docs/results/feedback/test_episodes.json").read_text())
+    fell = doc["arms"]["imu-ankle"]["fell"][:3]
+    rows = [{"seed": s, "fell": bool(f)} for s, f in zip(doc["seeds"][:3], fell, strict=True)]
+    (tmp_path / "episodes/imu-ankle").mkdir(parents=True)
+    (tmp_path / "episodes/imu-ankle/test-2000000.json").write_text(json.dumps({"rows": rows}))
+    for name, over in (("survival", []), ("pushes", ["task.push_force_range_n=[100,200]"])):
+        cfg = residual_config(name if name == "survival" else "pilot", over, BASE["attitude_kp"])
+        (tmp_path / "runs" / name).mkdir(parents=True)
+        save_config(cfg, tmp_path / "runs" / name / "config.yml", base_params=BASE, seed=0)
+        b, source = _b_falls(tmp_path, [name], 3)
+        if name == "survival":
+            assert "part 1" in source["source"] and source["rerun_check"].startswith("3/3")
+            assert len(b) == len(doc["seeds"])
+        else:
+            assert "re-run on 3" in source["source"] and len(b) == 3
