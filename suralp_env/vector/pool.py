@@ -1,0 +1,404 @@
+"""`EnvPool`: the main process's side of a `suralp_env.vector` vector env.
+
+The envs are split into contiguous groups, one per process: group 0 (env 0 and
+maybe more) is stepped here in the main process while the workers step theirs,
+so 2 envs keep 2 cores busy (a pool whose envs all live in workers leaves the
+main process idle while its workers share the cores). By default there are
+``min(n_envs, cores) - 1`` workers and the main process gets the smallest
+group (it also merges the results): 4 envs on 2 cores are 2 here + 2 in one
+worker.
+
+A step: write the actions into shared memory and post each worker's command
+signal (`step_async`); step group 0 here, then collect each worker's reply
+(`step_wait`). Other commands (reset, attribute access, method calls) send a
+pickled argument over the worker's pipe and reply the same way.
+
+Failures: an exception in any env, here or in a worker, is re-raised as
+`SubEnvError` naming the env index, once every process has replied (the pool
+stays in step and usable, e.g. for a reset); a worker that died (killed from
+outside, crashed) is noticed within ``poll_s`` of waiting for it and raises
+`SubEnvError` too, after which the pool refuses to step. `close` ends every
+worker (asked first, then terminated, then killed) and reaps it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+import pickle
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import cloudpickle
+import gymnasium as gym
+import numpy as np
+
+from suralp_env.vector.buffers import (
+    BLOB_LEN,
+    CMD,
+    CMD_DTYPE,
+    CMD_SEQ,
+    CTL_STRIDE,
+    RES_SEQ,
+    STATUS,
+    SharedBuffers,
+)
+from suralp_env.vector.channel import LoadGate, Signal
+from suralp_env.vector.runner import EnvGroup, ErrorReport
+from suralp_env.vector.worker import CALL, CLOSE, ERROR, PIPE, STEP, worker_main
+
+DEFAULT_SPIN_US = 2000.0
+"""Spin budget of each wait [us] when every process has a core of its own."""
+
+
+class SubEnvError(RuntimeError):
+    """An env of a vector env failed. ``index``: the env; ``pid``: the process that
+    stepped it. The env's own exception, when it could cross processes, is the
+    ``__cause__``; the worker's traceback is in the message."""
+
+    def __init__(self, message: str, index: int, pid: int | None) -> None:
+        super().__init__(message)
+        self.index, self.pid = index, pid
+
+
+def usable_cores() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def group_sizes(n_envs: int, n_procs: int) -> list[int]:
+    """Envs per process, main process first: as even as possible, the main process's
+    share the smallest."""
+    base, extra = divmod(n_envs, n_procs)
+    return [base + (1 if p >= n_procs - extra else 0) for p in range(n_procs)]
+
+
+class _Worker:
+    def __init__(self, index, start, stop, proc, conn, cmd: Signal, res: Signal) -> None:
+        self.index, self.start, self.stop = index, start, stop
+        self.proc, self.conn, self.cmd, self.res = proc, conn, cmd, res
+        self.base = index * CTL_STRIDE
+
+    @property
+    def label(self) -> str:
+        envs = (
+            f"env {self.start}"
+            if self.stop - self.start == 1
+            else (f"envs {self.start}-{self.stop - 1}")
+        )
+        return f"{envs} (worker process {self.proc.pid})"
+
+
+class EnvPool:
+    """``len(env_fns)`` envs over the main process and ``workers`` worker processes.
+
+    Args:
+        env_fns: constructors of the envs (picklable by cloudpickle unless
+            ``context="fork"``); each process builds its own envs.
+        mode: the step semantics (`runner.MODES`).
+        workers: worker processes, 0 .. n_envs - 1; default ``min(n_envs, cores) - 1``.
+        spin_us: how long each wait spins before blocking [us]; default
+            `DEFAULT_SPIN_US` when the processes fit the cores, else 0 (spinning
+            would take the core a waited-for process needs).
+        context: multiprocessing start method; default "forkserver" (safe with
+            threads in the main process, e.g. torch's), else "spawn".
+        blob_bytes: shared buffer per worker for the pickled infos of a step;
+            larger replies go over the pipe.
+        reward_dtype: dtype of the rewards buffer.
+        poll_s: how often a blocked wait checks that the worker is alive [s].
+        load_gate: spin only while the load average leaves a core per process
+            (`channel.LoadGate`); False spins whatever the load.
+    """
+
+    def __init__(
+        self,
+        env_fns: Sequence[Callable[[], gym.Env]],
+        mode: str,
+        *,
+        workers: int | None = None,
+        spin_us: float | None = None,
+        context: str | None = None,
+        blob_bytes: int = 1 << 18,
+        reward_dtype: type = np.float64,
+        poll_s: float = 0.05,
+        load_gate: bool = True,
+    ) -> None:
+        n = len(env_fns)
+        if n < 1:
+            raise ValueError("env_fns must hold at least one env constructor")
+        cores = usable_cores()
+        workers = min(n, cores) - 1 if workers is None else workers
+        if not 0 <= workers <= n - 1:
+            raise ValueError(f"workers must be in 0..{n - 1} for {n} envs, got {workers}")
+        if spin_us is None:
+            spin_us = DEFAULT_SPIN_US if workers + 1 <= cores else 0.0
+        if spin_us < 0:
+            raise ValueError(f"spin_us must be >= 0, got {spin_us}")
+        if context is None:
+            context = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        self.n_envs, self.mode, self.poll_s = n, mode, poll_s
+        self.spin_s = spin_us * 1e-6
+        self.gate = LoadGate(workers + 1, cores) if load_gate else None
+        self.sizes = group_sizes(n, workers + 1)
+        self.workers: list[_Worker] = []
+        self.local: EnvGroup | None = None
+        self.closed = False
+        self._broken: SubEnvError | None = None
+        self._pending = False
+        self._errors: list[tuple[ErrorReport, int | None]] = []
+        first = _build(env_fns[0], 0)
+        local_envs = [first]
+        try:
+            ctx = mp.get_context(context)
+            self.bufs = SharedBuffers(
+                ctx, first.observation_space, first.action_space, n, workers,
+                reward_dtype, blob_bytes,
+            )  # fmt: skip
+            self._start_workers(ctx, env_fns, mode)
+            local_envs += [_build(fn, i) for i, fn in enumerate(env_fns[1 : self.sizes[0]], 1)]
+            self.local = EnvGroup(local_envs, 0, self.bufs, mode)
+            self._handshake(local_envs)
+        except BaseException:
+            self.local = self.local or EnvGroup(local_envs, 0, None, mode)  # type: ignore[arg-type]
+            self.close()
+            raise
+
+    # -------------------------------------------------------------- start-up
+    def _start_workers(self, ctx, env_fns, mode: str) -> None:
+        start = self.sizes[0]
+        for w, size in enumerate(self.sizes[1:]):
+            stop = start + size
+            blob = cloudpickle.dumps(list(env_fns[start:stop]))
+            cmd_sem, res_sem = ctx.Semaphore(0), ctx.Semaphore(0)
+            here, there = ctx.Pipe()
+            proc = ctx.Process(
+                target=worker_main,
+                name=f"suralp_env.vector worker {w} (envs {start}-{stop - 1})",
+                args=(
+                    w,
+                    start,
+                    blob,
+                    self.bufs,
+                    cmd_sem,
+                    res_sem,
+                    there,
+                    mode,
+                    self.spin_s,
+                    self.gate,
+                ),
+                daemon=True,
+            )
+            proc.start()
+            there.close()
+            ctl = self.bufs.control
+            base = w * CTL_STRIDE
+            self.workers.append(
+                _Worker(
+                    w, start, stop, proc, here,
+                    Signal(ctl, cmd_sem, base + CMD_SEQ), Signal(ctl, res_sem, base + RES_SEQ),
+                )
+            )  # fmt: skip
+            start = stop
+
+    def _handshake(self, local_envs: list[gym.Env]) -> None:
+        obs_space, act_space = local_envs[0].observation_space, local_envs[0].action_space
+        spaces = [(e.observation_space, e.action_space) for e in local_envs]
+        for w in self.workers:
+            while not w.conn.poll(self.poll_s):
+                self._check_alive(w)
+            try:
+                kind, data = w.conn.recv()
+            except EOFError:
+                self._check_alive(w, wait_s=5.0)
+                raise
+            if kind == "error":
+                raise _error(data, w.proc.pid)
+            spaces += data
+        for i, (obs, act) in enumerate(spaces):
+            if obs != obs_space:
+                raise RuntimeError(
+                    f"env {i}'s observation space {obs} differs from env 0's {obs_space}"
+                )
+            if act != act_space:
+                raise RuntimeError(f"env {i}'s action space {act} differs from env 0's {act_space}")
+
+    # ------------------------------------------------------------------ step
+    def step_async(self, actions) -> None:
+        """Store ``actions`` (n_envs, *action shape) and start the workers' steps."""
+        self._check_usable()
+        if self._pending:
+            raise RuntimeError("step_async called twice without step_wait in between")
+        char = self.bufs.put_actions(actions)
+        ctl = self.bufs.control
+        for w in self.workers:
+            ctl[w.base + CMD] = STEP
+            ctl[w.base + CMD_DTYPE] = ord(char)
+            w.cmd.post()
+        self._pending = char
+
+    def step_wait(self, sink: Callable[[int, list, bool], None]) -> None:
+        """Step group 0 here, then collect the workers; ``sink(start, payloads, local)``
+        gets each process's per-env info payloads in env order. Raises `SubEnvError`
+        (after every reply is in) if any env raised."""
+        char = self._pending
+        if not char:
+            raise RuntimeError("step_wait called without step_async")
+        self._pending = False
+        with self._in_step("step"):
+            payloads, errors = self.local.step(char)
+            if errors:
+                self._errors += [(e, os.getpid()) for e in errors]
+            else:
+                sink(0, payloads, True)
+            for w in self.workers:
+                status, payload = self._reply(w)
+                if status == ERROR:
+                    self._errors += [(e, w.proc.pid) for e in payload]
+                else:
+                    empty = [{} for _ in range(w.stop - w.start)]
+                    sink(w.start, empty if payload is None else payload, False)
+        self._raise_errors()
+
+    # -------------------------------------------------------------- commands
+    def run(self, op: str, per_env: dict[int, Any]) -> dict[int, Any]:
+        """Run `EnvGroup.execute` command ``op`` on the envs of ``per_env`` (index ->
+        argument) wherever they live; returns index -> result, in index order."""
+        self._check_usable()
+        if self._pending:
+            raise RuntimeError(f"{op}: a step is pending (step_async without step_wait)")
+        bad = [i for i in per_env if not 0 <= i < self.n_envs]
+        if bad:
+            raise IndexError(f"env indices {bad} out of range for {self.n_envs} envs")
+        ctl = self.bufs.control
+        busy = []
+        for w in self.workers:
+            mine = {i: a for i, a in per_env.items() if w.start <= i < w.stop}
+            if mine:
+                w.conn.send_bytes(cloudpickle.dumps((op, mine)))
+                ctl[w.base + CMD] = CALL
+                w.cmd.post()
+                busy.append(w)
+        mine = {i: a for i, a in per_env.items() if i < self.local.stop}
+        with self._in_step(op):
+            results, errors = self.local.execute(op, mine)
+            self._errors += [(e, os.getpid()) for e in errors]
+            for w in busy:
+                status, payload = self._reply(w)
+                if status == ERROR:
+                    self._errors += [(e, w.proc.pid) for e in payload]
+                else:
+                    results.update(payload)
+        self._raise_errors()
+        return {i: results[i] for i in sorted(results)}
+
+    @contextlib.contextmanager
+    def _in_step(self, what: str):
+        """Marks the pool broken if ``what`` is interrupted before every reply is in
+        (KeyboardInterrupt, a dead worker): the processes are out of step after that."""
+        try:
+            yield
+        except BaseException as e:
+            if self._broken is None:
+                self._broken = SubEnvError(
+                    f"a {what} was interrupted ({type(e).__name__}) before every worker replied; "
+                    "close this vector env and make a new one", -1, None,
+                )  # fmt: skip
+            raise
+
+    # --------------------------------------------------------------- replies
+    def _reply(self, w: _Worker) -> tuple[int, Any]:
+        w.res.wait(self.spin_s, self.poll_s, lambda: self._check_alive(w), self.gate)
+        ctl = self.bufs.control
+        status, size = ctl[w.base + STATUS], ctl[w.base + BLOB_LEN]
+        if size == 0:
+            return status, None
+        if size == PIPE:
+            try:
+                data = w.conn.recv_bytes()
+            except (EOFError, OSError):
+                self._check_alive(w, wait_s=5.0)
+                raise
+            return status, pickle.loads(data)
+        return status, pickle.loads(self.bufs.blob(w.index)[:size])
+
+    def _check_alive(self, w: _Worker, wait_s: float = 0.0) -> None:
+        w.proc.join(wait_s)
+        if w.proc.exitcode is None:
+            return
+        code = w.proc.exitcode
+        how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
+        self._broken = SubEnvError(
+            f"{w.label} died ({how}); close this vector env and make a new one", w.start,
+            w.proc.pid,
+        )  # fmt: skip
+        raise self._broken
+
+    def _check_usable(self) -> None:
+        if self.closed:
+            raise gym.error.ClosedEnvironmentError("the vector env is closed")
+        if self._broken is not None:
+            raise self._broken
+
+    def _raise_errors(self) -> None:
+        if not self._errors:
+            return
+        errors, self._errors = sorted(self._errors, key=lambda e: e[0].index), []
+        report, pid = errors[0]
+        where = "the main process" if pid == os.getpid() else f"worker process {pid}"
+        more = f" (and {len(errors) - 1} more env(s): {[e.index for e, _ in errors[1:]]})"
+        msg = f"env {report.index} raised {report.text} in {where}"
+        msg += more if len(errors) > 1 else ""
+        if pid != os.getpid() and report.trace:
+            msg += f"\n--- traceback in the worker ---\n{report.trace}"
+        raise SubEnvError(msg, report.index, pid) from report.exc
+
+    # ----------------------------------------------------------------- close
+    def close(self, timeout_s: float = 10.0) -> None:
+        """Ask every worker to close its envs and exit, reap it (terminate, then kill,
+        one that does not), then close the main process's envs. Idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        ctl = self.bufs.control if hasattr(self, "bufs") else None
+        for w in self.workers:
+            if w.proc.exitcode is None and ctl is not None:
+                ctl[w.base + CMD] = CLOSE
+                w.cmd.post()
+        for w in self.workers:
+            w.proc.join(timeout_s)
+            if w.proc.exitcode is None:
+                w.proc.terminate()
+                w.proc.join(2.0)
+            if w.proc.exitcode is None:
+                w.proc.kill()
+                w.proc.join()
+            w.conn.close()
+            w.proc.close()
+        if self.local is not None:
+            self.local.close()
+
+    def __del__(self) -> None:
+        if not getattr(self, "closed", True):
+            self.close(timeout_s=1.0)
+
+
+def _build(fn: Callable[[], gym.Env], index: int) -> gym.Env:
+    try:
+        return fn()
+    except Exception as e:
+        raise SubEnvError(f"env {index} could not be built: {type(e).__name__}: {e}", index,
+                          os.getpid()) from e  # fmt: skip
+
+
+def _error(report: ErrorReport, pid: int | None) -> SubEnvError:
+    err = SubEnvError(
+        f"env {report.index} raised {report.text} in worker process {pid}\n"
+        f"--- traceback in the worker ---\n{report.trace}",
+        report.index, pid,
+    )  # fmt: skip
+    err.__cause__ = report.exc
+    return err

@@ -1,0 +1,90 @@
+"""`suralp_env.vector`: the same results as Gymnasium's SyncVectorEnv, bit for bit."""
+
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import SyncVectorEnv
+from vector_compare import action_stream, assert_identical
+
+import suralp_env  # noqa: F401
+from suralp_env.vector import SharedMemoryVectorEnv, make_vec
+from suralp_env.vector.pool import group_sizes
+
+# random absolute-mode actions fall within ~30 steps; the time limit truncates the rest
+WALK = functools.partial(gym.make, "SuralpWalk-v0", action_mode="absolute", max_episode_steps=30)
+
+
+def _run_both(a, b, steps: int, seed: int = 0) -> int:
+    """Step ``a`` and ``b`` with the same actions; assert identical; return episode ends."""
+    ends = 0
+    for t, act in enumerate(action_stream(a.num_envs, steps, seed)):
+        ra, rb = a.step(act), b.step(act)
+        assert_identical(ra, rb, f"step {t}")
+        ends += int(ra[2].sum() + ra[3].sum())
+    return ends
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("workers", [1, 2])
+def test_matches_sync_vector_env_through_resets(workers):
+    """3 envs (main + 1 worker of 2 envs, or 1 env per process): 200 steps with falls and
+    time limits, a masked reset, a seeded full reset: observations, rewards, flags and
+    infos (keys, masks, dtypes) bit for bit."""
+    a = SharedMemoryVectorEnv([WALK] * 3, workers=workers, context="fork")
+    b = SyncVectorEnv([WALK] * 3)
+    try:
+        assert a.workers == workers and a.metadata["autoreset_mode"] == b.metadata["autoreset_mode"]
+        assert_identical(a.reset(seed=5), b.reset(seed=5), "reset")
+        assert _run_both(a, b, 200) >= 10  # autoresets on the next step, in every process
+        mask = np.array([True, False, True])
+        ra = a.reset(seed=[1, 2, 3], options={"reset_mask": mask})
+        assert_identical(ra, b.reset(seed=[1, 2, 3], options={"reset_mask": mask.copy()}), "mask")
+        _run_both(a, b, 20, seed=1)
+        assert_identical(a.reset(seed=9), b.reset(seed=9), "reset 2")
+        _run_both(a, b, 20, seed=2)
+        assert a.get_attr("time_s") == b.get_attr("time_s")
+    finally:
+        a.close()
+        b.close()
+
+
+@pytest.mark.slow
+def test_same_step_autoreset_matches_sync():
+    """SAME_STEP: final_obs/final_info in the step that ends an episode, as SyncVectorEnv."""
+    a = SharedMemoryVectorEnv([WALK] * 2, context="fork", autoreset_mode="SameStep")
+    b = SyncVectorEnv([WALK] * 2, autoreset_mode="SameStep")
+    try:
+        assert_identical(a.reset(seed=0), b.reset(seed=0))
+        assert _run_both(a, b, 100) >= 4
+    finally:
+        a.close()
+        b.close()
+
+
+@pytest.mark.slow
+def test_make_vec_default_start_and_spec():
+    """`make_vec`: the default start method (forkserver), one process per core, the spec
+    recorded as gymnasium.make_vec does; same steps as gym.make_vec(..., "sync")."""
+    a = make_vec("SuralpWalk-v0", 2, max_episode_steps=30, action_mode="absolute")
+    b = gym.make_vec("SuralpWalk-v0", 2, vectorization_mode="sync", max_episode_steps=30,
+                     action_mode="absolute")  # fmt: skip
+    try:
+        assert a.spec.id == "SuralpWalk-v0" and a.spec.kwargs["num_envs"] == 2
+        assert a.spec.kwargs["action_mode"] == "absolute"
+        assert_identical(a.reset(seed=3), b.reset(seed=3))
+        _run_both(a, b, 40)
+    finally:
+        a.close()
+        b.close()
+
+
+def test_group_sizes_give_the_main_process_the_smallest_share():
+    assert group_sizes(2, 2) == [1, 1]
+    assert group_sizes(4, 2) == [2, 2]
+    assert group_sizes(3, 2) == [1, 2]
+    assert group_sizes(5, 3) == [1, 2, 2]
+    assert group_sizes(3, 1) == [3]

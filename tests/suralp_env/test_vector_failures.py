@@ -1,0 +1,144 @@
+"""`suralp_env.vector`: errors name the env, a dead worker is noticed, close reaps, the
+spin-then-block signal keeps its counts."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from suralp_env.vector import SharedMemoryVectorEnv, SubEnvError
+from suralp_env.vector.channel import LoadGate, Signal
+
+
+class Echo(gym.Env):
+    """A tiny env: observation = the action, info = the action's dtype and ``pad`` bytes;
+    a NaN action raises, ``build_error`` fails in the constructor."""
+
+    observation_space = spaces.Box(-np.inf, np.inf, (3,), np.float32)
+    action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+
+    def __init__(self, pad: int = 0, build_error: bool = False) -> None:
+        if build_error:
+            raise ValueError("build_error=True")
+        self.pad = pad
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(3, np.float32), {}
+
+    def step(self, action):
+        if not np.isfinite(action).all():
+            raise ValueError(f"non-finite action {action}")
+        info = {"dtype": str(action.dtype), "pad": b"x" * self.pad} if self.pad else {}
+        return np.asarray(action, np.float32), 1.0, False, False, info
+
+
+def _echo(**kw):
+    return lambda: Echo(**kw)
+
+
+def _zeros(n, dtype=np.float32):
+    return np.zeros((n, 3), dtype)
+
+
+def test_an_env_error_names_its_index_and_the_vector_env_stays_usable():
+    v = SharedMemoryVectorEnv([_echo()] * 3, workers=1, context="fork")
+    try:
+        v.reset(seed=0)
+        bad = _zeros(3)
+        bad[2, 1] = np.nan
+        with pytest.raises(SubEnvError, match="env 2 raised ValueError: non-finite") as e:
+            v.step(bad)
+        assert e.value.index == 2 and isinstance(e.value.__cause__, ValueError)
+        assert e.value.pid == v._pool.workers[0].proc.pid
+        bad[:] = 0.0
+        bad[0, 0] = np.nan  # env 0: in the main process
+        with pytest.raises(SubEnvError, match="env 0 raised ValueError.*main process"):
+            v.step(bad)
+        obs, reward, *_ = v.step(np.full((3, 3), 0.5, np.float32))
+        assert (obs == 0.5).all() and (reward == 1.0).all()
+    finally:
+        v.close()
+
+
+def test_a_worker_that_fails_to_build_its_env_raises_naming_it():
+    with pytest.raises(SubEnvError, match=r"env 1 raised ValueError: build_error=True"):
+        SharedMemoryVectorEnv([_echo(), _echo(build_error=True)], context="fork")
+
+
+def test_a_killed_worker_raises_instead_of_hanging_and_close_reaps():
+    v = SharedMemoryVectorEnv([_echo()] * 3, workers=2, context="fork")
+    v.reset(seed=0)
+    pids = [w.proc.pid for w in v._pool.workers]
+    os.kill(pids[1], signal.SIGKILL)
+    t0 = time.perf_counter()
+    with pytest.raises(SubEnvError, match=r"env 2 \(worker process \d+\) died \(killed by signal 9"):
+        v.step(_zeros(3))
+    assert time.perf_counter() - t0 < 5.0
+    with pytest.raises(SubEnvError, match="died"):  # and stays refused
+        v.reset()
+    v.close()
+    for pid in pids:  # reaped: no zombie left behind
+        assert not os.path.exists(f"/proc/{pid}")
+
+
+def test_close_reaps_workers_and_refuses_further_use():
+    v = SharedMemoryVectorEnv([_echo()] * 2, context="fork")
+    pids = [w.proc.pid for w in v._pool.workers]
+    v.close()
+    v.close()  # idempotent
+    assert all(not os.path.exists(f"/proc/{pid}") for pid in pids)
+    with pytest.raises(gym.error.ClosedEnvironmentError):
+        v._pool.step_async(_zeros(2))
+
+
+def test_actions_keep_their_dtype_and_large_infos_take_the_pipe():
+    """The env gets the dtype it was given (as in SyncVectorEnv); an info bigger than the
+    worker's shared buffer (here 64 bytes) comes back whole over the pipe."""
+    v = SharedMemoryVectorEnv([_echo(pad=1000)] * 2, workers=1, context="fork", blob_bytes=64)
+    try:
+        v.reset(seed=0)
+        for dtype in (np.float32, np.float64):
+            *_, info = v.step(_zeros(2, dtype))
+            assert list(info["dtype"]) == [np.dtype(dtype).name] * 2
+            assert list(info["pad"]) == [b"x" * 1000] * 2
+        with pytest.raises(ValueError, match=r"shape \(2, 3\)"):
+            v.step(_zeros(3))
+    finally:
+        v.close()
+
+
+def _poster(counter, sem, n):
+    s = Signal(memoryview(counter).cast("B").cast("q"), sem, 0)
+    for _ in range(n):
+        time.sleep(0.0005 if s.seq % 7 == 0 else 0.0)  # some waits outlast the spin
+        s.post()
+
+
+@pytest.mark.parametrize("spin_s", [0.0, 2e-3])
+def test_signal_counts_stay_balanced_spinning_or_blocking(spin_s):
+    """Every post is consumed by exactly one wait: after n messages the semaphore is 0."""
+    ctx = mp.get_context("fork")
+    counter, sem = ctx.RawArray("q", 1), ctx.Semaphore(0)
+    p = ctx.Process(target=_poster, args=(counter, sem, 200))
+    p.start()
+    s = Signal(memoryview(counter).cast("B").cast("q"), sem, 0)
+    for _ in range(200):
+        s.wait(spin_s, 0.05, lambda: None)
+    p.join()
+    assert s.seq == 200 and sem.get_value() == 0 and not s.pending()
+
+
+def test_load_gate_closes_when_the_load_leaves_no_free_core(monkeypatch):
+    gate = LoadGate(own=2, cores=2, period_s=0.0)
+    monkeypatch.setattr(LoadGate, "load", staticmethod(lambda: 2.2))
+    assert gate.open()  # our own two processes only
+    monkeypatch.setattr(LoadGate, "load", staticmethod(lambda: 4.0))
+    assert not gate.open()  # two other busy processes
