@@ -79,7 +79,8 @@ def test_a_killed_worker_raises_instead_of_hanging_and_close_reaps():
     pids = [w.proc.pid for w in v._pool.workers]
     os.kill(pids[1], signal.SIGKILL)
     t0 = time.perf_counter()
-    with pytest.raises(SubEnvError, match=r"env 2 \(worker process \d+\) died \(killed by signal 9"):
+    died = r"env 2 \(worker process \d+\) died \(killed by signal 9"
+    with pytest.raises(SubEnvError, match=died):
         v.step(_zeros(3))
     assert time.perf_counter() - t0 < 5.0
     with pytest.raises(SubEnvError, match="died"):  # and stays refused

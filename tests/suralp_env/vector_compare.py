@@ -17,7 +17,8 @@ def assert_identical(a, b, where: str = "") -> None:
         for k, (x, y) in enumerate(zip(a, b, strict=True)):
             assert_identical(x, y, f"{where}[{k}]")
     elif isinstance(a, np.ndarray):
-        assert a.dtype == b.dtype and a.shape == b.shape, f"{where}: {a.dtype}{a.shape} vs {b.dtype}{b.shape}"
+        same = a.dtype == b.dtype and a.shape == b.shape
+        assert same, f"{where}: {a.dtype}{a.shape} vs {b.dtype}{b.shape}"
         if a.dtype == object:
             for k, (x, y) in enumerate(zip(a.ravel(), b.ravel(), strict=True)):
                 assert_identical(x, y, f"{where}[{k}]")
