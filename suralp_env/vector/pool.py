@@ -62,6 +62,11 @@ class SubEnvError(RuntimeError):
         self.index, self.pid = index, pid
 
 
+class SubEnvAttributeError(SubEnvError, AttributeError):
+    """A `SubEnvError` whose cause is an `AttributeError` (so ``except AttributeError``,
+    e.g. SB3's ``has_attr``, works as with in-process envs)."""
+
+
 def usable_cores() -> int:
     """CPUs this process may run on."""
     try:
@@ -354,7 +359,8 @@ class EnvPool:
         msg += more if len(errors) > 1 else ""
         if pid != os.getpid() and report.trace:
             msg += f"\n--- traceback in the worker ---\n{report.trace}"
-        raise SubEnvError(msg, report.index, pid) from report.exc
+        kind = SubEnvAttributeError if isinstance(report.exc, AttributeError) else SubEnvError
+        raise kind(msg, report.index, pid) from report.exc
 
     # ----------------------------------------------------------------- close
     def close(self, timeout_s: float = 10.0) -> None:
