@@ -4,6 +4,7 @@ vector envs and the cost of step info.
     python -m suralp_env.tools.bench [--steps 3000] [--repeats 3] [--clock wall|cpu]
     python -m suralp_env.tools.bench --vector [--vector-steps 300] [--vector-repeats 3]
     python -m suralp_env.tools.bench --info
+    python -m suralp_env.tools.bench --ipc
 
 Default: both envs take zero actions on one core; only the time inside ``step()``
 counts (resets are excluded, Humanoid-v5 falls often). Each env is timed
@@ -13,17 +14,34 @@ instead of elapsed time (steadier still when other jobs share the cores). The
 printed ratio is SuralpWalk-v0 steps/s over Humanoid-v5's.
 
 ``--vector``: env steps/s of 1, 2 and 4 copies of the bare and the estimated env
-under Gymnasium's sync/async vector envs and SB3's DummyVecEnv/SubprocVecEnv,
-as ratios to one env alone (`suralp_env.tools.vector_bench`). ``--info``: the
-pickled size and pickle round trip of one step's info at each ``info_level``.
+under Gymnasium's sync/async vector envs, SB3's DummyVecEnv/SubprocVecEnv and
+`suralp_env.vector` through both APIs (gym-shm, sb3-shm), as ratios to one env
+alone (`suralp_env.tools.vector_bench`; ``--vector-modes`` picks some).
+``--info``: the pickled size and pickle round trip of one step's info at each
+``info_level``. ``--ipc``: round trips of a pipe, a semaphore, a spin on shared
+memory and `suralp_env.vector`'s signal between two processes, and what moving
+one step's info costs through a shared buffer or a pipe
+(`suralp_env.tools.ipc_bench`).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 
 from suralp_env.cli import parser, positive_int
 from suralp_env.rollout import steps_per_second
+
+
+def modes_list(text: str) -> list[str]:
+    """An argparse type: a comma-separated subset of `vector_bench.MODES`."""
+    from suralp_env.tools.vector_bench import MODES
+
+    names = [t for t in text.split(",") if t]
+    bad = [n for n in names if n not in MODES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a comma-separated subset of {MODES}")
+    return names
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,17 +52,32 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--vector", action="store_true", help="the vector-env table instead")
     ap.add_argument("--vector-steps", type=positive_int, default=300, help="vector steps a cell")
     ap.add_argument("--vector-repeats", type=positive_int, default=3, help="rounds, best kept")
+    ap.add_argument(
+        "--vector-modes",
+        type=modes_list,
+        default=None,
+        help="comma-separated vectorisations of --vector (default: all)",
+    )
     ap.add_argument("--info", action="store_true", help="the step-info cost table instead")
+    ap.add_argument("--ipc", action="store_true", help="the inter-process round-trip table")
     args = ap.parse_args(argv)
     import suralp_env  # noqa: F401
 
-    if args.vector or args.info:
-        from suralp_env.tools.vector_bench import info_table, vector_table
+    if args.vector or args.info or args.ipc:
+        from suralp_env.tools.vector_bench import MODES, info_table, step_info, vector_table
 
         if args.info:
             info_table()
+        if args.ipc:
+            from suralp_env.tools.ipc_bench import ipc_table
+
+            ipc_table(step_info("wrappers:SuralpWalkEstimatedForces-v0"))
         if args.vector:
-            vector_table(steps=args.vector_steps, repeats=args.vector_repeats)
+            vector_table(
+                modes=tuple(args.vector_modes or MODES),
+                steps=args.vector_steps,
+                repeats=args.vector_repeats,
+            )
         return 0
     best = {"SuralpWalk-v0": 0.0, "Humanoid-v5": 0.0}
     for _ in range(args.repeats):

@@ -1,11 +1,13 @@
 """Vector-env throughput and step-info cost: the ``--vector`` and ``--info`` tables of
 ``python -m suralp_env.tools.bench``.
 
-`vector_table` times env steps/s of 1, 2 and 4 copies of each env under four
+`vector_table` times env steps/s of 1, 2 and 4 copies of each env under six
 vectorisations, in one run: Gymnasium's ``make_vec`` (``"sync"`` and
-``"async"`` with shared-memory observations) and stable-baselines3's
-``DummyVecEnv`` and ``SubprocVecEnv``; ratios are against one copy stepped
-alone in this process (``gym-sync`` with 1 env). Zero actions, episodes reset
+``"async"`` with shared-memory observations), stable-baselines3's
+``DummyVecEnv`` and ``SubprocVecEnv``, and this project's `suralp_env.vector`
+through either API (``gym-shm``, ``sb3-shm``: shared memory, spin-then-block,
+env 0 in the main process, one process per core); ratios are against one copy
+stepped alone in this process (``gym-sync`` with 1 env). Zero actions, episodes reset
 by the vector env itself; only the stepping loop after a warm-up counts, not
 the start of the workers. Every cell is measured ``repeats`` times, the rounds
 interleaved, and the best is kept (a shared machine only ever slows a run down).
@@ -30,7 +32,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-MODES = ("gym-sync", "gym-async", "sb3-dummy", "sb3-subproc")
+MODES = ("gym-sync", "gym-async", "gym-shm", "sb3-dummy", "sb3-subproc", "sb3-shm")
 """Vectorisations timed by `vector_table`."""
 
 ENV_IDS = {"bare": "SuralpWalk-v0", "estimated": "wrappers:SuralpWalkEstimatedForces-v0"}
@@ -41,6 +43,10 @@ def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
     """``n`` copies of ``env_id`` (made with ``env_kwargs``) vectorised by ``mode``."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if mode == "gym-shm":
+        from suralp_env.vector import make_vec
+
+        return make_vec(env_id, n, **env_kwargs)
     if mode.startswith("gym-"):
         kind = mode.removeprefix("gym-")
         vector_kwargs = {"shared_memory": True} if kind == "async" else {}
@@ -49,8 +55,11 @@ def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
         )
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    from suralp_env.vector.sb3 import SharedMemoryVecEnv
+
     fns = [functools.partial(gym.make, env_id, **env_kwargs) for _ in range(n)]
-    return DummyVecEnv(fns) if mode == "sb3-dummy" else SubprocVecEnv(fns)
+    kinds = {"sb3-dummy": DummyVecEnv, "sb3-subproc": SubprocVecEnv, "sb3-shm": SharedMemoryVecEnv}
+    return kinds[mode](fns)
 
 
 def throughput(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kwargs):
@@ -111,6 +120,17 @@ def vector_table(
             )
             log(f"| {label} | {mode} | {cells} |")
     return out
+
+
+def step_info(env_id: str, steps: int = 5, **env_kwargs) -> dict:
+    """The info of the ``steps``-th zero-action step of ``env_id`` (default level)."""
+    env = gym.make(env_id, **env_kwargs)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    for _ in range(steps):
+        info = env.step(zero)[4]
+    env.close()
+    return info
 
 
 def info_cost(env_id: str, steps: int = 200, **env_kwargs) -> dict[str, tuple[float, float]]:
