@@ -160,7 +160,11 @@ class TrainConfig:
         algo: "ppo" or "sac".
         n_timesteps: training budget in env steps.
         n_envs: parallel training envs.
-        vec_env: "subproc" (`SubprocVecEnv`) or "dummy" (`DummyVecEnv`).
+        vec_env: "subproc" (`SubprocVecEnv`), "dummy" (`DummyVecEnv`), "shm"
+            (`suralp_env.vector.sb3.SharedMemoryVecEnv`: shared memory, env 0 in
+            the main process, one process per core; the same results as
+            "dummy") or "auto" (the faster of "dummy" and "shm", timed on this
+            machine when the run starts: `training.envs.pick_vec_env`).
         torch_threads: torch intra-op threads (1 avoids oversubscribing 2 cores).
         normalize, eval, task: see their classes.
         hyperparams: the algorithm's arguments (`PPOParams` or `SACParams`).
@@ -169,7 +173,7 @@ class TrainConfig:
     algo: Literal["ppo", "sac"] = "ppo"
     n_timesteps: int = 1_500_000
     n_envs: int = 2
-    vec_env: Literal["subproc", "dummy"] = "subproc"
+    vec_env: Literal["subproc", "dummy", "shm", "auto"] = "subproc"
     torch_threads: int = 1
     normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)

@@ -142,6 +142,14 @@ def env_factory(
     return _thunk
 
 
+VEC_ENVS = ("subproc", "dummy", "shm", "auto")
+"""Values of ``vec_env`` (`training.config.TrainConfig`)."""
+
+AUTO_CANDIDATES = ("dummy", "shm")
+"""What ``vec_env="auto"`` chooses from: the two with identical results (so the
+pick, which depends on the machine and its load, never changes what is learnt)."""
+
+
 def make_vec_env(
     feedback: str,
     task: TaskConfig,
@@ -150,27 +158,33 @@ def make_vec_env(
     vec_env: str = "subproc",
     monitor_dir: str | None = None,
 ):
-    """``n_envs`` copies in a `SubprocVecEnv` or `DummyVecEnv`, env ``i`` seeded ``seed + i``.
+    """``n_envs`` copies in a vec env of kind ``vec_env`` (`VEC_ENVS`), env ``i`` seeded
+    ``seed + i``.
 
-    ``vec_env="auto"`` measures both here (`pick_vec_env`) and takes the faster. Which
-    wins depends on the condition and the machine: a worker process pays off when an
-    env step costs much more than the pipe round trip and the main process's share
-    of the cores, so for the estimated condition (the estimator runs in the worker),
-    rarely for the bare env on 2 cores (figures: ``python -m training.tools.throughput``
-    and ``docs/env.md``, section "Vector envs").
+    ``"shm"`` is `suralp_env.vector.sb3.SharedMemoryVecEnv` (shared memory, env 0
+    stepped in this process, one process per core; bit-identical to ``"dummy"``).
+    ``"auto"`` times ``"dummy"`` and ``"shm"`` here (`pick_vec_env`) and takes the
+    faster: with 2 or more envs and a free core for each process ``"shm"``, on an
+    oversubscribed machine (or with one env) ``"dummy"``; figures: ``docs/env.md``,
+    section "Vector envs", and ``python -m training.tools.throughput``.
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    if vec_env not in ("subproc", "dummy", "auto"):
-        raise ValueError(f"vec_env must be 'subproc', 'dummy' or 'auto', got {vec_env!r}")
+    if vec_env not in VEC_ENVS:
+        raise ValueError(f"vec_env must be one of {VEC_ENVS}, got {vec_env!r}")
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
     if vec_env == "auto":
         vec_env, rates = pick_vec_env(feedback, task, n_envs)
-        said = ", ".join(f"{k} {v:.0f}" for k, v in rates.items())
+        said = ", ".join(f"{k} {v:.0f}" for k, v in rates.items()) or "not measured (1 env)"
         print(f"make_vec_env: env steps/s measured here: {said}; using {vec_env}", flush=True)
     fns = [env_factory(feedback, task, monitor_dir, i) for i in range(n_envs)]
-    venv = SubprocVecEnv(fns) if vec_env == "subproc" else DummyVecEnv(fns)
+    if vec_env == "shm":
+        from suralp_env.vector.sb3 import SharedMemoryVecEnv
+
+        venv = SharedMemoryVecEnv(fns)
+    else:
+        venv = SubprocVecEnv(fns) if vec_env == "subproc" else DummyVecEnv(fns)
     venv.seed(seed)
     return venv
 
@@ -178,13 +192,13 @@ def make_vec_env(
 def pick_vec_env(
     feedback: str, task: TaskConfig, n_envs: int, steps: int = 50
 ) -> tuple[str, dict[str, float]]:
-    """The faster of "dummy" and "subproc" for ``n_envs`` envs of the condition, by timing
+    """The faster of `AUTO_CANDIDATES` for ``n_envs`` envs of the condition, by timing
     ``steps`` zero-action vector steps of each here (after 5); and the rates measured
-    (env steps/s). One env: "dummy", not measured (a worker only adds a pipe)."""
+    (env steps/s). One env: "dummy", not measured (a second process has nothing to do)."""
     if n_envs == 1:
         return "dummy", {}
     rates = {}
-    for kind in ("dummy", "subproc"):
+    for kind in AUTO_CANDIDATES:
         venv = make_vec_env(feedback, task, n_envs, seed=0, vec_env=kind)
         try:
             venv.reset()

@@ -211,8 +211,9 @@ def run_job(job: GridJob) -> dict[str, Any]:
 
 
 def ray_cpus(cfg: TrainConfig) -> int:
-    """CPUs one run occupies: its worker processes with SubprocVecEnv, else one."""
-    return cfg.n_envs if cfg.vec_env == "subproc" else 1
+    """CPUs one run occupies: one per env with SubprocVecEnv, the shared-memory vec env
+    (up to one process per core) or "auto" (which may pick it); else one."""
+    return cfg.n_envs if cfg.vec_env in ("subproc", "shm", "auto") else 1
 
 
 @dataclass

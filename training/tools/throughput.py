@@ -1,6 +1,7 @@
 """Training throughput (env frames/s) per feedback condition, in one run.
 
-    python -m training.tools.throughput [--algo ppo|sac] [--steps 4096] [--vec-env subproc,dummy]
+    python -m training.tools.throughput [--algo ppo|sac] [--steps 4096]
+        [--vec-env subproc,dummy,shm]
         [--n-envs 1,2,4] [--feedback none,estimated,sensed] [key=value ...]
 
 For each condition, vec-env kind and number of envs, builds the training setup of
@@ -20,6 +21,7 @@ from tqdm.auto import tqdm
 
 from suralp_env.cli import positive_int
 from training.config import FEEDBACKS, TrainConfig, load_config
+from training.envs import VEC_ENVS
 from training.tools._cli import USER_ERRORS, fail, parser
 from training.train import build_model, make_normalized_venv
 
@@ -76,9 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument(
         "--vec-env",
-        type=_choices("subproc", "dummy"),
+        type=_choices(*VEC_ENVS),
         default=argparse.SUPPRESS,
-        help="comma-separated vec-env kinds (default: subproc,dummy)",
+        help="comma-separated vec-env kinds (default: subproc,dummy,shm; auto also works)",
     )
     ap.add_argument(
         "--n-envs",
@@ -94,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config keys")
     args = ap.parse_args(argv)
-    args.vec_env = getattr(args, "vec_env", ["subproc", "dummy"])
+    args.vec_env = getattr(args, "vec_env", ["subproc", "dummy", "shm"])
     args.feedback = getattr(args, "feedback", list(FEEDBACKS))
     try:
         cfgs = {
