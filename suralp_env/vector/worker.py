@@ -135,7 +135,12 @@ def _serve(worker, group, bufs, cmd_sem, res_sem, conn, spin_s, gate, parent) ->
         else:
             payloads, errors = None, [ErrorReport(group.start, f"unknown command {code}", "")]
         status, payload = (ERROR, errors) if errors else (OK, payloads)
-        late = encode_reply(ctl, base, blob, status, payload)
+        try:
+            late = encode_reply(ctl, base, blob, status, payload)
+        except Exception as e:  # a result that does not pickle: say so, stay alive
+            report = ErrorReport.capture(group.start, e, picklable=True)
+            report.text += " (while pickling the result to send it back)"
+            late = encode_reply(ctl, base, blob, ERROR, [report])
         res.post()
         if late is not None:
             conn.send_bytes(late)

@@ -143,3 +143,14 @@ def test_load_gate_closes_when_the_load_leaves_no_free_core(monkeypatch):
     assert gate.open()  # our own two processes only
     monkeypatch.setattr(LoadGate, "load", staticmethod(lambda: 4.0))
     assert not gate.open()  # two other busy processes
+
+
+def test_a_result_that_does_not_pickle_is_an_error_not_a_dead_worker():
+    v = SharedMemoryVectorEnv([_echo()] * 2, context="fork")
+    try:
+        v.set_attr("hook", [None, lambda: None])  # a lambda goes in, cloudpickled ...
+        with pytest.raises(SubEnvError, match="env 1 raised .*while pickling the result"):
+            v.get_attr("hook")  # ... but does not come back through pickle
+        assert v.get_attr("pad") == (0, 0)
+    finally:
+        v.close()
