@@ -65,6 +65,15 @@ def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
 def throughput(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kwargs):
     """Env steps/s (summed over the ``n`` copies) of ``steps`` vector steps after
     ``warmup`` ones, zero actions."""
+    return timed(mode, env_id, n, steps, warmup, **env_kwargs)[0]
+
+
+def timed(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kwargs):
+    """(env steps/s as `throughput`, the main process's CPU time per vector step [us]).
+
+    The CPU time (this thread's, user + system) is what the main process spends per
+    vector step, its own envs included; waiting blocked on workers is not counted,
+    spinning is. It moves less with other jobs' load than the wall-clock rate."""
     venv = make_vector(mode, env_id, n, **env_kwargs)
     try:
         space = venv.single_action_space if mode.startswith("gym-") else venv.action_space
@@ -76,10 +85,11 @@ def throughput(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **e
             venv.reset()
         for _ in range(warmup):
             venv.step(actions)
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         for _ in range(steps):
             venv.step(actions)
-        return n * steps / (time.perf_counter() - t0)
+        wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+        return n * steps / wall, 1e6 * cpu / steps
     finally:
         venv.close()
 
@@ -93,18 +103,26 @@ def vector_table(
     log=print,
 ) -> dict[tuple[str, str, int], float]:
     """Best steps/s of every (env label, mode, count) over ``repeats`` rounds; prints a
-    Markdown table (via ``log``) with each cell's ratio to one env alone in this process."""
+    Markdown table (via ``log``) with each cell's ratio to one env alone in this process,
+    then one of the main process's CPU time per vector step (`timed`, the least of the
+    rounds)."""
     env_ids = ENV_IDS if env_ids is None else env_ids
     modes = ("gym-sync", *(m for m in modes if m != "gym-sync"))  # the baseline first
     out: dict[tuple[str, str, int], float] = {}
+    cpu: dict[tuple[str, str, int], float] = {}
     load = [os.getloadavg()[0]]
     for r in range(repeats):
         for label, env_id in env_ids.items():
             for mode in modes:
                 for n in counts:
                     key = (label, mode, n)
-                    out[key] = max(out.get(key, 0.0), throughput(mode, env_id, n, steps))
-                    log(f"round {r + 1}: {label:10s} {mode:12s} {n} envs {out[key]:8.0f} steps/s")
+                    rate, us = timed(mode, env_id, n, steps)
+                    out[key] = max(out.get(key, 0.0), rate)
+                    cpu[key] = min(cpu.get(key, np.inf), us)
+                    log(
+                        f"round {r + 1}: {label:10s} {mode:12s} {n} envs {rate:8.0f} steps/s, "
+                        f"main CPU {us:6.0f} us a vector step"
+                    )
         load.append(os.getloadavg()[0])
     log(
         f"\nenv steps/s (x one env alone), best of {repeats}, {steps} vector steps after 20, "
@@ -118,6 +136,13 @@ def vector_table(
             cells = " | ".join(
                 f"{out[(label, mode, n)]:.0f} ({out[(label, mode, n)] / one:.2f}x)" for n in counts
             )
+            log(f"| {label} | {mode} | {cells} |")
+    log("\nmain-process CPU time per vector step [us], least of the rounds\n")
+    log("| env | vectorisation | " + " | ".join(f"{n} envs" for n in counts) + " |")
+    log("|---|---|" + "---|" * len(counts))
+    for label in env_ids:
+        for mode in modes:
+            cells = " | ".join(f"{cpu[(label, mode, n)]:.0f}" for n in counts)
             log(f"| {label} | {mode} | {cells} |")
     return out
 

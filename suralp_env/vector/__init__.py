@@ -32,8 +32,9 @@ from typing import Any
 
 import gymnasium as gym
 
+from suralp_env.vector.errors import SubEnvError
 from suralp_env.vector.gym_vector import SharedMemoryVectorEnv
-from suralp_env.vector.pool import DEFAULT_SPIN_US, EnvPool, SubEnvError, usable_cores
+from suralp_env.vector.pool import DEFAULT_SPIN_US, EnvPool, usable_cores
 
 
 def make_vec(

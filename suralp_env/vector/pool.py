@@ -45,26 +45,12 @@ from suralp_env.vector.buffers import (
     SharedBuffers,
 )
 from suralp_env.vector.channel import LoadGate, Signal
-from suralp_env.vector.runner import EnvGroup, ErrorReport
+from suralp_env.vector.errors import ErrorReport, SubEnvAttributeError, SubEnvError, worker_error
+from suralp_env.vector.runner import EnvGroup
 from suralp_env.vector.worker import CALL, CLOSE, ERROR, PIPE, STEP, worker_main
 
 DEFAULT_SPIN_US = 2000.0
 """Spin budget of each wait [us] when every process has a core of its own."""
-
-
-class SubEnvError(RuntimeError):
-    """An env of a vector env failed. ``index``: the env; ``pid``: the process that
-    stepped it. The env's own exception, when it could cross processes, is the
-    ``__cause__``; the worker's traceback is in the message."""
-
-    def __init__(self, message: str, index: int, pid: int | None) -> None:
-        super().__init__(message)
-        self.index, self.pid = index, pid
-
-
-class SubEnvAttributeError(SubEnvError, AttributeError):
-    """A `SubEnvError` whose cause is an `AttributeError` (so ``except AttributeError``,
-    e.g. SB3's ``has_attr``, works as with in-process envs)."""
 
 
 def usable_cores() -> int:
@@ -221,7 +207,7 @@ class EnvPool:
                 self._check_alive(w, wait_s=5.0)
                 raise
             if kind == "error":
-                raise _error(data, w.proc.pid)
+                raise worker_error(data, w.proc.pid)
             spaces += data
         for i, (obs, act) in enumerate(spaces):
             if obs != obs_space:
@@ -398,13 +384,3 @@ def _build(fn: Callable[[], gym.Env], index: int) -> gym.Env:
     except Exception as e:
         raise SubEnvError(f"env {index} could not be built: {type(e).__name__}: {e}", index,
                           os.getpid()) from e  # fmt: skip
-
-
-def _error(report: ErrorReport, pid: int | None) -> SubEnvError:
-    err = SubEnvError(
-        f"env {report.index} raised {report.text} in worker process {pid}\n"
-        f"--- traceback in the worker ---\n{report.trace}",
-        report.index, pid,
-    )  # fmt: skip
-    err.__cause__ = report.exc
-    return err

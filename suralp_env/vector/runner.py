@@ -20,38 +20,14 @@ An env's exception does not stop the others: it is returned as an
 
 from __future__ import annotations
 
-import pickle
-import traceback
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 
 from suralp_env.vector.buffers import SharedBuffers
+from suralp_env.vector.errors import ErrorReport
 
 MODES = ("next_step", "same_step", "disabled", "sb3")
-
-
-@dataclass
-class ErrorReport:
-    """An exception raised by env ``index`` (picklable: ``exc`` is None when the
-    exception itself does not pickle; ``text`` and ``trace`` always survive)."""
-
-    index: int
-    text: str
-    trace: str
-    exc: BaseException | None = None
-
-    @classmethod
-    def capture(cls, index: int, exc: BaseException, picklable: bool) -> ErrorReport:
-        text = f"{type(exc).__name__}: {exc}"
-        keep: BaseException | None = exc
-        if picklable:
-            try:
-                pickle.loads(pickle.dumps(exc))
-            except Exception:
-                keep = None
-        return cls(index, text, traceback.format_exc(), keep)
 
 
 class EnvGroup:

@@ -37,7 +37,8 @@ from suralp_env.vector.buffers import (
     SharedBuffers,
 )
 from suralp_env.vector.channel import LoadGate, Signal
-from suralp_env.vector.runner import EnvGroup, ErrorReport
+from suralp_env.vector.errors import ErrorReport
+from suralp_env.vector.runner import EnvGroup
 
 STEP, CALL, CLOSE = 1, 2, 3
 """Commands."""
