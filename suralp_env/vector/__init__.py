@@ -2,9 +2,9 @@
 
 Gymnasium's `AsyncVectorEnv` and SB3's `SubprocVecEnv` send every step through
 two pipes and put every env in a worker. On a machine where a blocking
-wake-up across processes is expensive (this Firecracker VM: a pipe round trip
-160-315 us, a semaphore round trip ~80 us, for a bare env step of ~250 us)
-and that has only 2 cores, that costs more than the second core gives.
+wake-up across processes is expensive (a VM such as this project's: a pipe
+round trip costs about as much as a bare env step, ``docs/vector.md``) and
+that has only 2 cores, that costs more than the second core gives.
 Here instead (modules in this package):
 
 - `buffers`: observations, actions, rewards, flags and each worker's pickled

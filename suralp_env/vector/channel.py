@@ -1,9 +1,9 @@
 """Spin-then-block signalling between two processes: a counter and a semaphore.
 
-On this machine (a Firecracker VM) a blocking wake-up across processes costs
-~40-80 us (a semaphore round trip ~80 us, a pipe round trip 160-315 us), while
-a round trip through a counter in shared memory that the other side spins on
-costs ~23 us. A `Signal` is one direction of such a link:
+On a VM such as this project's machine a blocking wake-up across processes
+costs far more than a round trip through a counter in shared memory that the
+other side spins on (``python -m suralp_env.tools.bench --ipc`` measures both;
+figures in ``docs/vector.md``). A `Signal` is one direction of such a link:
 
 - the sender bumps the counter and then always releases the semaphore;
 - the receiver spins on the counter for at most ``spin_s`` seconds, then
@@ -15,8 +15,7 @@ balanced whichever way the receiver woke up, and no side busy-waits longer
 than ``spin_s`` (a worker idles on the semaphore while PPO runs its gradient
 update). Spinning only pays while every process of the link has a core of its
 own: on an oversubscribed machine the spinner takes CPU time the awaited
-process needs (measured at load 7 on the 2 cores: 2 envs at 0.34x one env's
-rate with 2 ms spins, 1.03x without). So a `LoadGate` lets a receiver spin
+process needs. So a `LoadGate` lets a receiver spin
 only while the 1-min load average leaves a core for each of the link's
 processes; otherwise it blocks at once.
 

@@ -269,9 +269,9 @@ class EnvPool:
         for w in self.workers:
             mine = {i: a for i, a in per_env.items() if w.start <= i < w.stop}
             if mine:
-                w.conn.send_bytes(cloudpickle.dumps((op, mine)))
                 ctl[w.base + CMD] = CALL
-                w.cmd.post()
+                w.cmd.post()  # before the send: a large argument fills the pipe until read
+                w.conn.send_bytes(cloudpickle.dumps((op, mine)))
                 busy.append(w)
         mine = {i: a for i, a in per_env.items() if i < self.local.stop}
         with self._in_step(op):

@@ -154,3 +154,15 @@ def test_a_result_that_does_not_pickle_is_an_error_not_a_dead_worker():
         assert v.get_attr("pad") == (0, 0)
     finally:
         v.close()
+
+
+def test_arguments_and_results_larger_than_a_pipe_buffer_go_through():
+    """A 1 MB attribute out and back (a pipe holds 64 KB: the sends must not wait on the
+    reader's signal)."""
+    v = SharedMemoryVectorEnv([_echo()] * 2, context="fork", blob_bytes=1024)
+    try:
+        big = np.arange(1 << 17, dtype=np.float64)  # 1 MB
+        v.set_attr("big", big)
+        assert all(np.array_equal(b, big) for b in v.get_attr("big"))
+    finally:
+        v.close()
