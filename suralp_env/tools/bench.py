@@ -16,7 +16,8 @@ printed ratio is SuralpWalk-v0 steps/s over Humanoid-v5's.
 ``--vector``: env steps/s of 1, 2 and 4 copies of the bare and the estimated env
 under Gymnasium's sync/async vector envs, SB3's DummyVecEnv/SubprocVecEnv and
 `suralp_env.vector` through both APIs (gym-shm, sb3-shm), as ratios to one env
-alone (`suralp_env.tools.vector_bench`; ``--vector-modes`` picks some).
+alone (`suralp_env.tools.vector_bench`; ``--vector-modes`` picks some, and adds
+``gym-shm-spin``/``gym-shm-block``: spinning whatever the load, never spinning).
 ``--info``: the pickled size and pickle round trip of one step's info at each
 ``info_level``. ``--ipc``: round trips of a pipe, a semaphore, a spin on shared
 memory and `suralp_env.vector`'s signal between two processes, and what moving
@@ -34,13 +35,15 @@ from suralp_env.rollout import steps_per_second
 
 
 def modes_list(text: str) -> list[str]:
-    """An argparse type: a comma-separated subset of `vector_bench.MODES`."""
-    from suralp_env.tools.vector_bench import MODES
+    """An argparse type: a comma-separated subset of `vector_bench.MODES` and
+    `vector_bench.EXTRA_MODES`."""
+    from suralp_env.tools.vector_bench import EXTRA_MODES, MODES
 
     names = [t for t in text.split(",") if t]
-    bad = [n for n in names if n not in MODES]
+    bad = [n for n in names if n not in MODES + EXTRA_MODES]
     if bad or not names:
-        raise argparse.ArgumentTypeError(f"{text!r}: give a comma-separated subset of {MODES}")
+        allowed = ", ".join(MODES + EXTRA_MODES)
+        raise argparse.ArgumentTypeError(f"{text!r}: give a comma-separated subset of {allowed}")
     return names
 
 

@@ -35,18 +35,23 @@ import numpy as np
 MODES = ("gym-sync", "gym-async", "gym-shm", "sb3-dummy", "sb3-subproc", "sb3-shm")
 """Vectorisations timed by `vector_table`."""
 
+EXTRA_MODES = ("gym-shm-spin", "gym-shm-block")
+"""`gym-shm` variants `vector_table` times when asked (``--vector-modes``): spinning
+whatever the load (``load_gate=False``), and never spinning (``spin_us=0``)."""
+
 ENV_IDS = {"bare": "SuralpWalk-v0", "estimated": "wrappers:SuralpWalkEstimatedForces-v0"}
 """Default envs of the tables (label -> Gymnasium id)."""
 
 
 def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
     """``n`` copies of ``env_id`` (made with ``env_kwargs``) vectorised by ``mode``."""
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-    if mode == "gym-shm":
+    if mode not in MODES + EXTRA_MODES:
+        raise ValueError(f"mode must be one of {MODES + EXTRA_MODES}, got {mode!r}")
+    if mode.startswith("gym-shm"):
         from suralp_env.vector import make_vec
 
-        return make_vec(env_id, n, **env_kwargs)
+        options = {"gym-shm-spin": {"load_gate": False}, "gym-shm-block": {"spin_us": 0}}
+        return make_vec(env_id, n, vector_kwargs=options.get(mode), **env_kwargs)
     if mode.startswith("gym-"):
         kind = mode.removeprefix("gym-")
         vector_kwargs = {"shared_memory": True} if kind == "async" else {}

@@ -88,3 +88,18 @@ def test_group_sizes_give_the_main_process_the_smallest_share():
     assert group_sizes(3, 2) == [1, 2]
     assert group_sizes(5, 3) == [1, 2, 2]
     assert group_sizes(3, 1) == [3]
+
+
+@pytest.mark.slow
+def test_vector_bench_times_the_shared_memory_rows():
+    from suralp_env.tools.vector_bench import vector_table
+
+    lines: list[str] = []
+    modes = ("gym-sync", "gym-shm", "sb3-shm", "gym-shm-block")
+    out = vector_table({"bare": "SuralpWalk-v0"}, (1, 2), modes, steps=5, repeats=1,
+                       log=lines.append)  # fmt: skip
+    assert set(out) == {("bare", m, n) for m in modes for n in (1, 2)}
+    assert min(out.values()) > 0
+    rows = [x for x in lines if x.startswith("| bare | gym-shm |")]
+    assert len(rows) == 2  # the rate table and the main-process CPU table
+    assert rows[0].count("x)") == 2  # a ratio to one sync env in every cell
