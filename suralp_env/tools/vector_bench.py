@@ -1,11 +1,13 @@
 """Vector-env throughput and step-info cost: the ``--vector`` and ``--info`` tables of
 ``python -m suralp_env.tools.bench``.
 
-`vector_table` times env steps/s of 1, 2 and 4 copies of each env under four
+`vector_table` times env steps/s of 1, 2 and 4 copies of each env under six
 vectorisations, in one run: Gymnasium's ``make_vec`` (``"sync"`` and
-``"async"`` with shared-memory observations) and stable-baselines3's
-``DummyVecEnv`` and ``SubprocVecEnv``; ratios are against one copy stepped
-alone in this process (``gym-sync`` with 1 env). Zero actions, episodes reset
+``"async"`` with shared-memory observations), stable-baselines3's
+``DummyVecEnv`` and ``SubprocVecEnv``, and this project's `suralp_env.vector`
+through either API (``gym-shm``, ``sb3-shm``: shared memory, spin-then-block,
+env 0 in the main process, one process per core); ratios are against one copy
+stepped alone in this process (``gym-sync`` with 1 env). Zero actions, episodes reset
 by the vector env itself; only the stepping loop after a warm-up counts, not
 the start of the workers. Every cell is measured ``repeats`` times, the rounds
 interleaved, and the best is kept (a shared machine only ever slows a run down).
@@ -30,8 +32,12 @@ import time
 import gymnasium as gym
 import numpy as np
 
-MODES = ("gym-sync", "gym-async", "sb3-dummy", "sb3-subproc")
+MODES = ("gym-sync", "gym-async", "gym-shm", "sb3-dummy", "sb3-subproc", "sb3-shm")
 """Vectorisations timed by `vector_table`."""
+
+EXTRA_MODES = ("gym-shm-spin", "gym-shm-block")
+"""`gym-shm` variants `vector_table` times when asked (``--vector-modes``): spinning
+whatever the load (``load_gate=False``), and never spinning (``spin_us=0``)."""
 
 ENV_IDS = {"bare": "SuralpWalk-v0", "estimated": "wrappers:SuralpWalkEstimatedForces-v0"}
 """Default envs of the tables (label -> Gymnasium id)."""
@@ -39,8 +45,13 @@ ENV_IDS = {"bare": "SuralpWalk-v0", "estimated": "wrappers:SuralpWalkEstimatedFo
 
 def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
     """``n`` copies of ``env_id`` (made with ``env_kwargs``) vectorised by ``mode``."""
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if mode not in MODES + EXTRA_MODES:
+        raise ValueError(f"mode must be one of {MODES + EXTRA_MODES}, got {mode!r}")
+    if mode.startswith("gym-shm"):
+        from suralp_env.vector import make_vec
+
+        options = {"gym-shm-spin": {"load_gate": False}, "gym-shm-block": {"spin_us": 0}}
+        return make_vec(env_id, n, vector_kwargs=options.get(mode), **env_kwargs)
     if mode.startswith("gym-"):
         kind = mode.removeprefix("gym-")
         vector_kwargs = {"shared_memory": True} if kind == "async" else {}
@@ -49,13 +60,25 @@ def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
         )
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    from suralp_env.vector.sb3 import SharedMemoryVecEnv
+
     fns = [functools.partial(gym.make, env_id, **env_kwargs) for _ in range(n)]
-    return DummyVecEnv(fns) if mode == "sb3-dummy" else SubprocVecEnv(fns)
+    kinds = {"sb3-dummy": DummyVecEnv, "sb3-subproc": SubprocVecEnv, "sb3-shm": SharedMemoryVecEnv}
+    return kinds[mode](fns)
 
 
 def throughput(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kwargs):
     """Env steps/s (summed over the ``n`` copies) of ``steps`` vector steps after
     ``warmup`` ones, zero actions."""
+    return timed(mode, env_id, n, steps, warmup, **env_kwargs)[0]
+
+
+def timed(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kwargs):
+    """(env steps/s as `throughput`, the main process's CPU time per vector step [us]).
+
+    The CPU time (this thread's, user + system) is what the main process spends per
+    vector step, its own envs included; waiting blocked on workers is not counted,
+    spinning is. It moves less with other jobs' load than the wall-clock rate."""
     venv = make_vector(mode, env_id, n, **env_kwargs)
     try:
         space = venv.single_action_space if mode.startswith("gym-") else venv.action_space
@@ -67,10 +90,11 @@ def throughput(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **e
             venv.reset()
         for _ in range(warmup):
             venv.step(actions)
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         for _ in range(steps):
             venv.step(actions)
-        return n * steps / (time.perf_counter() - t0)
+        wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+        return n * steps / wall, 1e6 * cpu / steps
     finally:
         venv.close()
 
@@ -84,18 +108,26 @@ def vector_table(
     log=print,
 ) -> dict[tuple[str, str, int], float]:
     """Best steps/s of every (env label, mode, count) over ``repeats`` rounds; prints a
-    Markdown table (via ``log``) with each cell's ratio to one env alone in this process."""
+    Markdown table (via ``log``) with each cell's ratio to one env alone in this process,
+    then one of the main process's CPU time per vector step (`timed`, the least of the
+    rounds)."""
     env_ids = ENV_IDS if env_ids is None else env_ids
     modes = ("gym-sync", *(m for m in modes if m != "gym-sync"))  # the baseline first
     out: dict[tuple[str, str, int], float] = {}
+    cpu: dict[tuple[str, str, int], float] = {}
     load = [os.getloadavg()[0]]
     for r in range(repeats):
         for label, env_id in env_ids.items():
             for mode in modes:
                 for n in counts:
                     key = (label, mode, n)
-                    out[key] = max(out.get(key, 0.0), throughput(mode, env_id, n, steps))
-                    log(f"round {r + 1}: {label:10s} {mode:12s} {n} envs {out[key]:8.0f} steps/s")
+                    rate, us = timed(mode, env_id, n, steps)
+                    out[key] = max(out.get(key, 0.0), rate)
+                    cpu[key] = min(cpu.get(key, np.inf), us)
+                    log(
+                        f"round {r + 1}: {label:10s} {mode:12s} {n} envs {rate:8.0f} steps/s, "
+                        f"main CPU {us:6.0f} us a vector step"
+                    )
         load.append(os.getloadavg()[0])
     log(
         f"\nenv steps/s (x one env alone), best of {repeats}, {steps} vector steps after 20, "
@@ -110,7 +142,25 @@ def vector_table(
                 f"{out[(label, mode, n)]:.0f} ({out[(label, mode, n)] / one:.2f}x)" for n in counts
             )
             log(f"| {label} | {mode} | {cells} |")
+    log("\nmain-process CPU time per vector step [us], least of the rounds\n")
+    log("| env | vectorisation | " + " | ".join(f"{n} envs" for n in counts) + " |")
+    log("|---|---|" + "---|" * len(counts))
+    for label in env_ids:
+        for mode in modes:
+            cells = " | ".join(f"{cpu[(label, mode, n)]:.0f}" for n in counts)
+            log(f"| {label} | {mode} | {cells} |")
     return out
+
+
+def step_info(env_id: str, steps: int = 5, **env_kwargs) -> dict:
+    """The info of the ``steps``-th zero-action step of ``env_id`` (default level)."""
+    env = gym.make(env_id, **env_kwargs)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    for _ in range(steps):
+        info = env.step(zero)[4]
+    env.close()
+    return info
 
 
 def info_cost(env_id: str, steps: int = 200, **env_kwargs) -> dict[str, tuple[float, float]]:
