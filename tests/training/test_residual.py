@@ -312,7 +312,8 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
 
     docs = tmp_path / "feedback"
     shutil.copytree(ROOT / "docs/results/feedback", docs, ignore=shutil.ignore_patterns("media"))
-    part1 = json.loads((docs / "summary.json").read_text())["arms"]
+    before = json.loads((docs / "summary.json").read_text())["arms"]
+    part1 = {k: v for k, v in before.items() if k != "rl-none-survival"}  # kept as they were
     cmd = [sys.executable, "-m", "training.tools.rl_report", str(out), "--runs", "none-s0",
            "--test-episodes", "2", "--design", "survival", "--merge-into",
            str(docs / "summary.json")]  # fmt: skip

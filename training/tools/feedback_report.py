@@ -198,16 +198,21 @@ def plot(summary: dict, path: Path) -> None:
     names = list(summary["arms"])
     rate = np.array([summary["arms"][n]["fall_rate"] for n in names]) * 100
     ci = np.array([summary["arms"][n]["ci95"] for n in names]) * 100
-    fig, ax = plt.subplots(figsize=(7, 3.4))
+    fig, ax = plt.subplots(figsize=(7.6, 3.4 + 0.25 * max(0, len(names) - 5)))
     y = np.arange(len(names))[::-1]
     err = np.clip([rate - ci[:, 0], ci[:, 1] - rate], 0.0, None)
     ax.errorbar(rate, y, xerr=err, fmt="o", capsize=4)
     labels = [f"{n} ({len(summary['arms'][n]['seeds'])} seeds)"
               if summary["arms"][n]["kind"] == "rl" else n for n in names]  # fmt: skip
     ax.set_yticks(y, labels)
-    ax.set_xlabel("fall rate, % of test episodes (95% Wilson interval)")
+    rl = [summary["arms"][n] for n in names if summary["arms"][n]["kind"] == "rl"]
+    tail = "; RL: seed mean, t over seeds)" if rl else ")"
+    ax.set_xlabel("fall rate, % of test episodes (95% interval: Wilson" + tail)
     n = summary["arms"][names[0]]["episodes"]
-    ax.set_title(f"One push of 250-500 N per walk, {n} paired test episodes")
+    title = f"One push of 250-500 N per walk, {n} paired test episodes"
+    if rl:
+        title += f" (RL: {min(a['episodes'] for a in rl)} per seed)"
+    ax.set_title(title, fontsize=10 if rl else None)
     ax.set_xlim(0, max(100, ci.max() + 5) if rate.max() > 60 else ci.max() + 10)
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
