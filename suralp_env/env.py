@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import gymnasium as gym
@@ -10,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from suralp_env import constants as C
+from suralp_env.compiled import all_finite, run_substeps
 from suralp_env.display import TrackingRenderer, render_modes_for
 from suralp_env.gait import GaitParams
 from suralp_env.model import RobotParams, build_model
@@ -25,7 +27,8 @@ from suralp_env.walker import make_reference, settled_state
 
 # MuJoCo resets a blown-up state itself and counts it in these warnings
 _W = mujoco.mjtWarning
-_BAD_STATE_WARNINGS = (int(_W.mjWARN_BADQPOS), int(_W.mjWARN_BADQVEL), int(_W.mjWARN_BADQACC))
+_BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(_W.mjWARN_BADQPOS), int(_W.mjWARN_BADQVEL),
+                                   int(_W.mjWARN_BADQACC))  # fmt: skip
 
 
 class SuralpWalkEnv(gym.Env):
@@ -172,10 +175,12 @@ class SuralpWalkEnv(gym.Env):
         self._settled_qpos, self._settled_qvel = settled_state(self.model, self.reference)
         self._planned_speed = np.gradient(self.plan.com[:, 0], self.robot.timestep_s)
         self.info_level = info_level
+        self._continuous = self.gait.mode == "continuous"
         self.substeps: dict = {}  # the last step's per-substep arrays (stepinfo.substeps)
         self._layout = ObservationLayout(observe_joint_effort)
         self.observation_table = self._layout.table
         self.observation_structure = self._layout.structure
+        self._tails: dict[int, np.ndarray] = {}
         self.observation_space = spaces.Box(-np.inf, np.inf, (self._layout.size,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (C.N_JOINTS,), dtype=np.float32)
 
@@ -259,16 +264,11 @@ class SuralpWalkEnv(gym.Env):
             )
         action = self._validate_action(action)
         k0, n, end = self._step, self.n_substeps, len(self.plan)
-        rows_k = k0 + self._substep_offsets  # plan sample of each substep
         inside = k0 + n <= end
-        plan_idx = rows_k if inside else np.minimum(rows_k, end - 1)
+        # plan sample of each substep (the plan's last one past its end)
+        plan_idx = slice(k0, k0 + n) if inside else np.minimum(k0 + self._substep_offsets, end - 1)
         if self.action_mode == "residual":
-            ref = (
-                self.reference.servo_target[k0 : k0 + n]
-                if inside
-                else self.reference.servo_target[plan_idx]
-            )
-            targets = ref + self.action_scale_rad * action
+            targets = self.reference.servo_target[plan_idx] + self.action_scale_rad * action
         else:
             targets = np.broadcast_to(
                 self._nominal_pose + self.absolute_scale_rad * action, (n, C.N_JOINTS)
@@ -277,35 +277,37 @@ class SuralpWalkEnv(gym.Env):
         self._step += n
         if self._warnings is None:  # a live view of MjData's warning counters
             self._warnings = self.data.warning.number
-        if any(self._warnings[w] for w in _BAD_STATE_WARNINGS) or not (
-            np.isfinite(self.data.qpos).all() and np.isfinite(rows).all()
-        ):
+        w = self._warnings
+        if w[_BAD_QPOS] or w[_BAD_QVEL] or w[_BAD_QACC] or not all_finite(rows, self.data.qpos):
             return self._diverged_step(action)
 
         ph = self.physics
         raw = self._read_sensors(rows)
         truth = ph.truth(rows, push)
-        truth["joint_effort"] = rows[:, ph.joint_effort]
-        obs = self._observation(raw, plan_idx[-1])
-        state = step_state(truth, truth["joint_effort"], rows[:, ph.joint_vel])
-        k = min(self._step - 1, len(self.plan) - 1)
+        effort = truth["joint_effort"] = rows[:, ph.joint_effort]
+        last = k0 + n - 1 if inside else end - 1
+        obs = self._observation(raw, last)
+        state = step_state(truth, effort, rows[:, ph.joint_vel])
+        k = min(self._step - 1, end - 1)
         target = self._planned_speed[k] if self.target_speed_mps is None else self.target_speed_mps
         terms = reward_terms(self.weights, state, target, action, self._prev_action)
         reward = float(sum(terms.values()))
         terminated = is_fallen(state, self.min_trunk_height_m, self.max_tilt_rad)
         self._needs_reset = terminated
         # a continuous walk ends where its plan does (a "paper" walk rests in place)
-        truncated = self.gait.mode == "continuous" and self._step >= len(self.plan) - 1
+        truncated = self._continuous and self._step >= end - 1
         self._prev_action = action
-        raw["t_s"] = rows_k * self.robot.timestep_s
+        raw["t_s"] = np.arange(k0, k0 + n) * self.robot.timestep_s
+        plan = self.plan
         self.substeps = {
             "sensors": raw,
-            "planned_contact": self.plan.contact[plan_idx],
-            "planned_phase": self.plan.phase[plan_idx],
+            # copies (a slice of the plan would be a view into it)
+            "planned_contact": plan.contact[plan_idx].copy() if inside else plan.contact[plan_idx],
+            "planned_phase": plan.phase[plan_idx].copy() if inside else plan.phase[plan_idx],
             "truth": truth,
         }
         info = {
-            "time_s": self.time_s,
+            "time_s": self._step * self.robot.timestep_s,
             "true_corner_forces": truth["corner_forces"][-1],
             "true_cop": truth["cop_in_foot"][-1],
             "push_force_n": push[0],
@@ -321,40 +323,36 @@ class SuralpWalkEnv(gym.Env):
 
     def _simulate(self, targets: np.ndarray, k0: int) -> tuple[np.ndarray, np.ndarray]:
         """Run the step's substeps from plan sample ``k0`` with servo ``targets`` (n, 12)
-        rad; returns the sensordata rows (n, nsensordata) and the pushes (n, 3) N."""
-        m, d = self.model, self.data
+        rad (`compiled.run_substeps`); returns the sensordata rows (n, nsensordata)
+        and the pushes (n, 3) N."""
         n = targets.shape[0]
-        rows = np.empty((n, m.nsensordata))
         push = np.zeros((n, 3))
-        ctrl, sensordata, mj_step = d.ctrl, d.sensordata, mujoco.mj_step
-        if len(self._pushes):
-            dt, trunk = self.robot.timestep_s, self.physics.trunk_body
+        has_push = len(self._pushes) > 0
+        if has_push:
+            dt, force_at = self.robot.timestep_s, self._pushes.force_at
             for i in range(n):
-                push[i] = self._pushes.force_at((k0 + i) * dt)
-                d.xfrc_applied[trunk, :3] = push[i]
-                ctrl[:] = targets[i]
-                mj_step(m, d)
-                rows[i] = sensordata
-        else:
-            for i in range(n):
-                ctrl[:] = targets[i]
-                mj_step(m, d)
-                rows[i] = sensordata
+                push[i] = force_at((k0 + i) * dt)
+        rows = run_substeps(self.model, self.data, targets, push, has_push,
+                            self.physics.trunk_body)  # fmt: skip
         return rows, push
 
     def _validate_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (C.N_JOINTS,):
             raise ValueError(f"action must have shape ({C.N_JOINTS},), got {a.shape}")
-        if not np.isfinite(a).all():
+        # a finite sum is the cheap test (a sum overflowing to inf: the exact test decides)
+        if not math.isfinite(sum(a.tolist())) and not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
         return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip without its overhead
 
     def _read_sensors(self, rows: np.ndarray) -> dict[str, np.ndarray]:
         """Raw samples through the effort model (true joint speed) then the IMU/encoders."""
         raw = self.physics.raw_samples(rows)
-        self.effort_sensor.apply(raw, self.episode_rng("effort"))
-        self.sensor_model.apply(raw, self.episode_rng("imu"), self.episode_rng("encoders"))
+        # an ideal model changes nothing and draws nothing (its streams are not needed)
+        if not self.effort_sensor.is_ideal():
+            self.effort_sensor.apply(raw, self.episode_rng("effort"))
+        if not self.sensor_model.is_ideal():
+            self.sensor_model.apply(raw, self.episode_rng("imu"), self.episode_rng("encoders"))
         return raw
 
     def schedule_pushes(self, pushes) -> None:
@@ -371,9 +369,12 @@ class SuralpWalkEnv(gym.Env):
 
     def _observation(self, raw: dict[str, np.ndarray], plan_idx: int) -> np.ndarray:
         plan = self.plan
-        obs = self._layout.build(
-            raw, plan.gait_phase[plan_idx], plan.contact[plan_idx], self._prev_action
-        )
+        tail = self._tails.get(plan_idx)  # the plan's part of the observation, per sample
+        if tail is None:
+            tail = self._tails[plan_idx] = self._layout.plan_tail(
+                plan.gait_phase[plan_idx], plan.contact[plan_idx]
+            )
+        obs = self._layout.fill(raw, tail, self._prev_action)
         self._last_obs = obs
         return obs
 

@@ -42,7 +42,10 @@ class ObservationLayout:
             self.structure[name] = slice(start, start + size)
             start += size
         self.size = start
-        self._raw = [(self.structure[k], k) for k in _RAW if k in self.structure]
+        self._raw_keys = [k for k in _RAW if k in self.structure]
+        order = [name for name, *_ in self.table]
+        if order[len(self._raw_keys) :] != ["gait_clock", "planned_contact", "prev_action"]:
+            raise ValueError(f"observation slices out of the order build() fills: {order}")
 
     def build(
         self,
@@ -53,11 +56,24 @@ class ObservationLayout:
     ) -> np.ndarray:
         """The float32 observation from a step's raw samples (the last row of each),
         the gait phase (0-1 per cycle), the planned contact (2,) and the previous action."""
+        return self.fill(raw, self.plan_tail(gait_phase, planned_contact), prev_action)
+
+    def fill(
+        self, raw: dict[str, np.ndarray], tail: np.ndarray, prev_action: np.ndarray
+    ) -> np.ndarray:
+        """`build` from the `plan_tail` of the step's plan sample (which a caller may
+        keep: it depends on the plan sample only)."""
         obs = np.empty(self.size, dtype=np.float32)
-        for sl, key in self._raw:
-            obs[sl] = raw[key][-1]
+        # one call filling every slice in order, each value cast to float32 as a slice
+        # assignment casts it
+        parts = [raw[key][-1] for key in self._raw_keys]
+        parts += (tail, prev_action)
+        return np.concatenate(parts, out=obs, casting="same_kind")
+
+    def plan_tail(self, gait_phase: float, planned_contact: np.ndarray) -> np.ndarray:
+        """The gait clock (sin, cos of 2 pi phase) and planned contact (0/1), float32 (4,)."""
+        tail = np.empty(4, dtype=np.float32)
         phase = 2 * np.pi * gait_phase
-        obs[self.structure["gait_clock"]] = (np.sin(phase), np.cos(phase))
-        obs[self.structure["planned_contact"]] = planned_contact
-        obs[self.structure["prev_action"]] = prev_action
-        return obs
+        tail[:2] = (np.sin(phase), np.cos(phase))
+        tail[2:] = planned_contact
+        return tail

@@ -178,7 +178,7 @@ class SuralpPhysics:
 def tilt_from_quat(quat: np.ndarray) -> np.ndarray:
     """Angle (...,) rad between a body's z axis and the world's, from quats (..., 4) wxyz."""
     if np.ndim(quat) == 1:  # one quaternion: scalar arithmetic, the same values, 3x faster
-        q1, q2 = quat[1], quat[2]
+        _, q1, q2, _ = quat.tolist() if isinstance(quat, np.ndarray) else quat
         cos_tilt = 1 - 2 * (q1 * q1 + q2 * q2)
         return np.arccos(min(max(cos_tilt, -1.0), 1.0))
     cos_tilt = 1 - 2 * (quat[..., 1] ** 2 + quat[..., 2] ** 2)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from suralp_env.compiled import effort_reading
 from suralp_env.constants import N_JOINTS
 
 
@@ -101,7 +102,8 @@ class SensorModel:
         self._draw = True
         self._ideal = (None, True)  # (noise, noise.is_ideal): computed once per noise
 
-    def _is_ideal(self) -> bool:
+    def is_ideal(self) -> bool:
+        """True if the noise model changes nothing (`SensorNoise.is_ideal`, cached)."""
         if self._ideal[0] is not self.noise:
             self._ideal = (self.noise, self.noise.is_ideal)
         return self._ideal[1]
@@ -133,7 +135,7 @@ class SensorModel:
         and the encoders draw from their own generators."""
         nz = self.noise
         rng = imu_rng
-        if self._is_ideal():
+        if self.is_ideal():
             return
         if self._draw:
             self._draw_constant_bias(rng)
@@ -230,27 +232,28 @@ class EffortSensor:
         std = self.model.gain_error_std
         self.gain = 1.0 + (rng.normal(0.0, std, self.gain.shape) if std > 0 else 0.0)
 
-    def apply(self, raw: dict[str, np.ndarray], rng: np.random.Generator) -> None:
-        """Turn ``raw["joint_effort"]`` (true torque, (n, 12)) into a reading, in place."""
+    def is_ideal(self) -> bool:
+        """True if the effort model changes nothing (`EffortModel.is_ideal`, cached)."""
         em = self.model
         if self._ideal[0] is not em:
             self._ideal = (em, em.is_ideal)
-        if self._ideal[1]:
+        return self._ideal[1]
+
+    def apply(self, raw: dict[str, np.ndarray], rng: np.random.Generator) -> None:
+        """Turn ``raw["joint_effort"]`` (true torque, (n, 12)) into a reading, in place:
+        ``gain * ((tau + c tanh(qd / eps)) + b qd)`` plus noise, quantised."""
+        if self.is_ideal():
             return
-        tau = raw["joint_effort"]
+        em = self.model
         qd = raw["joint_vel"]  # apply before the encoder model: friction sees true speed
-        # gain * ((tau + c tanh(qd / eps)) + b qd), in place (a sum or product of two
-        # terms is the same in either order, so the values are those of that expression)
-        reading = qd / em.velocity_epsilon
-        np.tanh(reading, out=reading)
-        reading *= em.coulomb_nm
-        reading += tau
-        reading += em.viscous_nms * qd
-        reading *= self.gain
-        if em.noise_std_nm > 0:
-            reading += rng.normal(0.0, em.noise_std_nm, reading.shape)
-        if em.quantum_nm > 0:
-            reading /= em.quantum_nm
-            np.rint(reading, out=reading)  # np.round with decimals=0
-            reading *= em.quantum_nm
-        raw["joint_effort"] = reading
+        t = qd / em.velocity_epsilon
+        np.tanh(t, out=t)
+        noise = rng.normal(0.0, em.noise_std_nm, t.shape) if em.noise_std_nm > 0 else None
+        gain = self.gain
+        if not isinstance(gain, np.ndarray):  # 1.0 without a gain error
+            gain = np.full(t.shape[1], gain)
+        # the sum and products in this order (a sum or product of two terms is the
+        # same in either order), compiled: `compiled.effort_reading`
+        raw["joint_effort"] = effort_reading(
+            t, raw["joint_effort"], qd, gain, noise, em.coulomb_nm, em.viscous_nms, em.quantum_nm
+        )
