@@ -1,17 +1,20 @@
 """Env-step throughput of SuralpWalk-v0 against Gymnasium's Humanoid-v5, in one run;
 vector envs and the cost of step info.
 
-    python -m suralp_env.tools.bench [--steps 3000] [--repeats 3] [--clock wall|cpu]
+    python -m suralp_env.tools.bench [--steps 3000] [--blocks 30] [--clock wall|cpu]
     python -m suralp_env.tools.bench --vector [--vector-steps 300] [--vector-repeats 3]
     python -m suralp_env.tools.bench --info
     python -m suralp_env.tools.bench --ipc
 
 Default: both envs take zero actions on one core; only the time inside ``step()``
-counts (resets are excluded, Humanoid-v5 falls often). Each env is timed
-``--repeats`` times, interleaved, and the best run of each is kept, which damps
-the noise of a shared machine; ``--clock cpu`` times this thread's CPU time
-instead of elapsed time (steadier still when other jobs share the cores). The
-printed ratio is SuralpWalk-v0 steps/s over Humanoid-v5's.
+counts (resets are excluded, Humanoid-v5 falls often). The ``--steps`` of each env
+are timed in ``--blocks`` short blocks, interleaved (a SuralpWalk-v0 block, a
+Humanoid-v5 block, the order alternating; `suralp_env.benchmark.paired_blocks`),
+and the ratio SuralpWalk-v0 / Humanoid-v5 steps/s is taken per pair of blocks: the
+printed figure is its median with its interquartile range, so one run on a shared
+machine says both the ratio and how far it holds. ``--clock cpu`` times this
+thread's CPU time instead of elapsed time (steadier still when other jobs share
+the cores).
 
 ``--vector``: env steps/s of 1, 2 and 4 copies of the bare and the estimated env
 under Gymnasium's sync/async vector envs, SB3's DummyVecEnv/SubprocVecEnv and
@@ -30,8 +33,9 @@ from __future__ import annotations
 import argparse
 import os
 
+import numpy as np
+
 from suralp_env.cli import parser, positive_int
-from suralp_env.rollout import steps_per_second
 
 
 def modes_list(text: str) -> list[str]:
@@ -49,8 +53,8 @@ def modes_list(text: str) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = parser("suralp_env.tools.bench", __doc__)
-    ap.add_argument("--steps", type=positive_int, default=3000, help="steps per timed run")
-    ap.add_argument("--repeats", type=positive_int, default=3, help="interleaved runs per env")
+    ap.add_argument("--steps", type=positive_int, default=3000, help="timed steps per env")
+    ap.add_argument("--blocks", type=positive_int, default=30, help="interleaved blocks per env")
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what is timed")
     ap.add_argument("--vector", action="store_true", help="the vector-env table instead")
     ap.add_argument("--vector-steps", type=positive_int, default=300, help="vector steps a cell")
@@ -82,16 +86,19 @@ def main(argv: list[str] | None = None) -> int:
                 repeats=args.vector_repeats,
             )
         return 0
-    best = {"SuralpWalk-v0": 0.0, "Humanoid-v5": 0.0}
-    for _ in range(args.repeats):
-        for env_id in best:
-            sps = steps_per_second(env_id, args.steps, clock=args.clock)
-            best[env_id] = max(best[env_id], sps)
-    ratio = best["SuralpWalk-v0"] / best["Humanoid-v5"]
-    for env_id, sps in best.items():
-        print(f"{env_id:16s} {sps:8.0f} steps/s ({args.clock} clock)")
+    import gymnasium as gym
+
+    from suralp_env.benchmark import paired_blocks, ratio_summary
+
+    ids = ("SuralpWalk-v0", "Humanoid-v5")
+    sps = paired_blocks({i: gym.make(i) for i in ids}, args.blocks,
+                        max(1, args.steps // args.blocks), clock=args.clock)  # fmt: skip
+    for env_id in ids:
+        q25, med, q75 = np.percentile(sps[env_id], [25, 50, 75])
+        print(f"{env_id:16s} {med:8.0f} steps/s median of the blocks (quartiles {q25:.0f}-"
+              f"{q75:.0f}; {args.clock} clock)")  # fmt: skip
     print(
-        f"ratio SuralpWalk-v0 / Humanoid-v5: {ratio:.2f} "
+        f"ratio SuralpWalk-v0 / Humanoid-v5: {ratio_summary(sps[ids[0]], sps[ids[1]])} "
         "(SuralpWalk-v0 steps are 10 ms of 1 kHz physics; Humanoid-v5 15 ms of 5 substeps); "
         f"load {os.getloadavg()[0]:.2f}"
     )
