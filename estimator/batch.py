@@ -8,6 +8,7 @@ single-sample API's result).
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cached_property
 
 import numpy as np
@@ -216,3 +217,88 @@ def active_names(core, p1: int, p2: int, act1, act2) -> tuple[str, ...]:
         a = act2 if isinstance(act2, list) else act2.tolist()
         out += [name for name, on in zip(core.names2[p2], a) if on]  # noqa: B905
     return tuple(out)
+
+
+class _lazy:
+    """A field computed on first read and then kept in the instance's ``__dict__``
+    (a non-data descriptor: a value assigned, e.g. by the dataclass ``__init__`` of
+    ``dataclasses.replace``, takes precedence)."""
+
+    def __init__(self, fn) -> None:
+        self.fn, self.name = fn, fn.__name__
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
+
+
+class CoreEstimate(Estimate):
+    """The `Estimate` of one sample of the compiled core (``CompiledCore.update``).
+
+    The same fields, values and types as the reference's `Estimate`; the arrays are
+    views of the call's own output buffers, each made when first read (a caller
+    reading ``corner_forces`` pays for that view only), and the constraint names are
+    built on request. Copies and pickles are plain `Estimate` s.
+    """
+
+    @classmethod
+    def make(cls, core, out_f, out_i, found: bool, reason: str, update_time_us: float):
+        e = cls.__new__(cls)
+        e.__dict__.update(_core=core, _out_f=out_f, _out_i=out_i, found=found, reason=reason,
+                          update_time_us=update_time_us)  # fmt: skip
+        return e
+
+    def _f(self, j: int) -> np.ndarray:
+        return self._out_f[self._core._views1[j]]
+
+    @_lazy
+    def force_in_world(self) -> np.ndarray:
+        return self._f(6).reshape(2, 2, 3)[0]
+
+    @_lazy
+    def moment_in_world(self) -> np.ndarray:
+        return self._f(6).reshape(2, 2, 3)[1]
+
+    @_lazy
+    def force_in_foot(self) -> np.ndarray:
+        return self._f(2).reshape(2, 2, 3)[:, 0]
+
+    @_lazy
+    def moment_in_foot(self) -> np.ndarray:
+        return self._f(2).reshape(2, 2, 3)[:, 1]
+
+    @_lazy
+    def cop_in_foot(self) -> np.ndarray:
+        return self._f(3)
+
+    @_lazy
+    def corner_forces(self) -> np.ndarray:
+        return self._f(0)
+
+    @_lazy
+    def corner_forces_smoothed(self) -> np.ndarray:
+        return self._f(1)
+
+    @_lazy
+    def target_wrench(self) -> np.ndarray:
+        return self._f(4)
+
+    @_lazy
+    def contact(self) -> np.ndarray:
+        return self._out_i[:2].astype(bool)
+
+    @_lazy
+    def solve_time_us(self) -> float:
+        return float(self._f(7)[0] * 1e6) if self.found else 0.0
+
+    @_lazy
+    def active_constraints(self) -> tuple[str, ...]:
+        i = self._core._seg1[1]
+        ints = self._out_i
+        p1, p2 = ints[i[4] : i[5]].tolist()
+        return active_names(self._core, p1, p2, ints[i[5] : i[6]], ints[i[6] : i[7]])
+
+    def __reduce__(self):
+        return (Estimate, tuple(getattr(self, f.name) for f in dataclasses.fields(Estimate)))

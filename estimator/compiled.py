@@ -32,7 +32,7 @@ import numpy as np
 
 from . import core_layout as L
 from . import native
-from .batch import EstimateBatch, active_names, reason_text, segments
+from .batch import CoreEstimate, EstimateBatch, reason_text, segments
 from .errors import ConfigError, EstimatorWarning, ShapeError
 from .sample import Estimate
 
@@ -258,7 +258,6 @@ class CompiledCore:
         self._table, self._ftab = L.pack(groups)
         self._flags = np.zeros(3, dtype=np.int64)
         self._wf, self._wi = _out_widths(self.n_total, self.m1, self.m2)
-        self._con1, self._dt1 = np.zeros((1, 2), dtype=np.int64), np.zeros(1)
         self._seg1 = segments(1, self.n_total, self.m1, self.m2)
         f = self._seg1[0]
         self._views1 = [slice(f[j], f[j + 1]) for j in range(len(f) - 1)]
@@ -348,52 +347,49 @@ class CompiledCore:
         return batch
 
     def update(self, sample) -> Estimate:
-        """One (validated) `Sample` through the compiled core; the `Estimate` the
-        reference gives, its arrays views of one fresh buffer."""
+        """One (validated) `Sample` through the compiled core (`core_step.run1`); the
+        `Estimate` the reference gives (a `CoreEstimate`: its arrays views of one fresh
+        buffer, each made when first read)."""
         t0 = time.perf_counter()
         if self._table is None:
             self._bind()
-        nj = self.est.n_joints
-        flags = self._flags
-        jv, ori, eff = sample.joint_vel, sample.orientation, sample.joint_effort
-        flags[0], flags[1], flags[2] = jv is not None, eff is not None, ori is not None
-        jp = sample.joint_pos.reshape(1, nj)
-        acc = sample.accelerometer.reshape(1, 3)
-        self._con1[0] = sample.contact
-        self._dt1[0] = sample.dt_s
+        jp, jv, eff, ori = sample.joint_pos, sample.joint_vel, sample.joint_effort, (
+            sample.orientation)  # fmt: skip
+        acc = sample.accelerometer
+        has = (jv is not None) | (eff is not None) << 1 | (ori is not None) << 2
         out_f, out_i = np.empty(self._wf), np.empty(self._wi, dtype=np.int64)
-        _run(self._table, self._ftab, acc, sample.gyro.reshape(1, 3), jp,
-               jp if jv is None else jv.reshape(1, nj), jp if eff is None else eff.reshape(1, nj),
-               acc if ori is None else ori.reshape(1, 4), self._con1, self._dt1, flags, out_f,
-               out_i, self.m1, self.m2)  # fmt: skip
-        ints = out_i.tolist()
+        fast = _run1(self._table, self._ftab, acc, sample.gyro, jp, jp if jv is None else jv,
+                     jp if eff is None else eff, acc if ori is None else ori, sample.contact,
+                     sample.dt_s, has, out_f, out_i, self.m1, self.m2)  # fmt: skip
+        if fast >= 0:  # found, no notes: "ok" or "flight"
+            return CoreEstimate.make(self, out_f, out_i, True, _FAST_REASONS[fast],
+                                     (time.perf_counter() - t0) * 1e6)  # fmt: skip
+        if fast == -2:
+            _check_lengths(sample)
         i = self._seg1[1]
-        code, flag, p1, p2 = ints[i[2] : i[5]]
-        found = ints[i[1]] == 1
-        if flag == 0 and code in _FAST_REASONS:
-            reason = _FAST_REASONS[code]
-        else:
-            f = self._seg1[0]
-            reason = reason_text(self, code, flag, out_f[f[8]], out_f[f[8] + 1])
+        code, flag = out_i[i[2]].item(), out_i[i[3]].item()
+        f = self._seg1[0]
+        reason = reason_text(self, code, flag, out_f[f[8]], out_f[f[8] + 1])
         if code in _WARNED:
             warnings.warn(f"estimator: {reason}; holding the previous estimate",
                           EstimatorWarning, stacklevel=3)  # fmt: skip
-        v = self._views1
-        wr = out_f[v[2]].reshape(2, 2, 3)
-        world = out_f[v[6]].reshape(2, 2, 3)
-        return Estimate(
-            force_in_world=world[0], moment_in_world=world[1], force_in_foot=wr[:, 0],
-            moment_in_foot=wr[:, 1], cop_in_foot=out_f[v[3]], corner_forces=out_f[v[0]],
-            corner_forces_smoothed=out_f[v[1]], contact=np.array(ints[:2], dtype=bool),
-            target_wrench=out_f[v[4]],
-            active_constraints=active_names(self, p1, p2, ints[i[5] : i[6]], ints[i[6] : i[7]]),
-            found=found, reason=reason,
-            solve_time_us=out_f[v[7]][0] * 1e6 if found else 0.0,
-            update_time_us=(time.perf_counter() - t0) * 1e6,
-        )  # fmt: skip
+        return CoreEstimate.make(self, out_f, out_i, out_i[i[1]].item() == 1, reason,
+                                 (time.perf_counter() - t0) * 1e6)  # fmt: skip
 
 
-_FAST_REASONS = {0: "ok", 1: "flight"}
+def _check_lengths(sample) -> None:
+    """ShapeError for the sample array (changed after the `Sample` checked it) whose
+    length differs from what the core reads."""
+    n = sample.joint_pos.shape[0]
+    for name, want in (("accelerometer", 3), ("gyro", 3), ("joint_vel", n),
+                       ("joint_effort", n), ("orientation", 4)):  # fmt: skip
+        v = getattr(sample, name)
+        if v is not None and v.size != want:
+            raise ShapeError(name, (want,), v.shape)
+    raise ShapeError("sample", "consistent array lengths", "inconsistent")  # pragma: no cover
+
+
+_FAST_REASONS = ("ok", "flight")  # by `core_step.run1` code
 _WARNED = (5, 6, 10)  # ``core_step.WARNED``: the failures the reference warns of
 
 
@@ -419,6 +415,19 @@ def _out_widths(n_total: int, m1: int, m2: int) -> tuple[int, int]:
     return out_widths(n_total, m1, m2)
 
 
+def cache_stats() -> tuple[int, int]:
+    """(loaded from numba's on-disk cache, compiled) in this process, summed over the
+    core's entry points (``core_step.run``, the batch one, and ``run1``, the
+    single-sample one, which calls ``run`` inside compiled code)."""
+    from . import core_step
+
+    hits = misses = 0
+    for fn in (core_step.run, core_step.run1):
+        hits += sum(fn.stats.cache_hits.values())
+        misses += sum(fn.stats.cache_misses.values())
+    return hits, misses
+
+
 def _run(*args) -> None:
     """``core_step.run`` (imported on first use: numba compiles or loads it then)."""
     global _run
@@ -426,3 +435,12 @@ def _run(*args) -> None:
 
     _run = run
     run(*args)
+
+
+def _run1(*args) -> int:
+    """``core_step.run1`` (imported on first use, as `_run`)."""
+    global _run1
+    from .core_step import run1
+
+    _run1 = run1
+    return run1(*args)

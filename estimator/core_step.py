@@ -368,3 +368,35 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         o.solve_s[i] = solve_s
         _world(o, i)
         _keep(s, o, i)
+
+
+@njit(cache=True)
+def run1(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt_s, has, out_f,
+         out_i, m1, m2):  # fmt: skip
+    """`run` on one sample given as 1-D arrays (the `Sample` fields), contact (2,) bool,
+    ``dt_s`` a float and ``has`` the bits of the optional fields (1: joint_vel, 2:
+    joint_effort, 4: orientation): the single-sample entry point, which builds the
+    (1, ...) batch in compiled code. Returns the reason code if the estimate is found
+    with no notes (OK or FLIGHT), -1 for any other outcome (the caller reads the
+    outputs), -2 if an optional array's length differs from ``joint_pos``'s (nothing
+    was run)."""
+    nj = joint_pos.size
+    if joint_vel.size != nj or effort.size != nj or accel.size != 3 or gyro.size != 3:
+        return -2
+    if (has >> 2) & 1 and orient.size != 4:
+        return -2
+    con = np.empty((1, 2), dtype=np.int64)
+    con[0, 0], con[0, 1] = contact[0], contact[1]
+    dt = np.empty(1)
+    dt[0] = dt_s
+    flags = np.empty(3, dtype=np.int64)
+    flags[0], flags[1], flags[2] = has & 1, (has >> 1) & 1, (has >> 2) & 1
+    no = orient.size
+    run(t, ftab, np.ascontiguousarray(accel).reshape(1, 3),
+        np.ascontiguousarray(gyro).reshape(1, 3), np.ascontiguousarray(joint_pos).reshape(1, nj),
+        np.ascontiguousarray(joint_vel).reshape(1, nj),
+        np.ascontiguousarray(effort).reshape(1, nj), np.ascontiguousarray(orient).reshape(1, no),
+        con, dt, flags, out_f, out_i, m1, m2)  # fmt: skip
+    # int outputs of one sample: contact (2), found, code, flag, ...
+    code = out_i[3]
+    return code if code <= FLIGHT and out_i[4] == 0 else -1  # (OK = 0, FLIGHT = 1)

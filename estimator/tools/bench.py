@@ -94,7 +94,7 @@ import time; t0 = time.perf_counter()
 import numpy as np
 from estimator import ContactForceEstimator, EstimatorConfig, Sample
 from wrappers.suralp import suralp_robot
-from estimator import core_step
+from estimator.compiled import cache_stats
 import suralp_env
 env = suralp_env.SuralpWalkEnv()
 robot = suralp_robot(env)
@@ -103,8 +103,8 @@ est = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))
 est.update(Sample(accelerometer=[0, 0, 9.81], gyro=np.zeros(3), joint_pos=np.zeros(12),
                   joint_effort=np.zeros(12), contact=[True, True], dt_s=1e-3))
 t2 = time.perf_counter()
-st = core_step.run.stats
-print(t1 - t0, t2 - t1, sum(st.cache_misses.values()), sum(st.cache_hits.values()))
+hits, misses = cache_stats()
+print(t1 - t0, t2 - t1, misses, hits)
 """
 
 

@@ -29,6 +29,7 @@ from humanoid_table import describe
 from estimator import (
     ConfigError,
     ContactForceEstimator,
+    Estimate,
     EstimatorConfig,
     RobotDescription,
     Sample,
@@ -217,6 +218,59 @@ def test_batch_entry_point_equals_single_samples(paper_walk):
     np.testing.assert_array_equal(batch.last.corner_forces, single.last.corner_forces)
 
 
+def test_single_estimates_read_lazily_equal_the_batch_and_copy_as_plain(paper_walk):
+    """update()'s estimate (arrays made when first read) holds the batch path's values
+    and types field for field, whatever is read first; copies, pickles and
+    dataclasses.replace give whole estimates; the arrays are its own (the next
+    update does not move them)."""
+    robot = suralp_robot(paper_walk.env)
+    single = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))
+    batch = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware"))
+    s, n = paper_walk.sensors, 120
+    b = batch.update_arrays(s["accelerometer"][:n], s["gyro"][:n], s["joint_pos"][:n],
+                            paper_walk.planned_contact[:n], 1e-3, joint_vel=s["joint_vel"][:n],
+                            joint_effort=s["joint_effort"][:n])  # fmt: skip
+    names = [f.name for f in dataclasses.fields(Estimate)]
+    kept = []
+    for i in range(n):
+        e = single.update(Sample(
+            accelerometer=s["accelerometer"][i], gyro=s["gyro"][i], joint_pos=s["joint_pos"][i],
+            joint_vel=s["joint_vel"][i], joint_effort=s["joint_effort"][i],
+            contact=paper_walk.planned_contact[i], dt_s=1e-3))  # fmt: skip
+        assert isinstance(e, Estimate)
+        order = names[i % len(names) :] + names[: i % len(names)]  # a different first read
+        want = b.estimate(i)
+        for name in order:
+            got, exp = getattr(e, name), getattr(want, name)
+            assert type(got) is type(exp), name
+            if name in ("solve_time_us", "update_time_us"):  # timings: this call's own
+                assert got >= 0.0
+            elif isinstance(got, np.ndarray):
+                assert got.dtype == exp.dtype and got.shape == exp.shape, name
+                np.testing.assert_array_equal(got, exp, err_msg=name)
+            else:
+                assert got == exp, name
+        kept.append((e, e.corner_forces.copy()))
+    for e, forces in kept[-5:]:
+        np.testing.assert_array_equal(e.corner_forces, forces)
+        for other in (copy.deepcopy(e), pickle.loads(pickle.dumps(e)),
+                      dataclasses.replace(e, reason="x")):  # fmt: skip
+            assert other.reason in (e.reason, "x")
+            np.testing.assert_array_equal(other.corner_forces, forces)
+            np.testing.assert_array_equal(other.moment_in_world, e.moment_in_world)
+            assert other.active_constraints == e.active_constraints
+
+
+def test_a_sample_changed_after_its_checks_is_refused_by_name(paper_walk):
+    robot = suralp_robot(paper_walk.env)
+    est = ContactForceEstimator(robot, EstimatorConfig.preset("paper"))
+    smp = Sample(accelerometer=[0, 0, 9.81], gyro=np.zeros(3), joint_pos=np.zeros(12),
+                 joint_vel=np.zeros(12), contact=[True, True], dt_s=1e-3)  # fmt: skip
+    smp.joint_vel = np.zeros(11)
+    with pytest.raises(ValueError, match="joint_vel"):
+        est.update(smp)
+
+
 def test_batch_entry_point_refuses_bad_shapes_and_the_python_path(paper_walk):
     robot = suralp_robot(paper_walk.env)
     est = ContactForceEstimator(robot, EstimatorConfig.preset("paper"))
@@ -267,15 +321,14 @@ def test_a_spawned_worker_loads_the_compiled_core_from_the_cache(biped_robot):
     code = (
         "import sys, time; t=time.perf_counter(); sys.path.insert(0, 'tests/estimator');"
         "import numpy as np; from estimator_biped import CORNERS, JOINTS, load_model;"
-        "from estimator import *; from estimator import core_step;"
+        "from estimator import *; from estimator.compiled import cache_stats;"
         "r = RobotDescription.from_mujoco(load_model(), root_joint='root', joint_names=JOINTS,"
         " imu_site='imu', foot_sites=('right_sole','left_sole'),"
         " contact_points_in_foot=CORNERS, friction=0.8);"
         "e = ContactForceEstimator(r, EstimatorConfig.preset('paper'));"
         "e.update(Sample(accelerometer=[0,0,9.81], gyro=np.zeros(3), joint_pos=np.zeros(12),"
         " joint_effort=np.zeros(12), contact=[True,True], dt_s=1e-3));"
-        "st = core_step.run.stats;"
-        "print(sum(st.cache_misses.values()), sum(st.cache_hits.values()))"
+        "hits, misses = cache_stats(); print(misses, hits)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=_repo_root())  # fmt: skip

@@ -44,10 +44,9 @@ def worker_start(preset: str) -> tuple[float, int, int]:
     env = _estimated_env(preset)
     env.reset(seed=0)
     env.step(np.zeros(env.action_space.shape, dtype=env.action_space.dtype))
-    from estimator import core_step
+    from estimator.compiled import cache_stats
 
-    st = core_step.run.stats
-    return time.perf_counter() - t0, sum(st.cache_hits.values()), sum(st.cache_misses.values())
+    return time.perf_counter() - t0, *cache_stats()
 
 
 def vector_env_start(preset: str, n: int) -> float:
