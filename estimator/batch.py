@@ -9,7 +9,6 @@ single-sample API's result).
 from __future__ import annotations
 
 import dataclasses
-from functools import cached_property
 
 import numpy as np
 
@@ -35,6 +34,21 @@ def segments(k: int, n_total: int, m1: int, m2: int) -> tuple[list[int], list[in
     for s in _I_SIZES:
         i.append(i[-1] + k * sub.get(s, s))
     return f, i
+
+
+class _lazy:
+    """A field computed on first read and then kept in the instance's ``__dict__``
+    (a non-data descriptor: a value assigned, e.g. by the dataclass ``__init__`` of
+    ``dataclasses.replace``, takes precedence)."""
+
+    def __init__(self, fn) -> None:
+        self.fn, self.name = fn, fn.__name__
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
 
 
 class EstimateBatch:
@@ -70,75 +84,75 @@ class EstimateBatch:
     def _iv(self, j: int, shape: tuple) -> np.ndarray:
         return self._out_i[self._i[j] : self._i[j + 1]].reshape(shape)
 
-    @cached_property
+    @_lazy
     def corner_forces(self) -> np.ndarray:
         return self._fv(0, (self.k, self._core.n_total))
 
-    @cached_property
+    @_lazy
     def corner_forces_smoothed(self) -> np.ndarray:
         return self._fv(1, (self.k, self._core.n_total))
 
-    @cached_property
+    @_lazy
     def force_in_foot(self) -> np.ndarray:
         return self._fv(2, (self.k, 2, 2, 3))[:, :, 0]
 
-    @cached_property
+    @_lazy
     def moment_in_foot(self) -> np.ndarray:
         return self._fv(2, (self.k, 2, 2, 3))[:, :, 1]
 
-    @cached_property
+    @_lazy
     def cop_in_foot(self) -> np.ndarray:
         return self._fv(3, (self.k, 4))
 
-    @cached_property
+    @_lazy
     def target_wrench(self) -> np.ndarray:
         return self._fv(4, (self.k, 6))
 
-    @cached_property
+    @_lazy
     def feet_rot(self) -> np.ndarray:
         return self._fv(5, (self.k, 2, 3, 3))
 
-    @cached_property
+    @_lazy
     def force_in_world(self) -> np.ndarray:
         return self._fv(6, (self.k, 2, 2, 3))[:, 0]
 
-    @cached_property
+    @_lazy
     def moment_in_world(self) -> np.ndarray:
         return self._fv(6, (self.k, 2, 2, 3))[:, 1]
 
-    @cached_property
+    @_lazy
     def solve_time_us(self) -> np.ndarray:
         return self._fv(7, (self.k,)) * 1e6
 
-    @cached_property
+    @_lazy
     def _aux(self) -> np.ndarray:
         return self._fv(8, (self.k, 2))
 
-    @cached_property
+    @_lazy
     def contact(self) -> np.ndarray:
         return self._iv(0, (self.k, 2)).astype(bool)
 
-    @cached_property
+    @_lazy
     def found(self) -> np.ndarray:
         return self._iv(1, (self.k,)).astype(bool)
 
-    @cached_property
+    @_lazy
     def code(self) -> np.ndarray:
         return self._iv(2, (self.k,))
 
-    @cached_property
+    @_lazy
     def _flag(self) -> np.ndarray:
         return self._iv(3, (self.k,))
 
-    @cached_property
+    @_lazy
     def _pattern(self) -> np.ndarray:
         return self._iv(4, (self.k, 2))
 
-    @cached_property
+    @_lazy
     def _act1(self) -> np.ndarray:
         return self._iv(5, (self.k, self._core.m1))
 
-    @cached_property
+    @_lazy
     def _act2(self) -> np.ndarray:
         return self._iv(6, (self.k, self._core.m2))
 
@@ -217,21 +231,6 @@ def active_names(core, p1: int, p2: int, act1, act2) -> tuple[str, ...]:
         a = act2 if isinstance(act2, list) else act2.tolist()
         out += [name for name, on in zip(core.names2[p2], a) if on]  # noqa: B905
     return tuple(out)
-
-
-class _lazy:
-    """A field computed on first read and then kept in the instance's ``__dict__``
-    (a non-data descriptor: a value assigned, e.g. by the dataclass ``__init__`` of
-    ``dataclasses.replace``, takes precedence)."""
-
-    def __init__(self, fn) -> None:
-        self.fn, self.name = fn, fn.__name__
-
-    def __get__(self, obj, cls=None):
-        if obj is None:
-            return self
-        value = obj.__dict__[self.name] = self.fn(obj)
-        return value
 
 
 class CoreEstimate(Estimate):

@@ -39,6 +39,8 @@ def cop_from_corner_forces(
     nr, nl = len(feet[0]), len(feet[1])
     if f.shape[-1] != nr + nl:
         raise ValueError(f"corner_forces must end in {nr + nl} values, got shape {f.shape}")
+    if f.ndim == 1:  # one sample (the wrappers' case, each step): `_cop_one`
+        return _cop_one(f, feet, nr, min_force_n)
     out = []
     for part, pts in ((f[..., :nr], feet[0]), (f[..., nr:], feet[1])):
         total = part.sum(axis=-1)
@@ -46,6 +48,17 @@ def cop_from_corner_forces(
         cop = part @ pts / np.where(loaded, total, 1.0)[..., None]
         out.append(np.where(loaded[..., None], cop, 0.0))
     return np.concatenate(out, axis=-1)
+
+
+def _cop_one(f: np.ndarray, feet, nr: int, min_force_n: float) -> np.ndarray:
+    """`cop_from_corner_forces` of one sample (n,): the same numpy operations on the
+    same values (sum, matrix product, division), so the same bits, with the selections
+    (``np.where``, ``np.concatenate``) done in Python: ~4x fewer calls."""
+    out = np.empty(4)
+    for k, (part, pts) in enumerate(((f[:nr], feet[0]), (f[nr:], feet[1]))):
+        total = part.sum(axis=-1)
+        out[2 * k : 2 * k + 2] = (part @ pts / total) if total > min_force_n else 0.0
+    return out
 
 
 def foot_points(points) -> tuple[np.ndarray, np.ndarray]:

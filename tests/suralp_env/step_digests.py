@@ -2,7 +2,8 @@
 
 Each case runs a few hundred steps of one configuration (noise, pushes, domain
 randomisation, both action modes, both info levels, a plan's end, resets after falls
-and truncations) and digests every step's observation, reward, flags, ``info`` and
+and truncations; the bare env, then the sensed and estimated force observations on
+it) and digests every step's observation, reward, flags, ``info`` and
 `substeps` arrays: dtype, shape and bytes of each array, type and repr of each
 scalar, keys sorted. ``data/step_digests.json`` holds the digests recorded by
 running this module on the env's code before its per-step overhead was cut
@@ -65,6 +66,23 @@ CASES: dict[str, dict] = {
         seed=4,
         action=0.1,
     ),  # fmt: skip
+    # the force-observation wrappers on top (their features, info and substeps too)
+    "sensed-faults-pushed": dict(
+        wrapper="sensed",
+        kwargs=dict(push_force_range_n=(80.0, 160.0), push_interval_s=(0.3, 0.6)),
+        steps=200,
+        seed=5,
+        action=0.2,
+    ),
+    "sensed-ideal": dict(wrapper="sensed-ideal", kwargs={}, steps=100, seed=6, action=0.0),
+    "estimated-effort-aware": dict(
+        wrapper="estimated:effort-aware",
+        kwargs=dict(sensor_noise=SensorNoise.realistic(), info_level="substeps"),
+        steps=150,
+        seed=7,
+        action=0.2,
+    ),
+    "estimated-paper": dict(wrapper="estimated:paper", kwargs={}, steps=100, seed=8, action=0.0),
 }
 
 
@@ -92,16 +110,32 @@ def digest(*values) -> str:
     return h.hexdigest()[:16]
 
 
+def _wrapped(wrapper: str, kwargs: dict) -> gym.Env:
+    from wrappers import EstimatedForceObservation, ForceSensorModel, SensorForceObservation
+
+    env = gym.make("SuralpWalk-v0", **kwargs).unwrapped
+    if wrapper == "sensed":
+        model = ForceSensorModel.realistic(random_fault_rate_per_min=20.0)
+        return SensorForceObservation(env, model, include_contact=True)
+    if wrapper == "sensed-ideal":
+        return SensorForceObservation(env, ForceSensorModel())
+    preset = wrapper.split(":")[1]  # "estimated:<preset>"
+    return EstimatedForceObservation(env, preset, include_contact=True)
+
+
 def run_case(name: str) -> list[str]:
     """Digests of every reset and step of case ``name`` (`CASES`)."""
     case = CASES[name]
-    env = gym.make("SuralpWalk-v0", **case["kwargs"]).unwrapped
+    if "wrapper" in case:
+        env = _wrapped(case["wrapper"], case["kwargs"])
+    else:
+        env = gym.make("SuralpWalk-v0", **case["kwargs"]).unwrapped
     rng = np.random.default_rng(case["seed"])
     out = [digest(*env.reset(seed=case["seed"]))]
     for _ in range(case["steps"]):
         action = (case["action"] * rng.uniform(-1, 1, 12)).astype(np.float32)
         obs, reward, terminated, truncated, info = env.step(action)
-        out.append(digest(obs, reward, terminated, truncated, info, env.substeps))
+        out.append(digest(obs, reward, terminated, truncated, info, env.unwrapped.substeps))
         if terminated or truncated:
             out.append(digest(*env.reset()))
     env.close()

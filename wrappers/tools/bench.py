@@ -1,13 +1,17 @@
 """Env steps/s with each force observation, as ratios to the bare env, in one run.
 
-    python -m wrappers.tools.bench [--steps 500] [--preset effort-aware]
+    python -m wrappers.tools.bench [--steps 500] [--blocks 10] [--preset effort-aware]
+                                   [--clock wall|cpu]
 
-Times ``step()`` only (zero action), best of ``--repeats`` interleaved runs:
-the bare ``SuralpWalk-v0``, `SensorForceObservation` (realistic sensors) and
-`EstimatedForceObservation` with the estimator at 1 kHz on the compiled core
-(the default, one ``update_arrays`` call per step), on the Python reference with
-daqp and on the persistent OSQP path. Targets (issue 12): the estimated-force env
-(``effort-aware``) at >= 0.6x the bare env, the sensed one at >= 0.9x.
+Times ``step()`` only (zero action), the ``--steps`` of each env in ``--blocks``
+interleaved blocks (`suralp_env.benchmark.paired_blocks`: one block of every env per
+round, the order rotating), each env's ratio to the bare env taken per round and
+printed as the median with its interquartile range: the bare ``SuralpWalk-v0``,
+`SensorForceObservation` (realistic sensors) and `EstimatedForceObservation` with the
+estimator at 1 kHz on the compiled core (the default, one ``update_arrays`` call per
+step), on the Python reference with daqp and on the persistent OSQP path. Targets
+(issue 12): the estimated-force env (``effort-aware``) at >= 0.6x the bare env, the
+sensed one at >= 0.9x.
 
 Then the start-up of ``--workers`` spawned worker processes (what ``SubprocVecEnv``
 and ``AsyncVectorEnv(context="spawn")`` start): each builds an estimated env, resets
@@ -28,8 +32,8 @@ import numpy as np
 
 import suralp_env
 from estimator import ConfigError, EstimatorConfig
+from suralp_env.benchmark import paired_blocks, ratio_summary
 from suralp_env.cli import parser, positive_int, user_errors
-from suralp_env.rollout import steps_per_second
 from wrappers import EstimatedForceObservation, SensorForceObservation
 
 
@@ -67,7 +71,8 @@ def vector_env_start(preset: str, n: int) -> float:
 def main(argv: list[str] | None = None) -> int:
     ap = parser("wrappers.tools.bench", __doc__)
     ap.add_argument("--steps", type=positive_int, default=500, help="env steps per timing")
-    ap.add_argument("--repeats", type=positive_int, default=2, help="timings per env (best kept)")
+    ap.add_argument("--blocks", type=positive_int, default=10, help="interleaved blocks per env")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what is timed")
     ap.add_argument("--preset", default="effort-aware", help="estimator preset")
     ap.add_argument("--workers", type=int, default=2, help="spawned workers to start (0: none)")
     args = ap.parse_args(argv)
@@ -91,15 +96,16 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as err:
         print(f"compiled core not timed: {err}")
         del variants[f"Estimated ({args.preset}, compiled core)"]
-    best = dict.fromkeys(variants, 0.0)
-    for _ in range(args.repeats):
-        for name, make in variants.items():
-            best[name] = max(best[name], steps_per_second(make(), args.steps))
-    bare = best["bare SuralpWalk-v0"]
-    print(f"load average: {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} cores")
-    print(f"{'env':48s} {'steps/s':>8s} {'ratio':>6s}")
-    for name, sps in best.items():
-        print(f"{name:48s} {sps:8.0f} {sps / bare:6.2f}")
+    sps = paired_blocks({name: make() for name, make in variants.items()}, args.blocks,
+                        max(1, args.steps // args.blocks), clock=args.clock)  # fmt: skip
+    bare = sps["bare SuralpWalk-v0"]
+    print(f"load average: {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} cores; "
+          f"{args.clock} clock, {args.blocks} blocks of {max(1, args.steps // args.blocks)} "
+          "steps per env")  # fmt: skip
+    print(f"{'env':48s} {'steps/s':>8s} {'ratio to bare (median, quartiles)':>34s}")
+    for name, v in sps.items():
+        r = ratio_summary(v, bare)
+        print(f"{name:48s} {np.median(v):8.0f} {r.median:12.2f} ({r.q25:.2f}-{r.q75:.2f})")
     if args.workers > 0:
         with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
             starts = pool.map(worker_start, [args.preset] * args.workers)
