@@ -33,6 +33,8 @@ import numpy as np
 from . import core_layout as L
 from . import native
 from .batch import CoreEstimate, EstimateBatch, reason_text, segments
+from .core_inputs import check_lengths
+from .core_inputs import rows as _rows
 from .errors import ConfigError, EstimatorWarning, ShapeError
 from .sample import Estimate
 
@@ -365,7 +367,7 @@ class CompiledCore:
             return CoreEstimate.make(self, out_f, out_i, True, _FAST_REASONS[fast],
                                      (time.perf_counter() - t0) * 1e6)  # fmt: skip
         if fast == -2:
-            _check_lengths(sample)
+            check_lengths(sample)
         i = self._seg1[1]
         code, flag = out_i[i[2]].item(), out_i[i[3]].item()
         f = self._seg1[0]
@@ -375,18 +377,6 @@ class CompiledCore:
                           EstimatorWarning, stacklevel=3)  # fmt: skip
         return CoreEstimate.make(self, out_f, out_i, out_i[i[1]].item() == 1, reason,
                                  (time.perf_counter() - t0) * 1e6)  # fmt: skip
-
-
-def _check_lengths(sample) -> None:
-    """ShapeError for the sample array (changed after the `Sample` checked it) whose
-    length differs from what the core reads."""
-    n = sample.joint_pos.shape[0]
-    for name, want in (("accelerometer", 3), ("gyro", 3), ("joint_vel", n),
-                       ("joint_effort", n), ("orientation", 4)):  # fmt: skip
-        v = getattr(sample, name)
-        if v is not None and v.size != want:
-            raise ShapeError(name, (want,), v.shape)
-    raise ShapeError("sample", "consistent array lengths", "inconsistent")  # pragma: no cover
 
 
 _FAST_REASONS = ("ok", "flight")  # by `core_step.run1` code
@@ -399,14 +389,6 @@ def _ints(x) -> np.ndarray:
 
 def _c(x) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.float64)
-
-
-def _rows(name: str, value, width: int, k: int | None = None) -> np.ndarray:
-    """``value`` as a C-contiguous float (k, width) array, else ShapeError naming it."""
-    a = np.asarray(value, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != width or (k is not None and a.shape[0] != k):
-        raise ShapeError(name, ("k" if k is None else k, width), a.shape)
-    return a if a.flags.c_contiguous else np.ascontiguousarray(a)
 
 
 def _out_widths(n_total: int, m1: int, m2: int) -> tuple[int, int]:

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from wrappers.features import feature_bounds, foot_points
+from wrappers.features import cop_one, feature_bounds, foot_points
 
 
 class ForceFeatureWrapper(gym.Wrapper):
@@ -53,14 +53,13 @@ class ForceFeatureWrapper(gym.Wrapper):
     def _augment(self, obs: np.ndarray, forces, cop, contact) -> np.ndarray:
         # the features (forces, CoP, flags) after the env's observation, clipped to the
         # space's bounds (the forces' [0, FORCE_LIMIT_N] among them)
-        k, n2 = obs.shape[0], self.n_total
-        out = np.empty(self.observation_space.shape[0], dtype=np.float32)
-        out[:k] = obs
-        out[k : k + n2] = forces
-        out[k + n2 : k + n2 + 4] = cop
-        if self.include_contact:
-            out[k + n2 + 4 :] = contact
-        space = self.observation_space  # clipped in place (np.clip's wrapper costs ~5 us)
+        space = self.observation_space
+        out = np.empty(space.shape[0], dtype=np.float32)
+        # one call filling the slices in order, each value cast to float32 as a slice
+        # assignment casts it
+        parts = (obs, forces, cop, contact) if self.include_contact else (obs, forces, cop)
+        np.concatenate(parts, out=out, casting="same_kind")
+        # clipped in place (np.clip's wrapper costs ~5 us)
         return np.minimum(np.maximum(out, space.low, out=out), space.high, out=out)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -79,6 +78,10 @@ class ForceFeatureWrapper(gym.Wrapper):
             forces, cop, contact = self._features(info)
         self._last = (forces, cop, contact)
         return self._augment(obs, forces, cop, contact), reward, terminated, truncated, info
+
+    def _cop(self, forces: np.ndarray) -> np.ndarray:
+        """`features.cop_from_corner_forces` of one sample's corner forces (n_total,) N."""
+        return cop_one(forces, self.foot_points)
 
     # to be provided by subclasses
     def _reset_source(self) -> None:

@@ -10,7 +10,6 @@ import numpy as np
 from estimator import ContactForceEstimator, EstimatorConfig, RobotDescription, Sample
 from suralp_env.stepinfo import publish_substeps, substeps
 from wrappers.base import ForceFeatureWrapper
-from wrappers.features import cop_from_corner_forces
 from wrappers.suralp import suralp_robot_description
 
 
@@ -129,7 +128,7 @@ class EstimatedForceObservation(ForceFeatureWrapper):
             out, failures, reason, last_contact = self._estimate_each(s, planned)
         self.total_failures += failures
         forces = out[-1].copy()
-        cop = cop_from_corner_forces(forces, self.points)
+        cop = self._cop(forces)
         info["estimated_corner_forces"] = forces
         info["estimated_cop"] = cop
         publish_substeps(self.env, info, estimated_corner_forces_substeps=out)

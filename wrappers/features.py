@@ -40,7 +40,7 @@ def cop_from_corner_forces(
     if f.shape[-1] != nr + nl:
         raise ValueError(f"corner_forces must end in {nr + nl} values, got shape {f.shape}")
     if f.ndim == 1:  # one sample (the wrappers' case, each step): `_cop_one`
-        return _cop_one(f, feet, nr, min_force_n)
+        return cop_one(f, feet, min_force_n)
     out = []
     for part, pts in ((f[..., :nr], feet[0]), (f[..., nr:], feet[1])):
         total = part.sum(axis=-1)
@@ -50,10 +50,14 @@ def cop_from_corner_forces(
     return np.concatenate(out, axis=-1)
 
 
-def _cop_one(f: np.ndarray, feet, nr: int, min_force_n: float) -> np.ndarray:
-    """`cop_from_corner_forces` of one sample (n,): the same numpy operations on the
-    same values (sum, matrix product, division), so the same bits, with the selections
-    (``np.where``, ``np.concatenate``) done in Python: ~4x fewer calls."""
+def cop_one(
+    f: np.ndarray, feet: tuple[np.ndarray, np.ndarray], min_force_n: float = MIN_FOOT_FORCE_N
+) -> np.ndarray:
+    """`cop_from_corner_forces` of one sample: ``f`` (n_right + n_left,) float N, ``feet``
+    the `foot_points` pair (not checked: the caller's own). The same numpy operations
+    on the same values (sum, matrix product, division), so the same bits, with the
+    selections (``np.where``, ``np.concatenate``) done in Python: ~4x fewer calls."""
+    nr = len(feet[0])
     out = np.empty(4)
     for k, (part, pts) in enumerate(((f[:nr], feet[0]), (f[nr:], feet[1]))):
         total = part.sum(axis=-1)

@@ -26,7 +26,7 @@ from numba import njit
 from suralp_env.params import normalise_fields
 from suralp_env.stepinfo import publish_substeps, substeps
 from wrappers.base import ForceFeatureWrapper
-from wrappers.features import MIN_FOOT_FORCE_N, cop_from_corner_forces
+from wrappers.features import MIN_FOOT_FORCE_N
 
 FaultKind = Literal["offset", "drift", "frozen", "dropout"]
 
@@ -161,8 +161,8 @@ class ForceSensorArray:
         lag filter's state."""
         m = self.model
         x = np.asarray(true_forces, dtype=float)
-        bad = ~np.isfinite(x)
-        if bad.any():
+        if not _all_finite(x):
+            bad = ~np.isfinite(x)
             x = x.copy()
             last = np.zeros(self.n) if self.last_input is None else self.last_input
             for i in np.flatnonzero(bad.any(axis=1)).tolist():
@@ -176,10 +176,17 @@ class ForceSensorArray:
             prev = np.array(x[0] if self.lagged is None else self.lagged, dtype=float)
         else:
             alpha, prev = 0.0, self.bias  # (unused)
-        x = _lag_bias_noise(np.ascontiguousarray(x), prev, alpha, m.lag_s > 0, self.bias,
-                            noise, m.noise_std_n > 0)  # fmt: skip
+        # with no fault to apply in between, the saturation and quantisation in the same
+        # compiled pass
+        last = not any(t_s[-1] >= f.start_s for f in self.faults)
+        x = _lag_bias_noise(
+            np.ascontiguousarray(x), prev, alpha, m.lag_s > 0, self.bias, noise,
+            m.noise_std_n > 0, last, m.saturation_n, m.quantum_n,
+        )  # fmt: skip
         if m.lag_s > 0:
             self.lagged = prev  # the lag's state after the last row (before the bias)
+        if last:
+            return x
         for f in self.faults:
             on = t_s >= f.start_s
             if not on.any():
@@ -199,10 +206,19 @@ class ForceSensorArray:
 
 
 @njit(cache=True)
-def _lag_bias_noise(x, prev, alpha, lag, bias, noise, has_noise):
+def _all_finite(x):
+    for v in x.ravel():  # noqa: SIM110  (a loop numba compiles)
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _lag_bias_noise(x, prev, alpha, lag, bias, noise, has_noise, last, saturation, quantum):
     """``x`` (k, n) through the first-order lag (``prev += alpha (x_i - prev)`` row by
     row, from and into ``prev`` (n,), if ``lag``), plus ``bias`` (n,), plus ``noise``
-    (k, n) if ``has_noise``: a new array (compiled: ~15 tiny numpy calls less)."""
+    (k, n) if ``has_noise``: a new array (compiled: ~15 tiny numpy calls less); if
+    ``last`` (no fault comes after), then `_saturate_quantise`d too."""
     y = np.empty_like(x)
     for i in range(x.shape[0]):
         for j in range(x.shape[1]):
@@ -214,6 +230,8 @@ def _lag_bias_noise(x, prev, alpha, lag, bias, noise, has_noise):
             if has_noise:
                 v = v + noise[i, j]
             y[i, j] = v
+    if last:
+        _saturate_quantise(y, saturation, quantum)
     return y
 
 
@@ -269,7 +287,7 @@ class SensorForceObservation(ForceFeatureWrapper):
         sub = substeps(self.env)
         t = sub["sensors"]["t_s"]
         reading = self.sensors.read(sub["truth"]["corner_forces"], t, self._rng)
-        cop = cop_from_corner_forces(reading[-1], self.points)
+        cop = self._cop(reading[-1])
         contact = reading[-1].reshape(2, -1).sum(axis=1) > MIN_FOOT_FORCE_N
         publish_substeps(self.env, info, sensed_corner_forces=reading)
         info["sensed_cop"] = cop
