@@ -118,3 +118,11 @@ def test_paired_blocks_and_their_ratio_summary():
         paired_blocks({}, 1, 1, clock="gpu")
     with pytest.raises(ValueError, match="blocks and steps"):
         paired_blocks({}, 0, 1)
+
+
+def test_bench_prints_the_median_ratio_and_its_spread(capsys):
+    from suralp_env.tools import bench
+
+    assert bench.main(["--steps", "8", "--blocks", "2", "--clock", "cpu"]) == 0
+    out = capsys.readouterr().out
+    assert "ratio SuralpWalk-v0 / Humanoid-v5" in out and "interquartile range" in out

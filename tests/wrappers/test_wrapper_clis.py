@@ -18,7 +18,7 @@ def test_evaluate_table(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_bench_runs(capsys):
-    assert bench.main(["--steps", "20", "--repeats", "1"]) == 0
+    assert bench.main(["--steps", "20", "--blocks", "2"]) == 0
     assert "SensorForceObservation" in capsys.readouterr().out
 
 
