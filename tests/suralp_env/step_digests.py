@@ -7,7 +7,7 @@ it) and digests every step's observation, reward, flags, ``info`` and
 `substeps` arrays: dtype, shape and bytes of each array, type and repr of each
 scalar, keys sorted. ``data/step_digests.json`` holds the digests recorded by
 running this module on the env's code before its per-step overhead was cut
-(commit aab6515)::
+(main at 583a916; the bare env's and the sensed cases' digests were the same at aab6515)::
 
     PYTHONPATH=. python tests/suralp_env/step_digests.py tests/suralp_env/data/step_digests.json
 
