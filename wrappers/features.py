@@ -39,6 +39,8 @@ def cop_from_corner_forces(
     nr, nl = len(feet[0]), len(feet[1])
     if f.shape[-1] != nr + nl:
         raise ValueError(f"corner_forces must end in {nr + nl} values, got shape {f.shape}")
+    if f.ndim == 1:  # one sample (the wrappers' case, each step): `_cop_one`
+        return cop_one(f, feet, min_force_n)
     out = []
     for part, pts in ((f[..., :nr], feet[0]), (f[..., nr:], feet[1])):
         total = part.sum(axis=-1)
@@ -46,6 +48,21 @@ def cop_from_corner_forces(
         cop = part @ pts / np.where(loaded, total, 1.0)[..., None]
         out.append(np.where(loaded[..., None], cop, 0.0))
     return np.concatenate(out, axis=-1)
+
+
+def cop_one(
+    f: np.ndarray, feet: tuple[np.ndarray, np.ndarray], min_force_n: float = MIN_FOOT_FORCE_N
+) -> np.ndarray:
+    """`cop_from_corner_forces` of one sample: ``f`` (n_right + n_left,) float N, ``feet``
+    the `foot_points` pair (not checked: the caller's own). The same numpy operations
+    on the same values (sum, matrix product, division), so the same bits, with the
+    selections (``np.where``, ``np.concatenate``) done in Python: ~4x fewer calls."""
+    nr = len(feet[0])
+    out = np.empty(4)
+    for k, (part, pts) in enumerate(((f[:nr], feet[0]), (f[nr:], feet[1]))):
+        total = part.sum(axis=-1)
+        out[2 * k : 2 * k + 2] = (part @ pts / total) if total > min_force_n else 0.0
+    return out
 
 
 def foot_points(points) -> tuple[np.ndarray, np.ndarray]:
