@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -169,32 +168,3 @@ def stance_slip(rec: WalkRecord) -> np.ndarray:
 
 __all__ = ["Phase", "WalkRecord", "contact_agreement", "record_walk", "stance_slip"]
 
-
-def steps_per_second(
-    env: str | gym.Env, steps: int, seed: int = 0, clock: str = "wall", **kwargs
-) -> float:
-    """Env steps per second under zero action, time inside step() only.
-
-    Args:
-        env: an env id (made with ``kwargs``) or an env instance (closed afterwards).
-        clock: ``"wall"`` (elapsed time) or ``"cpu"`` (this thread's CPU time, which
-            leaves out the time other processes hold the core: steadier on a shared
-            machine, blind to waits).
-    """
-    if clock not in ("wall", "cpu"):
-        raise ValueError(f"clock must be 'wall' or 'cpu', got {clock!r}")
-    now = time.perf_counter if clock == "wall" else time.thread_time
-    env = gym.make(env, **kwargs) if isinstance(env, str) else env
-    env.reset(seed=seed)
-    action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-    for _ in range(20):  # warm up caches
-        env.step(action)
-    spent = 0.0
-    for _ in range(steps):
-        t0 = now()
-        _, _, term, trunc, _ = env.step(action)
-        spent += now() - t0
-        if term or trunc:
-            env.reset()
-    env.close()
-    return steps / spent
