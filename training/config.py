@@ -109,7 +109,12 @@ class PPOParams:
 
 @dataclass
 class SACParams:
-    """stable-baselines3 SAC arguments (see its documentation)."""
+    """stable-baselines3 SAC arguments (see its documentation).
+
+    ``target_entropy``: the entropy the coefficient is tuned to (None: SB3's
+    "auto", minus the action dimension). ``actor_warmup_steps``: the residual
+    trainer's (`training.asymmetric_sac.ResidualSAC`) actor warm-up.
+    """
 
     learning_rate: float = 3e-4
     buffer_size: int = 300_000
@@ -122,6 +127,8 @@ class SACParams:
     ent_coef: str = "auto"
     net_arch: list[int] = field(default_factory=lambda: [256, 256])
     log_std_init: float = -3.0
+    target_entropy: float | None = None
+    actor_warmup_steps: int = 0
 
 
 @dataclass
@@ -199,6 +206,13 @@ class TrainConfig:
             checks += [
                 ("hyperparams.batch_size", h.batch_size >= 2),
                 ("hyperparams.target_kl", h.target_kl is None or h.target_kl > 0),
+                ("hyperparams.actor_warmup_steps", h.actor_warmup_steps >= 0),
+            ]
+        else:
+            h = self.hyperparams
+            checks += [
+                ("hyperparams.batch_size", h.batch_size >= 1),
+                ("hyperparams.buffer_size", h.buffer_size >= h.batch_size),
                 ("hyperparams.actor_warmup_steps", h.actor_warmup_steps >= 0),
             ]
         for key, ok in checks:

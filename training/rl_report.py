@@ -79,11 +79,29 @@ def arm_name(feedback: str, design: str = "pilot") -> str:
     return f"rl-{feedback}" if design == "pilot" else f"rl-{feedback}-{design}"
 
 
-DESIGN_KEYS = (
-    ("hyperparams", ("learning_rate", "target_kl", "actor_warmup_steps", "log_std_init")),
-    ("task", ("com_weight", "upright_weight", "action_weight", "fall_penalty")),
-)
-"""The config values that tell the designs apart, recorded with each arm."""
+DESIGN_KEYS = {
+    "ppo": ("learning_rate", "target_kl", "actor_warmup_steps", "log_std_init"),
+    "sac": (
+        "learning_rate",
+        "batch_size",
+        "train_freq",
+        "ent_coef",
+        "target_entropy",
+        "actor_warmup_steps",
+        "log_std_init",
+    ),
+}
+"""Each learner's hyperparameters that tell the designs apart, recorded with each arm
+(beside ``algo`` and `TASK_KEYS`)."""
+TASK_KEYS = ("com_weight", "upright_weight", "action_weight", "fall_penalty")
+
+
+def design_config(cfg) -> dict:
+    """The values that tell a run's design apart (`DESIGN_KEYS`, `TASK_KEYS`)."""
+    out: dict = {"algo": cfg.algo}
+    out.update({f"hyperparams.{k}": getattr(cfg.hyperparams, k) for k in DESIGN_KEYS[cfg.algo]})
+    out.update({f"task.{k}": getattr(cfg.task, k) for k in TASK_KEYS})
+    return out
 
 
 def arm_summary(
@@ -108,11 +126,7 @@ def arm_summary(
             {
                 "kind": "rl",
                 "design": design,
-                "design_config": {
-                    f"{group}.{k}": getattr(getattr(cfg, group), k)
-                    for group, keys in DESIGN_KEYS
-                    for k in keys
-                },
+                "design_config": design_config(cfg),
                 "feedback": extra["feedback"],
                 "base": "imu-ankle",
                 "base_params": extra["base_params"],

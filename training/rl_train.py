@@ -1,16 +1,16 @@
 """Train a residual policy on controller (b), resumable at checkpoint level.
 
-A run trains PPO (`training.asymmetric.AsymmetricPolicy`) in the residual task
-(`training.residual.ResidualTask`) of one feedback condition, in chunks of
-``eval.freq`` env steps (a whole number of PPO rollouts, <= 100k). After every
-chunk it evaluates the deterministic policy on the monitoring episodes (the
-feedback experiment's selection seeds, 1000000 onwards) and writes a checkpoint:
-policy and optimizer state, the `VecNormalize` statistics (running returns
-included), the training envs mid-episode (pickled: MuJoCo state, wrappers, every
-random stream), PPO's counters and last observations, and the torch, numpy and
-Python RNG states. A stopped run started again continues from its last
-checkpoint and ends bit-identical to a run never stopped (tested on the
-``small`` preset in a fresh process).
+A run trains PPO (`training.asymmetric.AsymmetricPolicy`, the presets ``pilot``
+and ``survival``) or SAC (`training.asymmetric_sac`, the preset ``sac``) in the
+residual task (`training.residual.ResidualTask`) of one feedback condition, in
+chunks of ``eval.freq`` env steps (<= 100k; for PPO a whole number of rollouts).
+After every chunk it evaluates the deterministic policy on the monitoring episodes
+(the feedback experiment's selection seeds, 1000000 onwards) and writes a
+checkpoint (`training.rl_checkpoint`: weights, optimizers, normalisation, the
+envs mid-episode, SAC's replay buffer, counters, RNG states). A stopped run
+started again continues from its last checkpoint and ends bit-identical to a run
+never stopped (tested on the ``small`` and ``sac-small`` presets in a fresh
+process).
 
 Run folder: ``config.yml`` (resolved config, condition, seed, base gains,
 commit), ``checkpoint.pt`` (latest), ``curve.json`` (monitoring evaluations and
@@ -22,21 +22,20 @@ frames/s).
 from __future__ import annotations
 
 import json
-import os
-import pickle
-import random
 import time
-from collections import deque
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from training.config import TrainConfig, load_config, save_config
 from training.residual import ResidualTask
 from training.resume import write_json
+from training.rl_checkpoint import load_checkpoint, save_checkpoint
 
-CONFIG_PATH = Path(__file__).resolve().parent / "configs" / "residual.yml"
+CONFIGS = Path(__file__).resolve().parent / "configs"
+CONFIG_PATHS = {"ppo": CONFIGS / "residual.yml", "sac": CONFIGS / "residual_sac.yml"}
+"""Each learner's residual config file."""
+CONFIG_PATH = CONFIG_PATHS["ppo"]
 BASE_SUMMARY = Path(__file__).resolve().parents[1] / "docs/results/feedback/summary.json"
 MAX_CHECKPOINT_STEPS = 100_000
 RESIDUAL_SCALE = 1.0
@@ -68,7 +67,24 @@ PRESETS: dict[str, list[str]] = {
         "task.upright_weight=0.0",
         "task.action_weight=1.0",
     ],
+    # design 3: SAC with the same asymmetric critic (configs/residual_sac.yml)
+    "sac": [],
+    # the SAC resume test: a few hundred gradient steps on short episodes
+    "sac-small": [
+        "n_timesteps=512",
+        "hyperparams.buffer_size=1024",
+        "hyperparams.batch_size=32",
+        "hyperparams.learning_starts=64",
+        "hyperparams.net_arch=[16,16]",
+        "hyperparams.actor_warmup_steps=0",
+        "eval.freq=256",
+        "eval.episodes=1",
+        "task.max_episode_steps=60",
+        "task.push_window_s=[0.2,0.4]",
+    ],
 }
+PRESET_ALGO = {"sac": "sac", "sac-small": "sac"}
+"""The learner of each preset (the others: PPO)."""
 
 
 def base_params(summary: str | Path = BASE_SUMMARY) -> dict[str, float]:
@@ -89,12 +105,15 @@ def residual_config(
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {preset!r}")
     extra = [*PRESETS[preset], *(overrides or []), f"task.attitude_kp={attitude_kp}"]
-    cfg = load_config("ppo", extra, path=CONFIG_PATH)
-    rollout = cfg.hyperparams.n_steps * cfg.n_envs
-    if cfg.eval.freq % rollout or cfg.eval.freq > MAX_CHECKPOINT_STEPS:
+    algo = PRESET_ALGO.get(preset, "ppo")
+    cfg = load_config(algo, extra, path=CONFIG_PATHS[algo])
+    # PPO learns in whole rollouts, SAC steps every env at once
+    unit = cfg.hyperparams.n_steps * cfg.n_envs if algo == "ppo" else cfg.n_envs
+    if cfg.eval.freq % unit or cfg.eval.freq > MAX_CHECKPOINT_STEPS:
+        what = "n_steps x n_envs" if algo == "ppo" else "n_envs"
         raise ValueError(
-            f"eval.freq (the checkpoint interval) must be a multiple of n_steps x n_envs = "
-            f"{rollout} and <= {MAX_CHECKPOINT_STEPS}, got {cfg.eval.freq}"
+            f"eval.freq (the checkpoint interval) must be a multiple of {what} = "
+            f"{unit} and <= {MAX_CHECKPOINT_STEPS}, got {cfg.eval.freq}"
         )
     if cfg.task.gravity_source != "imu":
         raise ValueError("controller (b) needs task.gravity_source=imu")
@@ -140,7 +159,8 @@ def make_training_venv(feedback: str, cfg: TrainConfig, base: dict[str, float]):
 
 
 def build_model(cfg: TrainConfig, venv, seed: int):
-    """PPO with the asymmetric policy on ``venv`` (weights from ``seed``)."""
+    """PPO (`training.asymmetric`) or SAC (`training.asymmetric_sac`) with the
+    asymmetric policy on ``venv`` (weights from ``seed``)."""
     from stable_baselines3 import PPO
 
     from training.asymmetric import AsymmetricPolicy
@@ -148,6 +168,8 @@ def build_model(cfg: TrainConfig, venv, seed: int):
 
     layout = venv.get_attr("layout")[0]
     h = cfg.hyperparams
+    if cfg.algo == "sac":
+        return _build_sac(cfg, venv, seed, layout)
     return PPO(
         AsymmetricPolicy,
         venv,
@@ -166,78 +188,47 @@ def build_model(cfg: TrainConfig, venv, seed: int):
     )
 
 
-# --------------------------------------------------------------- checkpoint
-def _rng_state() -> dict[str, Any]:
-    import torch
+def _build_sac(cfg: TrainConfig, venv, seed: int, layout):
+    from training.asymmetric_sac import AsymmetricSACPolicy, ResidualSAC
 
-    # SB3 shuffles minibatches with numpy's legacy global RNG: its state is what counts
-    legacy = np.random.get_state()  # noqa: NPY002
-    return {"torch": torch.get_rng_state(), "numpy": legacy, "python": random.getstate()}
-
-
-def _set_rng_state(state: dict[str, Any]) -> None:
-    import torch
-
-    torch.set_rng_state(state["torch"])
-    np.random.set_state(state["numpy"])  # noqa: NPY002
-    random.setstate(state["python"])
-
-
-def save_checkpoint(path: Path, model, log: dict, wall_s: float, cpu_s: float = 0.0) -> None:
-    """Everything a continued run needs (module docstring), written atomically."""
-    import torch
-
-    norm = model.get_env()
-    doc = {
-        "format": 1,
-        "num_timesteps": model.num_timesteps,
-        "n_updates": model._n_updates,
-        "episode_num": model._episode_num,
-        "policy": model.policy.state_dict(),
-        "optimizer": model.policy.optimizer.state_dict(),
-        "last_obs": model._last_obs,
-        "last_episode_starts": model._last_episode_starts,
-        "last_original_obs": model._last_original_obs,
-        "ep_info_buffer": list(model.ep_info_buffer),
-        "ep_success_buffer": list(model.ep_success_buffer),
-        "venv": pickle.dumps(norm.venv),
-        "norm_state": norm.__getstate__(),
-        "norm_returns": norm.returns.copy(),
-        "rng": _rng_state(),
-        "log": log,
-        "wall_s": wall_s,
-        "cpu_s": cpu_s,
-    }
-    tmp = path.with_suffix(".tmp")
-    torch.save(doc, tmp)
-    os.replace(tmp, path)
+    h = cfg.hyperparams
+    return ResidualSAC(
+        AsymmetricSACPolicy,
+        venv,
+        actor_warmup_steps=h.actor_warmup_steps,
+        learning_rate=h.learning_rate,
+        buffer_size=h.buffer_size,
+        batch_size=h.batch_size,
+        learning_starts=h.learning_starts,
+        tau=h.tau,
+        gamma=h.gamma,
+        train_freq=h.train_freq,
+        gradient_steps=h.gradient_steps,
+        ent_coef=h.ent_coef,
+        target_entropy="auto" if h.target_entropy is None else h.target_entropy,
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        policy_kwargs={
+            "net_arch": list(h.net_arch),
+            "log_std_init": h.log_std_init,
+            "n_common": layout.n_common,
+            "n_force": layout.n_force,
+            "n_privileged": layout.n_privileged,
+            "init_seed": seed,
+        },
+    )
 
 
-def load_checkpoint(path: Path, cfg: TrainConfig, seed: int):
-    """(model, log, wall_s, cpu_s) restored from a checkpoint; RNG states restored last."""
-    import torch
-    from stable_baselines3.common.vec_env import VecNormalize
+def load_model(path: str | Path, algo: str):
+    """A finished run's ``model.zip`` (PPO or `ResidualSAC`), on the CPU."""
+    if algo == "sac":
+        from training.asymmetric_sac import ResidualSAC
 
-    doc = torch.load(path, weights_only=False)
-    dummy = pickle.loads(doc["venv"])
-    norm = VecNormalize.__new__(VecNormalize)
-    norm.__setstate__(doc["norm_state"])
-    norm.set_venv(dummy)
-    norm.returns = doc["norm_returns"]
-    model = build_model(cfg, norm, seed)
-    dummy._reset_seeds()  # PPO's constructor set seeds for a reset that never comes
-    model.policy.load_state_dict(doc["policy"])
-    model.policy.optimizer.load_state_dict(doc["optimizer"])
-    model.num_timesteps = doc["num_timesteps"]
-    model._n_updates = doc["n_updates"]
-    model._episode_num = doc["episode_num"]
-    model._last_obs = doc["last_obs"]
-    model._last_episode_starts = doc["last_episode_starts"]
-    model._last_original_obs = doc["last_original_obs"]
-    model.ep_info_buffer = deque(doc["ep_info_buffer"], maxlen=model._stats_window_size)
-    model.ep_success_buffer = deque(doc["ep_success_buffer"], maxlen=model._stats_window_size)
-    _set_rng_state(doc["rng"])
-    return model, doc["log"], float(doc["wall_s"]), float(doc.get("cpu_s", 0.0))
+        return ResidualSAC.load(path, device="cpu")
+    from stable_baselines3 import PPO
+
+    return PPO.load(path, device="cpu")
 
 
 # ---------------------------------------------------------------- monitoring
@@ -343,14 +334,14 @@ def run(
     else:
         save_config(cfg, cfg_file, **meta, commit=commit)
     if ck.exists():
-        model, log, wall, cpu = load_checkpoint(ck, cfg, seed)
+        model, log, wall, cpu = load_checkpoint(ck, build_model, cfg, seed)
     else:
         model = build_model(cfg, make_training_venv(feedback, cfg, base), seed)
         model.get_env().seed(train_seed(seed))
         torch.manual_seed(seed)  # sampling noise independent of how the policy was built
         log, wall, cpu = {"monitor": [], "episodes": []}, 0.0, 0.0
     callback = [episode_log_callback(log)]
-    if cfg.hyperparams.actor_warmup_steps:
+    if cfg.algo == "ppo" and cfg.hyperparams.actor_warmup_steps:  # SAC: in ResidualSAC
         callback.append(actor_warmup_callback(cfg.hyperparams.actor_warmup_steps))
     while model.num_timesteps < cfg.n_timesteps:
         t0, c0 = time.perf_counter(), time.process_time()

@@ -183,6 +183,11 @@ def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
             verbose=0,
         )
     if cfg.algo == "sac":
+        if h.actor_warmup_steps:
+            raise ConfigError(
+                "hyperparams.actor_warmup_steps is a residual-trainer option "
+                "(python -m training.tools.rl_run); this trainer has none"
+            )
         return SAC(
             "MlpPolicy",
             venv,
@@ -195,6 +200,7 @@ def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
             train_freq=h.train_freq,
             gradient_steps=h.gradient_steps,
             ent_coef=h.ent_coef,
+            target_entropy="auto" if h.target_entropy is None else h.target_entropy,
             policy_kwargs={"net_arch": list(h.net_arch), "log_std_init": h.log_std_init},
             seed=seed,
             device="cpu",

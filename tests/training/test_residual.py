@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from run_state import same, same_futures
 
 from training.config import TaskConfig
 from training.controllers import ImuAnkleStabiliser
@@ -147,39 +148,6 @@ def _state(run: Path) -> dict:
     return torch.load(run / "checkpoint.pt", weights_only=False)
 
 
-def _same(a, b) -> bool:
-    if isinstance(a, dict):
-        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
-    if isinstance(a, list | tuple):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, np.random.Generator):
-        return a.bit_generator.state == b.bit_generator.state
-    if isinstance(a, torch.Tensor):
-        return torch.equal(a, b)
-    if isinstance(a, np.ndarray):
-        return a.dtype == b.dtype and np.array_equal(a, b)
-    if hasattr(a, "__dict__") and not isinstance(a, type):
-        return _same(vars(a), vars(b))
-    return a == b
-
-
-def _same_futures(pickled_a: bytes, pickled_b: bytes, steps: int = 40) -> None:
-    """Two pickled training vec envs: same state and the same next ``steps`` steps
-    (their Monitors' wall-clock times aside, the only thing that may differ)."""
-    import pickle
-
-    va, vb = pickle.loads(pickled_a), pickle.loads(pickled_b)
-    for ea, eb in zip(va.envs, vb.envs, strict=True):
-        assert np.array_equal(ea.unwrapped.data.qpos, eb.unwrapped.data.qpos)
-        assert np.array_equal(ea.unwrapped.data.qvel, eb.unwrapped.data.qvel)
-        assert ea.episode_returns == eb.episode_returns and ea.rewards == eb.rewards
-        for a in np.random.default_rng(0).uniform(-1, 1, (steps, 4)).astype(np.float32):
-            ra, rb = ea.step(a), eb.step(a)
-            assert np.array_equal(ra[0], rb[0]) and ra[1:4] == rb[1:4]
-            if ra[2] or ra[3]:
-                assert np.array_equal(ea.reset()[0], eb.reset()[0])
-
-
 @pytest.mark.slow
 def test_a_stopped_run_resumes_bit_identically(tmp_path, monkeypatch):
     """Stopped after its first checkpoint and continued in a new process, a run ends
@@ -194,24 +162,25 @@ def test_a_stopped_run_resumes_bit_identically(tmp_path, monkeypatch):
     a, b = _state(whole), _state(split)
     for key in ("policy", "optimizer", "norm_state", "norm_returns", "last_obs", "rng", "log",
                 "num_timesteps", "n_updates", "episode_num"):  # fmt: skip
-        assert _same(a[key], b[key]), f"{key} differs after the resume"
-    _same_futures(a["venv"], b["venv"])
+        assert same(a[key], b[key]), f"{key} differs after the resume"
+    same_futures(a["venv"], b["venv"])
     assert json.loads((whole / "done.json").read_text())["steps"] == 512
     assert a["log"]["episodes"], "the small run should finish training episodes"
 
     # the negative control: the same resume without restoring the RNG states
+    import training.rl_checkpoint as rl_checkpoint
     import training.rl_train as rl
 
     again = tmp_path / "again"
     _run(tmp_path, "--run-dir", str(again), "--stop-after", "256")
-    monkeypatch.setattr(rl, "_set_rng_state", lambda state: None)
+    monkeypatch.setattr(rl_checkpoint, "_set_rng_state", lambda state: None)
     torch.manual_seed(12345)
     cfg = residual_config("small", attitude_kp=BASE["attitude_kp"])
     from training.experiment import git_commit
 
     rl.run("none", 1, again, cfg, BASE, commit=git_commit())
     c = _state(again)
-    assert not _same(a["policy"], c["policy"])
+    assert not same(a["policy"], c["policy"])
 
 
 @pytest.mark.slow
@@ -290,7 +259,7 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
            "--preset", "small", "--test-episodes", "2", "--workers", "2"]  # fmt: skip
     subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
     summary = json.loads((out / "summary.json").read_text())
-    arm = summary["arms"]["rl-none"]
+    arm = summary["arms"]["rl-none-small"]
     assert arm["kind"] == "rl" and arm["seeds"] == [0] and arm["episodes"] == 2
     rows = json.loads((out / "episodes/none-s0/test-2000000.json").read_text())["rows"]
     b = json.loads((out / "episodes/imu-ankle/test-2000000.json").read_text())["rows"]

@@ -79,13 +79,12 @@ def load_policy(d: Path):
     """(controller factory, run config) of a finished run folder: the final model."""
     import pickle
 
-    from stable_baselines3 import PPO
-
     from training.config import load_saved_config
     from training.residual import PolicyController
+    from training.rl_train import load_model
 
     cfg, extra = load_saved_config(d / "config.yml")
-    model = PPO.load(d / "model.zip", device="cpu")
+    model = load_model(d / "model.zip", cfg.algo)
     with open(d / "vecnormalize.pkl", "rb") as f:
         norm = pickle.load(f)
     gains = {k: v for k, v in extra["base_params"].items() if k != "attitude_kp"}
@@ -284,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     from training.rl_report import write_report
 
-    summary = write_report(args.out, names, args.test_episodes)
+    summary = write_report(args.out, names, args.test_episodes, args.preset)
     print(f"done in {time.time() - t0:.0f} s: {summary['gate']}", flush=True)
     return 0
 

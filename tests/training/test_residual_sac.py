@@ -1,0 +1,192 @@
+"""The SAC residual design: condition-blind start, block reads, exploration, warm-up, resume."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from run_state import same, same_futures
+
+from training.rl_train import base_params, build_model, make_training_venv, residual_config
+
+ROOT = Path(__file__).resolve().parents[2]
+BASE = base_params()
+
+
+def _cfg(*over: str):
+    return residual_config("sac-small", list(over), attitude_kp=BASE["attitude_kp"])
+
+
+def _models(*over: str) -> dict:
+    cfg = _cfg(*over)
+    return {fb: build_model(cfg, make_training_venv(fb, cfg, BASE), 3)
+            for fb in ("none", "sensed", "estimated")}  # fmt: skip
+
+
+def _obs(lay, rng, n=16, forces=None) -> torch.Tensor:
+    common = rng.normal(size=(n, lay.n_common))
+    priv = rng.normal(size=(n, lay.n_privileged))
+    f = np.zeros((n, lay.n_force)) if forces is None else forces
+    return torch.as_tensor(np.concatenate([common, f, priv], axis=1), dtype=torch.float32)
+
+
+def _q(policy, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+    with torch.no_grad():
+        return torch.cat(policy.critic(obs, act), dim=1)
+
+
+@pytest.mark.slow
+def test_every_condition_starts_from_the_identical_sac_policy():
+    """Same weights outside the force columns (zero), the same action distribution and
+    Q values whatever the forces read, a zero mean residual and std exp(-2.5)."""
+    models = _models()
+    ref = models["none"].policy
+    lay0 = models["none"].get_env().get_attr("layout")[0]
+    x = _obs(lay0, np.random.default_rng(0))
+    act = torch.as_tensor(np.random.default_rng(1).uniform(-1, 1, (16, 4)), dtype=torch.float32)
+    with torch.no_grad():
+        mean_ref, log_std_ref, _ = ref.actor.get_action_dist_params(x)
+    q_ref = _q(ref, x, act)
+    for fb, m in models.items():
+        lay = m.get_env().get_attr("layout")[0]
+        sd, first = m.policy.state_dict(), m.policy.actor.latent_pi[0].weight
+        assert torch.equal(first[:, : lay.n_common], ref.actor.latent_pi[0].weight)
+        assert torch.count_nonzero(first[:, lay.n_common :]) == 0
+        for k, v in ref.state_dict().items():
+            if k != "actor.latent_pi.0.weight":
+                assert torch.equal(sd[k], v), f"{fb}: {k} differs from the none condition's"
+        forces = np.random.default_rng(2).normal(scale=5.0, size=(16, lay.n_force))
+        xf = torch.cat([x[:, : lay0.n_common], torch.as_tensor(forces, dtype=torch.float32),
+                        x[:, lay0.n_common :]], dim=1)  # fmt: skip
+        with torch.no_grad():
+            mean, log_std, _ = m.policy.actor.get_action_dist_params(xf)
+        assert torch.equal(mean, mean_ref) and torch.equal(log_std, log_std_ref)
+        assert torch.equal(_q(m.policy, xf, act), q_ref)
+        assert torch.equal(m.policy.critic_target.state_dict()["qf0.0.weight"],
+                           sd["critic.qf0.0.weight"])  # fmt: skip
+    assert torch.count_nonzero(mean_ref) == 0
+    assert torch.allclose(log_std_ref, torch.full_like(log_std_ref, -2.5))
+    with torch.no_grad():  # deterministic action tanh(0): controller (b) exactly
+        assert torch.count_nonzero(ref._predict(x, deterministic=True)) == 0
+
+
+@pytest.mark.slow
+def test_sac_actor_and_critic_read_only_their_blocks():
+    """The actor ignores the privileged block, the critics the force block."""
+    m = _models()["sensed"]
+    pol = m.policy
+    with torch.no_grad():  # give the zero-initialised weights values, so reading would show
+        pol.actor.mu.weight.normal_()
+        pol.actor.latent_pi[0].weight.normal_()
+    lay = m.get_env().get_attr("layout")[0]
+    x = torch.randn(8, lay.n_total)
+    act = torch.rand(8, 4) * 2 - 1
+    y, z = x.clone(), x.clone()
+    y[:, lay.n_actor :] += 3.0  # privileged
+    z[:, lay.n_common : lay.n_actor] += 3.0  # forces
+    with torch.no_grad():
+        mean = lambda t: pol.actor.get_action_dist_params(t)[0]  # noqa: E731
+        assert torch.equal(mean(x), mean(y)) and not torch.equal(mean(x), mean(z))
+    assert torch.equal(_q(pol, x, act), _q(pol, z, act))
+    assert not torch.equal(_q(pol, x, act), _q(pol, y, act))
+
+
+@pytest.mark.slow
+def test_sac_explores_with_its_policy_before_learning_starts():
+    """SB3 draws uniform actions before ``learning_starts``; the residual design samples
+    its policy (std 0.082 per unit) from step 0, as the exploration check measured."""
+    m = _models("hyperparams.learning_starts=400")["none"]
+    m.learn(200)
+    acts = m.replay_buffer.actions[: m.replay_buffer.pos].reshape(-1, 4)
+    assert len(acts) == 200
+    # uniform on [-1, 1] would give std 0.58 and |a| > 0.5 half the time
+    assert 0.05 < acts.std() < 0.12 and np.abs(acts).max() < 0.5
+
+
+def _run(*extra: str) -> None:
+    cmd = [sys.executable, "-m", "training.tools.rl_run", "--feedback", "none", "--seed", "1",
+           "--preset", "sac-small", *extra]  # fmt: skip
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+
+
+def _state(run: Path) -> dict:
+    return torch.load(run / "checkpoint.pt", weights_only=False)
+
+
+@pytest.mark.slow
+def test_a_stopped_sac_run_resumes_bit_identically(tmp_path):
+    """Stopped after its first checkpoint and continued in a new process, a SAC run ends
+    with the same weights, optimizers, entropy coefficient, replay buffer,
+    normalisation, envs, RNGs and episode log as a run never stopped."""
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    _run("--run-dir", str(whole))
+    _run("--run-dir", str(split), "--stop-after", "256")
+    assert _state(split)["num_timesteps"] == 256 and not (split / "done.json").exists()
+    _run("--run-dir", str(split))
+    a, b = _state(whole), _state(split)
+    assert a["algo"] == "sac" and a["n_updates"] > 0
+    for key in ("policy", "optimizer", "log_ent_coef", "norm_state", "last_obs", "rng", "log",
+                "num_timesteps", "n_updates", "episode_num"):  # fmt: skip
+        assert same(a[key], b[key]), f"{key} differs after the resume"
+    import pickle
+
+    ra, rb = pickle.loads(a["replay_buffer"]), pickle.loads(b["replay_buffer"])
+    assert ra.pos == rb.pos and ra.full == rb.full
+    for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+        assert np.array_equal(getattr(ra, name), getattr(rb, name)), name
+    same_futures(a["venv"], b["venv"])
+    assert json.loads((whole / "done.json").read_text())["steps"] == 512
+
+
+@pytest.mark.slow
+def test_sac_actor_warmup_freezes_the_actor_and_entropy_then_releases(tmp_path):
+    """With ``actor_warmup_steps`` every update of the first chunk leaves the actor and
+    the entropy coefficient at their initial values while the critics learn; the next
+    chunk's updates move both."""
+    run = tmp_path / "w"
+    warm = "hyperparams.actor_warmup_steps=256"
+    _run("--run-dir", str(run), "--stop-after", "256", warm)
+    init = build_model(_cfg(warm), make_training_venv("none", _cfg(warm), BASE), 1)
+    s = _state(run)
+    assert s["n_updates"] > 0
+    for key, value in init.policy.state_dict().items():
+        moved = not torch.equal(value, s["policy"][key])
+        assert moved == key.startswith(("critic.", "critic_target.")), (
+            f"{key} {'moved' if moved else 'stayed'}"
+        )
+    assert torch.equal(s["log_ent_coef"], init.log_ent_coef.detach())
+    _run("--run-dir", str(run), warm)
+    done = _state(run)
+    assert not torch.equal(done["policy"]["actor.mu.weight"], init.actor.mu.weight)
+    assert not torch.equal(done["log_ent_coef"], init.log_ent_coef.detach())
+
+
+def test_a_sac_checkpoint_interval_is_checked():
+    with pytest.raises(ValueError, match="multiple of n_envs"):
+        _cfg("eval.freq=255")
+
+
+@pytest.mark.slow
+def test_the_grid_tests_a_sac_design(tmp_path):
+    """The grid trains, loads (`training.rl_train.load_model`) and tests a SAC run, and
+    names and records its design; the loaded policy acts as the trained one did."""
+    out = tmp_path / "grid"
+    cmd = [sys.executable, "-m", "training.tools.rl_grid", "--out", str(out), "--seeds", "0",
+           "--preset", "sac-small", "--test-episodes", "2", "--workers", "2"]  # fmt: skip
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+    arm = json.loads((out / "summary.json").read_text())["arms"]["rl-none-sac-small"]
+    assert arm["design_config"]["algo"] == "sac" and arm["episodes"] == 2
+    assert arm["design_config"]["hyperparams.target_entropy"] == -4.32
+
+    from training.rl_train import load_model
+
+    run = out / "runs/none-s0"
+    model = load_model(run / "model.zip", "sac")
+    trained = torch.load(run / "checkpoint.pt", weights_only=False)["policy"]
+    for key, value in model.policy.state_dict().items():
+        assert torch.equal(value, trained[key]), key
