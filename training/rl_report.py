@@ -337,7 +337,8 @@ def rl_section(doc: dict) -> list[str]:
         "",
         "## Residual policies on imu-ankle (the RL arms)",
         "",
-        "Each a PPO residual on controller (b), the final model of each seed, tested on the "
+        "Each a residual policy on controller (b) (PPO or SAC: the design's `algo`), the final "
+        "model of each seed, tested on the "
         "first test episodes of the arms above (the number in the table); paired against (b) "
         "on the same episodes, per seed (a minus b).",
         "",
@@ -371,5 +372,15 @@ def rl_section(doc: dict) -> list[str]:
             f"- Gate of design `{design}` ({g['criterion']}): {g['seeds_passing']}/{g['seeds']} "
             f"seeds pass, {'passed' if g['passed'] else 'not passed'}. Command: "
             f"`{run.get('command', '?')}`, commit `{run.get('commit', '?')}`."
+        )
+    videos: dict[str, list[dict]] = {}
+    for m in doc.get("media", []):
+        if m["arm"] in arms:
+            videos.setdefault(m["file"], []).append(m)
+    for file, recs in videos.items():
+        fell = ", ".join(f"s{m['run_seed']} {'fell' if m['fell'] else 'walked on'}" for m in recs)
+        lines.append(
+            f"- Video [{file}]({file}): controller (b) and `{recs[0]['arm']}`'s seeds on test "
+            f"walk {recs[0]['seed']}, the first (b) falls in ({fell})."
         )
     return lines

@@ -231,6 +231,29 @@ def load_model(path: str | Path, algo: str):
     return PPO.load(path, device="cpu")
 
 
+def load_policy(run_dir: str | Path):
+    """(controller factory, run config, run extras) of a finished run folder: the final
+    model; ``factory(task_env)`` is its deterministic policy as a controller."""
+    import pickle
+
+    from training.config import load_saved_config
+    from training.residual import PolicyController
+
+    d = Path(run_dir)
+    cfg, extra = load_saved_config(d / "config.yml")
+    model = load_model(d / "model.zip", cfg.algo)
+    with open(d / "vecnormalize.pkl", "rb") as f:
+        norm = pickle.load(f)
+    gains = {k: v for k, v in extra["base_params"].items() if k != "attitude_kp"}
+
+    def factory(env):
+        return PolicyController(
+            env, model.policy, gains, extra["residual_scale"], normalize=norm.normalize_obs
+        )
+
+    return factory, cfg, extra
+
+
 # ---------------------------------------------------------------- monitoring
 def policy_controller(model, task_env, base: dict[str, float]):
     """The model's deterministic policy as a controller of a task env."""

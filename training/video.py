@@ -78,3 +78,33 @@ def record_video(
     else:
         imageio.mimsave(path, frames, fps=fps)
     return row
+
+
+def write_side_by_side(
+    tiles: list[tuple[str, list[np.ndarray]]], path: str | Path, frame_ms: float = 80.0
+) -> None:
+    """One GIF of several episodes side by side, each labelled; an episode that ended
+    early holds its last frame.
+
+    Args:
+        tiles: (label, frames) per episode; frames (H, W, 3) uint8, the same H and W.
+        path: the GIF to write.
+        frame_ms: display time of a frame [ms] (80: real time at one frame per 8
+            control steps of 10 ms).
+    """
+    import imageio.v2 as imageio
+    from PIL import Image, ImageDraw
+
+    if not tiles or any(not f for _, f in tiles):
+        raise ValueError("every tile needs at least one frame")
+    width = tiles[0][1][0].shape[1]
+    strip = []
+    for i in range(max(len(f) for _, f in tiles)):
+        row = np.concatenate([f[min(i, len(f) - 1)] for _, f in tiles], axis=1)
+        img = Image.fromarray(row)
+        draw = ImageDraw.Draw(img)
+        for k, (label, _) in enumerate(tiles):
+            draw.text((4 + width * k, 2), label, fill=(255, 255, 255))
+        strip.append(np.asarray(img))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimsave(path, strip, duration=frame_ms, loop=0)

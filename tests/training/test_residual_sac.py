@@ -172,9 +172,10 @@ def test_a_sac_checkpoint_interval_is_checked():
 
 
 @pytest.mark.slow
-def test_the_grid_tests_a_sac_design(tmp_path):
+def test_the_grid_tests_a_sac_design_and_films_it(tmp_path):
     """The grid trains, loads (`training.rl_train.load_model`) and tests a SAC run, and
-    names and records its design; the loaded policy acts as the trained one did."""
+    names and records its design; the loaded policy is the trained one. `write_rl_media`
+    films (b) and the run side by side, each tile's fall that of the test episode."""
     out = tmp_path / "grid"
     cmd = [sys.executable, "-m", "training.tools.rl_grid", "--out", str(out), "--seeds", "0",
            "--preset", "sac-small", "--test-episodes", "2", "--workers", "2"]  # fmt: skip
@@ -190,3 +191,19 @@ def test_the_grid_tests_a_sac_design(tmp_path):
     trained = torch.load(run / "checkpoint.pt", weights_only=False)["policy"]
     for key, value in model.policy.state_dict().items():
         assert torch.equal(value, trained[key]), key
+
+    from PIL import Image
+
+    from training.rl_media import first_b_fall, write_rl_media
+    from training.rl_report import PART1_EPISODES
+
+    doc = json.loads(PART1_EPISODES.read_text())
+    first = doc["seeds"].index(first_b_fall())
+    b_fell = doc["arms"]["imu-ankle"]["fell"]
+    assert b_fell[first] and not any(b_fell[:first])
+    test = json.loads((out / "episodes/none-s0/test-2000000.json").read_text())["rows"]
+    recs = write_rl_media(out, ["none-s0"], "sac-small", tmp_path / "report", seed=2000000)
+    assert [r["arm"] for r in recs] == ["imu-ankle", "rl-none-sac-small"]
+    assert recs[1]["fell"] == test[0]["fell"]
+    gif = Image.open(tmp_path / "report" / recs[0]["file"])
+    assert gif.size == (2 * 160, 120) and gif.n_frames >= 2

@@ -224,9 +224,9 @@ def write_media(out: Path, preset_name: str, chosen: dict, rows: dict[str, list[
     """One GIF of the same pushed test episode (the first one the walker falls in), every
     arm side by side (``media/all_arms.gif``, 12.5 frames/s, real time); one record per
     arm (seed, fell)."""
-    import imageio.v2 as imageio
-    from PIL import Image, ImageDraw
     from tqdm.auto import tqdm
+
+    from training.video import write_side_by_side
 
     walker = rows["walker"]
     pick = next((r for r in walker if r["fell"]), walker[0])
@@ -246,17 +246,8 @@ def write_media(out: Path, preset_name: str, chosen: dict, rows: dict[str, list[
         tiles.append((arm.name + (" (fell)" if rec["fell"] else ""), frames))
         written.append({"arm": arm.name, "seed": pick["seed"], "fell": rec["fell"],
                         "file": "media/all_arms.gif"})  # fmt: skip
-    n = max(len(f) for _, f in tiles)
-    strip = []
-    for i in range(n):  # an arm that fell early holds its last frame
-        row = np.concatenate([f[min(i, len(f) - 1)] for _, f in tiles], axis=1)
-        img = Image.fromarray(row)
-        draw = ImageDraw.Draw(img)
-        for k, (label, _) in enumerate(tiles):
-            draw.text((4 + 160 * k, 2), label, fill=(255, 255, 255))
-        strip.append(np.asarray(img))
-    # one frame per 8 control steps: 80 ms (imageio's pillow writer takes ms)
-    imageio.mimsave(media / "all_arms.gif", strip, duration=80, loop=0)
+    # one frame per 8 control steps: 80 ms
+    write_side_by_side(tiles, media / "all_arms.gif", frame_ms=80.0)
     return written
 
 

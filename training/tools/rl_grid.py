@@ -31,6 +31,7 @@ from pathlib import Path
 from training.config import FEEDBACKS
 from training.experiment import SELECT_SEED, TEST_SEED, git_commit, run_episode
 from training.resume import write_json
+from training.rl_train import load_policy
 from training.tools._cli import parser
 
 CHUNK = 50
@@ -73,28 +74,6 @@ def _train(args: tuple) -> int:
     if rc:
         print(f"  {d.name}: exit code {rc}, see {d / 'log.txt'}", flush=True)
     return rc
-
-
-def load_policy(d: Path):
-    """(controller factory, run config) of a finished run folder: the final model."""
-    import pickle
-
-    from training.config import load_saved_config
-    from training.residual import PolicyController
-    from training.rl_train import load_model
-
-    cfg, extra = load_saved_config(d / "config.yml")
-    model = load_model(d / "model.zip", cfg.algo)
-    with open(d / "vecnormalize.pkl", "rb") as f:
-        norm = pickle.load(f)
-    gains = {k: v for k, v in extra["base_params"].items() if k != "attitude_kp"}
-
-    def factory(env):
-        return PolicyController(
-            env, model.policy, gains, extra["residual_scale"], normalize=norm.normalize_obs
-        )
-
-    return factory, cfg, extra
 
 
 def _chunk_path(out: Path, arm: str, split: str, first: int) -> Path:

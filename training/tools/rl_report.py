@@ -2,6 +2,7 @@
 
     python -m training.tools.rl_report OUT --runs none-s0 none-s1 none-s2 \
         [--test-episodes 600] [--design pilot] [--merge-into docs/results/feedback/summary.json]
+        [--media]
     python -m training.tools.rl_report OUT --runs none-s0 none-s1 --curves-only curves.png
 
 See `training.rl_report` for what the report holds.
@@ -26,6 +27,12 @@ def main(argv: list[str] | None = None) -> int:
                     "and fall_rates.png")  # fmt: skip
     ap.add_argument("--design", default="pilot",
                     help="the runs' design (rl_grid --preset): names the arms")  # fmt: skip
+    ap.add_argument(
+        "--media",
+        action="store_true",
+        help="with --merge-into: also a GIF of (b) and every run on the first test walk (b) "
+        "falls in (training.rl_media), recorded in the summary's media",
+    )
     ap.add_argument("--monitor-episodes", type=int, default=30)
     ap.add_argument(
         "--b-monitor",
@@ -51,11 +58,21 @@ def main(argv: list[str] | None = None) -> int:
             b = fell[: args.monitor_episodes]
         plot_curves(args.out, args.runs, args.curves_only, b)
         return 0
+    if args.media and args.merge_into is None:
+        ap.error("--media needs --merge-into (the GIF goes into that report's media/)")
     summary = write_report(args.out, args.runs, args.test_episodes, args.design)
     if args.merge_into is not None:
         from training.tools.feedback_report import render
 
-        render(merge_into(summary, args.merge_into), args.merge_into.parent)
+        doc = merge_into(summary, args.merge_into)
+        if args.media:
+            from training.rl_media import write_rl_media
+
+            records = write_rl_media(args.out, args.runs, args.design, args.merge_into.parent)
+            kept = [m for m in doc.get("media", []) if m["file"] != records[0]["file"]]
+            doc["media"] = kept + records
+            args.merge_into.write_text(json.dumps(doc, indent=1))
+        render(doc, args.merge_into.parent)
     print(json.dumps(summary["gate"]))
     return 0
 
