@@ -21,7 +21,8 @@ footstep knock the walker over), and an actor warm-up: for every update at or
 before ``actor_warmup_steps`` env steps the actor's and the entropy
 coefficient's learning rates are 0, so the critics learn the base controller's
 values before any gradient moves the policy (a function of the step count, so a
-resumed run freezes the same updates).
+resumed run freezes the same updates); after it the actor may learn more slowly
+than the critics (``actor_learning_rate``).
 """
 
 from __future__ import annotations
@@ -137,13 +138,24 @@ class ResidualSAC(SAC):
     Args:
         actor_warmup_steps: the actor and the entropy coefficient stay put for every
             update at or before this many env steps (0: no warm-up).
+        actor_learning_rate: the actor's learning rate after the warm-up (None: the
+            critics' ``learning_rate``).
         *args, **kwargs: `stable_baselines3.SAC`'s.
     """
 
-    def __init__(self, *args, actor_warmup_steps: int = 0, **kwargs) -> None:
+    def __init__(
+        self,
+        *args,
+        actor_warmup_steps: int = 0,
+        actor_learning_rate: float | None = None,
+        **kwargs,
+    ) -> None:
         if actor_warmup_steps < 0:
             raise ValueError(f"actor_warmup_steps must be >= 0, got {actor_warmup_steps}")
+        if actor_learning_rate is not None and not actor_learning_rate > 0:
+            raise ValueError(f"actor_learning_rate must be > 0, got {actor_learning_rate}")
         self.actor_warmup_steps = int(actor_warmup_steps)
+        self.actor_learning_rate = actor_learning_rate
         super().__init__(*args, **kwargs)
 
     def _sample_action(self, learning_starts: int, action_noise=None, n_envs: int = 1):
@@ -157,3 +169,6 @@ class ResidualSAC(SAC):
             for opt in (o for o in frozen if o is not None):
                 for group in opt.param_groups:
                     group["lr"] = 0.0
+        elif self.actor_learning_rate is not None:
+            for group in self.actor.optimizer.param_groups:
+                group["lr"] = self.actor_learning_rate

@@ -112,8 +112,10 @@ class SACParams:
     """stable-baselines3 SAC arguments (see its documentation).
 
     ``target_entropy``: the entropy the coefficient is tuned to (None: SB3's
-    "auto", minus the action dimension). ``actor_warmup_steps``: the residual
-    trainer's (`training.asymmetric_sac.ResidualSAC`) actor warm-up.
+    "auto", minus the action dimension). ``actor_warmup_steps``,
+    ``actor_learning_rate``: the residual trainer's
+    (`training.asymmetric_sac.ResidualSAC`) actor warm-up and actor learning rate
+    (None: ``learning_rate``).
     """
 
     learning_rate: float = 3e-4
@@ -129,6 +131,7 @@ class SACParams:
     log_std_init: float = -3.0
     target_entropy: float | None = None
     actor_warmup_steps: int = 0
+    actor_learning_rate: float | None = None
 
 
 @dataclass
@@ -214,6 +217,10 @@ class TrainConfig:
                 ("hyperparams.batch_size", h.batch_size >= 1),
                 ("hyperparams.buffer_size", h.buffer_size >= h.batch_size),
                 ("hyperparams.actor_warmup_steps", h.actor_warmup_steps >= 0),
+                (
+                    "hyperparams.actor_learning_rate",
+                    h.actor_learning_rate is None or h.actor_learning_rate > 0,
+                ),
             ]
         for key, ok in checks:
             if not ok:

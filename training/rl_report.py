@@ -88,6 +88,7 @@ DESIGN_KEYS = {
         "ent_coef",
         "target_entropy",
         "actor_warmup_steps",
+        "actor_learning_rate",
         "log_std_init",
     ),
 }

@@ -183,10 +183,10 @@ def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
             verbose=0,
         )
     if cfg.algo == "sac":
-        if h.actor_warmup_steps:
+        if h.actor_warmup_steps or h.actor_learning_rate is not None:
             raise ConfigError(
-                "hyperparams.actor_warmup_steps is a residual-trainer option "
-                "(python -m training.tools.rl_run); this trainer has none"
+                "hyperparams.actor_warmup_steps and actor_learning_rate are residual-trainer "
+                "options (python -m training.tools.rl_run); this trainer has neither"
             )
         return SAC(
             "MlpPolicy",

@@ -147,21 +147,25 @@ def test_a_stopped_sac_run_resumes_bit_identically(tmp_path):
 def test_sac_actor_warmup_freezes_the_actor_and_entropy_then_releases(tmp_path):
     """With ``actor_warmup_steps`` every update of the first chunk leaves the actor and
     the entropy coefficient at their initial values while the critics learn; the next
-    chunk's updates move both."""
+    chunk's updates move both, the actor at its own learning rate."""
     run = tmp_path / "w"
-    warm = "hyperparams.actor_warmup_steps=256"
-    _run("--run-dir", str(run), "--stop-after", "256", warm)
-    init = build_model(_cfg(warm), make_training_venv("none", _cfg(warm), BASE), 1)
+    warm = ("hyperparams.actor_warmup_steps=256", "hyperparams.actor_learning_rate=1e-4")
+    _run("--run-dir", str(run), "--stop-after", "256", *warm)
+    init = build_model(_cfg(*warm), make_training_venv("none", _cfg(*warm), BASE), 1)
     s = _state(run)
     assert s["n_updates"] > 0
+    lr = {k: opt["param_groups"][0]["lr"] for k, opt in s["optimizer"].items()}
+    assert lr == {"actor": 0.0, "critic": 3e-4, "ent_coef": 0.0}
     for key, value in init.policy.state_dict().items():
         moved = not torch.equal(value, s["policy"][key])
         assert moved == key.startswith(("critic.", "critic_target.")), (
             f"{key} {'moved' if moved else 'stayed'}"
         )
     assert torch.equal(s["log_ent_coef"], init.log_ent_coef.detach())
-    _run("--run-dir", str(run), warm)
+    _run("--run-dir", str(run), *warm)
     done = _state(run)
+    lr = {k: opt["param_groups"][0]["lr"] for k, opt in done["optimizer"].items()}
+    assert lr == {"actor": 1e-4, "critic": 3e-4, "ent_coef": 3e-4}
     assert not torch.equal(done["policy"]["actor.mu.weight"], init.actor.mu.weight)
     assert not torch.equal(done["log_ent_coef"], init.log_ent_coef.detach())
 

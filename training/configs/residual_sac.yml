@@ -40,7 +40,10 @@ SuralpWalk-v0:
     gravity_source: imu     # controller (b) reads the Mahony filter's tilt
     attitude_kp: 0.02       # replaced by (b)'s chosen gain at run time
   hyperparams:
-    learning_rate: 3.0e-4
+    learning_rate: 3.0e-4     # the critics and the entropy coefficient
+    # the actor 10x slower: at 3e-4 it left the critics' data within ~2k steps of its
+    # release (residual std 0.08 -> 0.7, every training walk falling; docs/rl.md)
+    actor_learning_rate: 3.0e-5
     buffer_size: 600000     # the whole run: every fall stays in the buffer
     batch_size: 256
     learning_starts: 10000  # critic updates begin after 10k steps of (b) + noise
