@@ -148,15 +148,30 @@ class ResidualSAC(SAC):
         *args,
         actor_warmup_steps: int = 0,
         actor_learning_rate: float | None = None,
+        residual_anchor: float = 0.0,
         **kwargs,
     ) -> None:
         if actor_warmup_steps < 0:
             raise ValueError(f"actor_warmup_steps must be >= 0, got {actor_warmup_steps}")
         if actor_learning_rate is not None and not actor_learning_rate > 0:
             raise ValueError(f"actor_learning_rate must be > 0, got {actor_learning_rate}")
+        if not residual_anchor >= 0:
+            raise ValueError(f"residual_anchor must be >= 0, got {residual_anchor}")
         self.actor_warmup_steps = int(actor_warmup_steps)
         self.actor_learning_rate = actor_learning_rate
+        self.residual_anchor = float(residual_anchor)
         super().__init__(*args, **kwargs)
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """SB3's SAC update; with ``residual_anchor`` > 0 the actor's loss also pays
+        ``residual_anchor`` x mean(a^2) for its residual a (in Q units per squared
+        action unit): the base controller's action is where the critics' data are, and
+        the anchor keeps the actor from following their extrapolated slopes away
+        from it (the idea of TD3+BC, with the base controller as the behaviour)."""
+        if self.residual_anchor == 0.0:
+            super().train(gradient_steps, batch_size)
+            return
+        anchored_update(self, gradient_steps, batch_size)
 
     def _sample_action(self, learning_starts: int, action_noise=None, n_envs: int = 1):
         # the policy's own noise from step 0: never the action space's uniform draw
@@ -172,3 +187,58 @@ class ResidualSAC(SAC):
         elif self.actor_learning_rate is not None:
             for group in self.actor.optimizer.param_groups:
                 group["lr"] = self.actor_learning_rate
+
+
+def anchored_update(model: ResidualSAC, gradient_steps: int, batch_size: int) -> None:
+    """``gradient_steps`` SAC updates of ``model`` (temperature, twin critics, actor,
+    target critics, in SAC's order), the actor's loss with the residual anchor."""
+    import numpy as np
+    import torch.nn.functional as F
+    from stable_baselines3.common.utils import polyak_update
+
+    model.policy.set_training_mode(True)
+    optimizers = [model.actor.optimizer, model.critic.optimizer]
+    if model.ent_coef_optimizer is not None:
+        optimizers.append(model.ent_coef_optimizer)
+    model._update_learning_rate(optimizers)
+    actor_losses, anchors = [], []
+    for step in range(gradient_steps):
+        batch = model.replay_buffer.sample(batch_size, env=model._vec_normalize_env)
+        discount = batch.discounts if batch.discounts is not None else model.gamma
+        act_pi, log_pi = model.actor.action_log_prob(batch.observations)
+        log_pi = log_pi.reshape(-1, 1)
+        if model.ent_coef_optimizer is not None:
+            alpha = torch.exp(model.log_ent_coef.detach())
+            alpha_loss = -(model.log_ent_coef * (log_pi + model.target_entropy).detach()).mean()
+            model.ent_coef_optimizer.zero_grad()
+            alpha_loss.backward()
+            model.ent_coef_optimizer.step()
+        else:
+            alpha = model.ent_coef_tensor
+        with torch.no_grad():  # the soft Bellman target from the target critics
+            act_next, log_next = model.actor.action_log_prob(batch.next_observations)
+            q_next = torch.cat(model.critic_target(batch.next_observations, act_next), dim=1)
+            soft_next = q_next.min(dim=1, keepdim=True)[0] - alpha * log_next.reshape(-1, 1)
+            target = batch.rewards + (1 - batch.dones) * discount * soft_next
+        q_now = model.critic(batch.observations, batch.actions)
+        critic_loss = 0.5 * sum(F.mse_loss(q, target) for q in q_now)
+        model.critic.optimizer.zero_grad()
+        critic_loss.backward()
+        model.critic.optimizer.step()
+        q_pi = torch.cat(model.critic(batch.observations, act_pi), dim=1).min(dim=1, keepdim=True)[
+            0
+        ]
+        anchor = (act_pi**2).mean()
+        actor_loss = (alpha * log_pi - q_pi).mean() + model.residual_anchor * anchor
+        model.actor.optimizer.zero_grad()
+        actor_loss.backward()
+        model.actor.optimizer.step()
+        actor_losses.append(actor_loss.item())
+        anchors.append(anchor.item())
+        if step % model.target_update_interval == 0:
+            polyak_update(model.critic.parameters(), model.critic_target.parameters(), model.tau)
+            polyak_update(model.batch_norm_stats, model.batch_norm_stats_target, 1.0)
+    model._n_updates += gradient_steps
+    model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
+    model.logger.record("train/actor_loss", np.mean(actor_losses))
+    model.logger.record("train/residual_sq", np.mean(anchors))

@@ -113,9 +113,10 @@ class SACParams:
 
     ``target_entropy``: the entropy the coefficient is tuned to (None: SB3's
     "auto", minus the action dimension). ``actor_warmup_steps``,
-    ``actor_learning_rate``: the residual trainer's
-    (`training.asymmetric_sac.ResidualSAC`) actor warm-up and actor learning rate
-    (None: ``learning_rate``).
+    ``actor_learning_rate``, ``residual_anchor``: the residual trainer's
+    (`training.asymmetric_sac.ResidualSAC`) actor warm-up, actor learning rate
+    (None: ``learning_rate``) and the actor loss's weight on the squared residual
+    [Q units per squared action unit].
     """
 
     learning_rate: float = 3e-4
@@ -132,6 +133,7 @@ class SACParams:
     target_entropy: float | None = None
     actor_warmup_steps: int = 0
     actor_learning_rate: float | None = None
+    residual_anchor: float = 0.0
 
 
 @dataclass
@@ -221,6 +223,7 @@ class TrainConfig:
                     "hyperparams.actor_learning_rate",
                     h.actor_learning_rate is None or h.actor_learning_rate > 0,
                 ),
+                ("hyperparams.residual_anchor", h.residual_anchor >= 0),
             ]
         for key, ok in checks:
             if not ok:

@@ -89,6 +89,7 @@ DESIGN_KEYS = {
         "target_entropy",
         "actor_warmup_steps",
         "actor_learning_rate",
+        "residual_anchor",
         "log_std_init",
     ),
 }

@@ -197,6 +197,7 @@ def _build_sac(cfg: TrainConfig, venv, seed: int, layout):
         venv,
         actor_warmup_steps=h.actor_warmup_steps,
         actor_learning_rate=h.actor_learning_rate,
+        residual_anchor=h.residual_anchor,
         learning_rate=h.learning_rate,
         buffer_size=h.buffer_size,
         batch_size=h.batch_size,

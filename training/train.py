@@ -183,10 +183,11 @@ def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
             verbose=0,
         )
     if cfg.algo == "sac":
-        if h.actor_warmup_steps or h.actor_learning_rate is not None:
+        if h.actor_warmup_steps or h.actor_learning_rate is not None or h.residual_anchor:
             raise ConfigError(
-                "hyperparams.actor_warmup_steps and actor_learning_rate are residual-trainer "
-                "options (python -m training.tools.rl_run); this trainer has neither"
+                "hyperparams.actor_warmup_steps, actor_learning_rate and residual_anchor are "
+                "residual-trainer options (python -m training.tools.rl_run); this trainer "
+                "has none"
             )
         return SAC(
             "MlpPolicy",

@@ -211,3 +211,72 @@ def test_the_grid_tests_a_sac_design_and_films_it(tmp_path):
     assert recs[1]["fell"] == test[0]["fell"]
     gif = Image.open(tmp_path / "report" / recs[0]["file"])
     assert gif.size == (2 * 160, 120) and gif.n_frames >= 2
+
+
+def _filled(*over: str):
+    """A sac-small model whose buffer holds 200 transitions and which has not trained."""
+    m = _models("hyperparams.learning_starts=10000", *over)["none"]
+    m.learn(200)
+    return m
+
+
+def _snapshot(m) -> dict:
+    import copy
+    import random
+
+    return copy.deepcopy({
+        "policy": m.policy.state_dict(), "alpha": m.log_ent_coef.detach().clone(),
+        "opts": [o.state_dict() for o in (m.actor.optimizer, m.critic.optimizer,
+                                           m.ent_coef_optimizer)],
+        "rng": (torch.get_rng_state(), np.random.get_state(), random.getstate()),  # noqa: NPY002
+    })  # fmt: skip
+
+
+def _restore(m, snap: dict) -> None:
+    import random
+
+    m.policy.load_state_dict(snap["policy"])
+    with torch.no_grad():
+        m.log_ent_coef.copy_(snap["alpha"])
+    for o, sd in zip((m.actor.optimizer, m.critic.optimizer, m.ent_coef_optimizer),
+                     snap["opts"], strict=True):  # fmt: skip
+        o.load_state_dict(sd)
+    torch.set_rng_state(snap["rng"][0])
+    np.random.set_state(snap["rng"][1])  # noqa: NPY002
+    random.setstate(snap["rng"][2])
+
+
+@pytest.mark.slow
+def test_the_anchored_update_is_sacs_update_plus_the_anchor():
+    """With a zero anchor the anchored update is SB3's SAC update bit for bit (same
+    state, same random streams); with an anchor the actor's residuals end smaller."""
+    from training.asymmetric_sac import anchored_update
+
+    m = _filled()
+    with torch.no_grad():  # start the actor off (b): a residual of tanh(0.5) = 0.46
+        m.actor.mu.bias.fill_(0.5)
+    snap = _snapshot(m)
+    m.residual_anchor = 0.0
+    m.train(20, 32)  # SB3's own
+    sb3 = {k: v.clone() for k, v in m.policy.state_dict().items()}
+    _restore(m, snap)
+    anchored_update(m, 20, 32)
+    for k, v in m.policy.state_dict().items():
+        assert torch.equal(v, sb3[k]), f"{k} differs from SB3's update"
+
+    obs = torch.as_tensor(m._vec_normalize_env.normalize_obs(
+        m.replay_buffer.observations[: m.replay_buffer.pos].reshape(200, -1)))  # fmt: skip
+
+    def mean_residual() -> float:
+        with torch.no_grad():
+            return m.actor(obs, deterministic=True).abs().mean().item()
+
+    m.actor_learning_rate = 3e-3  # steps large enough to show in 20 updates
+    _restore(m, snap)
+    m.train(20, 32)
+    free = mean_residual()
+    _restore(m, snap)
+    m.residual_anchor = 50.0
+    m.train(20, 32)
+    anchored = mean_residual()
+    assert anchored < free - 0.1, (anchored, free)
