@@ -30,16 +30,13 @@ import warnings
 
 import numpy as np
 
-from . import core_layout as L
+from . import core_pack as P
 from . import native
 from .batch import CoreEstimate, EstimateBatch, reason_text, segments
 from .core_inputs import check_lengths
 from .core_inputs import rows as _rows
 from .errors import ConfigError, EstimatorWarning, ShapeError
 from .sample import Estimate
-
-_PATTERNS1 = ((True, False), (False, True), (True, True))
-_PATTERNS2 = ((0,), (1,), (0, 1))
 
 
 def supported(est) -> str | None:
@@ -76,14 +73,6 @@ def make_core(est) -> CompiledCore | None:
     return None
 
 
-def _f(*shape):
-    return np.zeros(shape, dtype=np.float64)
-
-
-def _i(*shape):
-    return np.zeros(shape, dtype=np.int64)
-
-
 class CompiledCore:
     """The compiled twin of one `ContactForceEstimator` (built by it, ``core="compiled"``).
 
@@ -102,169 +91,15 @@ class CompiledCore:
 
     # ----------------------------------------------------------------- set-up
     def _build_constants(self) -> None:
-        est, cfg, nt = self.est, self.est.config, self.n_total
-        self._rne_ok = est.dynamics is not None and native.rne_matches_inverse(est.dynamics.model)
-        q1, q2 = est.qp1, est.qp2
-        probs1 = [q1._cache.get(c) or q1._make(c) for c in _PATTERNS1]
-        self.names1 = [p[0].names for p in probs1]
-        self.m1 = m1 = max(len(p[0].lower) for p in probs1)
-        a1, lo1, up1 = _f(3, m1 * 12), _f(3, m1), _f(3, m1)
-        se1, feet1 = np.zeros((3, m1), dtype=np.int32), -np.ones((3, 2), dtype=np.int64)
-        for j, (prob, feet, _) in enumerate(probs1):
-            m = len(prob.lower)
-            a1[j, : prob.A.size] = prob.A.ravel()
-            lo1[j, :m], up1[j, :m], se1[j, :m] = prob.lower, prob.upper, prob.sense
-            feet1[j, : len(feet)] = feet
-        nfeet1 = np.array([len(p[1]) for p in probs1], dtype=np.int64)
-        m1s = np.array([len(p[0].lower) for p in probs1], dtype=np.int64)
-        rows_e = est.effort_rows.g.shape[1] if est.effort_rows is not None else 1
-        self._qp1 = (nfeet1, feet1, m1s, a1, lo1, up1, se1, _f(144), _f(12), _f(12), _f(m1),
-                     np.zeros(m1, dtype=np.int32), _f(6, 12), _f(rows_e, 12), _i(32))  # fmt: skip
-        probs2 = [q2._cache.get(f) or q2._make(f) for f in _PATTERNS2]
-        self.names2 = [p[0].names for p in probs2]
-        self.m2 = m2 = max(len(p[0].lower) for p in probs2)
-        nv2 = np.array([p[0].nb for p in probs2], dtype=np.int64)
-        m2s = np.array([len(p[0].lower) for p in probs2], dtype=np.int64)
-        rmax = max(p[3].shape[1] for p in probs2)
-        p2, a2 = _f(3, nt**2), _f(3, max(p[0].A.size for p in probs2))
-        lo2, up2, se2 = _f(3, m2), _f(3, m2), np.zeros((3, m2), dtype=np.int32)
-        ct2, sc2, lin2 = _f(3, nt * 4), _f(3, 4), _f(3, nt * rmax)
-        rlen = np.zeros(3, dtype=np.int64)
-        for j, (prob, ct, scale, lin, _) in enumerate(probs2):
-            m = len(prob.lower)
-            p2[j, : prob.P.size] = prob.P.ravel()
-            a2[j, : prob.A.size] = prob.A.ravel()
-            lo2[j, :m], up2[j, :m], se2[j, :m] = prob.lower, prob.upper, prob.sense
-            ct2[j, : ct.size] = ct.ravel()
-            sc2[j, : scale.size] = scale
-            lin2[j, : lin.size] = lin.ravel()
-            rlen[j] = lin.shape[1]
-        self._qp2 = (nv2, m2s, p2, a2, lo2, up2, se2, ct2, sc2, lin2, rlen, _f(m2), _f(m2),
-                     _f(rmax), _f(nt), _f(nt), _f(m2), np.zeros(m2, dtype=np.int32),
-                     _i(32))  # fmt: skip
-        kmax = max(len(h[1]) for h in est._hulls)
-        hk, hn, ho, hv = _i(2), _f(2, kmax, 2), _f(2, kmax), _f(2, kmax, 2)
-        for i, (normals, offsets, verts) in enumerate(est._hulls):
-            kk = len(offsets)
-            hk[i], hn[i, :kk], ho[i, :kk], hv[i, :kk] = kk, normals, offsets, verts
-        self._hull = L.Hull(hk, hn, ho, hv)
-        ce = est.contact_estimator
-        th = ce.th
-        flight = -1.0 if ce.flight_force_n is None else float(ce.flight_force_n)
-        pts = _f(2, max(self.counts), 2)  # each foot's points, padded to the longer
-        for i, foot in enumerate(ce.points):
-            pts[i, : len(foot)] = foot
-        self._contact_const = (
-            pts, _ints(self.counts),
-            np.array([th.on_planned_n, th.off_planned_n, th.on_unplanned_n,
-                      th.off_unplanned_n, th.max_height_m, th.touch_height_m, flight,
-                      th.off_qp_n, float(th.off_leg_samples),
-                      float(th.off_leg_rule == "mean"), float(th.off_leg_mean_share),
-                      -1.0 if th.on_max_height_m is None else float(th.on_max_height_m)]),
-        )  # fmt: skip
-        self.max_flag_h = float(est.max_flag_height_m)
-        self.limits = lim = est._limits
-        limits = np.array([lim.accelerometer, lim.gyro, lim.joint_pos, lim.joint_vel,
-                           lim.joint_effort, lim.orientation_norm_tol, lim.min_dt_s,
-                           lim.max_dt_s])  # fmt: skip
-        dyn_mode = {"com": 0, "inverse-dynamics": 1, "effort-aware": 2}[cfg.dynamics]
-        self._cfg = L.Cfg(
-            dyn_mode, int(cfg.contact_source == "estimated"),
-            {"filter": 0, "known": 1, "auto": 2}[cfg.orientation_source],
-            int(est.dynamics is not None), int(est.effort_rows is not None), *self.counts,
-            int(cfg.qp2_mode == "exact"), int(cfg.project_cop_into_hull),
-            int(cfg.qp2_fast_path), int(cfg.paper_cop_sign), float(est.robot.mass),
-            est.orientation.kp, est.orientation.ki, est.orientation.gravity_norm,
-            est.orientation.accel_gate, q1.linear_factor, q1.weight, cfg.ds_com_share_weight,
-            cfg.min_force_n, est.kalman.q, est.kalman.r, self.max_flag_h,
-            np.ascontiguousarray(est.robot.gravity, dtype=np.float64), limits,
-        )  # fmt: skip
+        P.build_constants(self)
 
     def _new_state(self) -> dict:
-        nt, est = self.n_total, self.est
-        nj = est.n_joints
-        return dict(
-            dyn=L.DynState(_f(nj), _f(nj), _f(3), _f(nj), _f(3)),
-            contact=_i(2),
-            low=_i(2),
-            win=_f(2, int(est.contact_estimator.th.off_leg_samples)),
-            on_n=_i(2),
-            state=L.State(
-                _f(16),
-                _f(nt),
-                _f(nt),
-                _f(nt),
-                _f(2, 6),
-                _f(4),
-                _i(2),
-                _f(6),
-                np.tile(np.eye(3), (2, 1, 1)),
-                _i(self.m1),
-                _i(self.m2),
-                -np.ones(2, dtype=np.int64),
-            ),  # fmt: skip
-        )
+        return P.new_state(self)
 
     def _bind(self) -> None:
         """The table of every array, the ``MjData`` buffers read afresh (after a copy
-        the estimator's objects hold new ones)."""
-        est = self.est
-        kin = est.robot.kinematics
-        d = kin.data
-        kt = L.Kin(
-            kin.model._address, d._address, d.qpos, d.xpos, d.xmat, d.site_xpos, d.site_xmat,
-            d.subtree_com, kin.root_qposadr, _ints(kin.joint_qposadr), kin.imu_site_id,
-            int(kin.imu_on_root), kin._root_from_imu_conj, _ints(kin.foot_site_ids),
-            _ints(kin.foot_body_ids), _c(kin.foot_pos_in_body), _c(kin.foot_rot_in_body),
-            kin.root_body,
-        )  # fmt: skip
-        dy = est.dynamics
-        if dy is not None:
-            dd = dy.data
-            dt = L.Dyn(
-                dy.model._address, dd._address, dd.qpos, dd.qvel, dd.qacc, dd.qfrc_inverse,
-                dd.xmat, dd.xpos, dd.site_xpos, dd.site_xmat, dd.subtree_com, dd.xipos,
-                kin.root_qposadr, kin.root_dofadr, _ints(kin.joint_qposadr),
-                _ints(kin.joint_dofadr), _c(dy._r_root_imu), _c(kin.imu_pos_in_root),
-                dy._qdd.cutoff_hz, dy._alpha.cutoff_hz, _f(3, dy.model.nv),
-                _f(3, dy.model.nv), _f(6), int(self._rne_ok), _c(dy.model.dof_armature),
-            )  # fmt: skip
-        else:  # never read (has_dyn = 0); same types as a real one
-            dt = L.Dyn(0, 0, _f(1), _f(1), _f(1), _f(1), _f(1, 9), _f(1, 3), _f(1, 3),
-                       _f(1, 9), _f(1, 3), _f(1, 3), 0, 0, _i(1), _i(1), _f(3, 3), _f(3), 0.0, 0.0,
-                       _f(3, 1), _f(3, 1), _f(6), 0, _f(1))  # fmt: skip
-        er = est.effort_rows
-        if er is not None:
-            legs = er.leg_dofs
-            ld = -np.ones((2, max(1, max(len(x) for x in legs))), dtype=np.int64)
-            for i, x in enumerate(legs):
-                ld[i, : len(x)] = x
-            pr = er._prior
-            et = L.Effort(
-                er.nv, _c(er.row_scale), _ints(er.joint_dofs), er.g, er.b,
-                _ints([p[0] for p in pr]), _ints([p[1] for p in pr]),
-                np.array([p[2] for p in pr], dtype=np.float64), ld,
-                _ints([len(x) for x in legs]), _f(2, 3), _f(2, 3, 3), _f(3, er.nv),
-                _f(3, er.nv), er.ext_sigma,
-            )  # fmt: skip
-        else:
-            et = L.Effort(1, _f(1), _i(1), _f(2, 1, 6), _f(1), _i(2), _i(2), _f(2), _i(2, 1),
-                          _i(2), _f(2, 3), _f(2, 3, 3), _f(3, 1), _f(3, 1), 0.0)  # fmt: skip
-        st = self._state
-        groups = (
-            self._cfg, kt, dt, st["dyn"], et,
-            L.Contact(*self._contact_const, st["contact"], st["low"], st["win"], st["on_n"]),
-            L.QP1(*self._qp1), L.QP2(*self._qp2), self._hull, st["state"],
-        )  # fmt: skip
-        self._groups = groups  # keeps every array of the table alive
-        self._table, self._ftab = L.pack(groups)
-        self._flags = np.zeros(3, dtype=np.int64)
-        self._wf, self._wi = _out_widths(self.n_total, self.m1, self.m2)
-        self._seg1 = segments(1, self.n_total, self.m1, self.m2)
-        f = self._seg1[0]
-        self._views1 = [slice(f[j], f[j + 1]) for j in range(len(f) - 1)]
-        self._segs: dict[int, tuple] = {}
-        self._dts: dict[int, np.ndarray] = {}
+        the estimator's objects hold new ones): ``core_pack.bind``."""
+        P.bind(self)
 
     def segments(self, k: int) -> tuple[list[int], list[int]]:
         """`batch.segments` of k samples of this core (cached per k)."""
@@ -381,20 +216,6 @@ class CompiledCore:
 
 _FAST_REASONS = ("ok", "flight")  # by `core_step.run1` code
 _WARNED = (5, 6, 10)  # ``core_step.WARNED``: the failures the reference warns of
-
-
-def _ints(x) -> np.ndarray:
-    return np.ascontiguousarray(np.asarray(x, dtype=np.int64).reshape(-1))
-
-
-def _c(x) -> np.ndarray:
-    return np.ascontiguousarray(x, dtype=np.float64)
-
-
-def _out_widths(n_total: int, m1: int, m2: int) -> tuple[int, int]:
-    from .core_step import out_widths
-
-    return out_widths(n_total, m1, m2)
 
 
 def cache_stats() -> tuple[int, int]:

@@ -15,8 +15,9 @@ from .native import mj_jac, mj_jacSite
 
 
 @njit(cache=True)
-def effort_rows(e, dy, k, effort, g, b):
-    """Weighted rows ``g`` (2, m, 6), ``b`` (m,) of ``effort.EffortRows.build``."""
+def effort_rows(e, dy, k, effort, g, b, w):
+    """Weighted rows ``g`` (2, m, 6), ``b`` (m,) of ``effort.EffortRows.build`` (``w``:
+    the core's scratch, ``core_layout.Work``)."""
     nv = e.nv
     foot_frames(dy.xpos, dy.xmat, dy.site_xpos, dy.site_xmat, k, e.feet_pos, e.feet_rot)
     for i in range(2):
@@ -45,11 +46,11 @@ def effort_rows(e, dy, k, effort, g, b):
         kk = e.prior_k[i]
         if kk:
             nl = e.leg_n[i]
-            a = np.empty((nl, 6))
+            a = w.leg_a[:nl]
             for r in range(nl):
                 a[r] = g[i, e.leg_dofs[i, r]]
             r0 = e.prior_r0[i]
-            if not np.isfinite(a).all():
+            if not _finite2(a):
                 g[i, r0 : r0 + kk] = np.nan
                 continue
             vt = np.linalg.svd(a)[2]
@@ -57,7 +58,26 @@ def effort_rows(e, dy, k, effort, g, b):
                 for c in range(6):
                     g[i, r0 + r, c] = e.prior_scale[i] * vt[6 - kk + r, c]
     if e.ext_sigma > 0:
-        _eliminate_external_force(e, dy, k, g, b)
+        _eliminate_external_force(e, dy, k, g, b, w)
+
+
+@njit(cache=True)
+def _finite2(a):
+    """``np.isfinite(a).all()`` of a 2-d array, without its temporary."""
+    for r in range(a.shape[0]):
+        for c in range(a.shape[1]):
+            if not np.isfinite(a[r, c]):
+                return False
+    return True
+
+
+@njit(cache=True)
+def _finite1(a):
+    """``np.isfinite(a).all()`` of a 1-d array, without its temporary."""
+    for v in a:  # noqa: SIM110  (a loop numba compiles)
+        if not np.isfinite(v):
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -94,7 +114,7 @@ def sym3_eig(a, v):
 
 
 @njit(cache=True)
-def _eliminate_external_force(e, dy, k, g, b):
+def _eliminate_external_force(e, dy, k, g, b, w):
     """An unknown force at the root body's CoM minimised out of the six free-joint
     rows in closed form (``EffortRows._eliminate_external_force``). The reference's
     ``U diag(1 - sqrt(mu)) U^T`` from the SVD ``H = U S V^T`` is computed here as
@@ -105,22 +125,23 @@ def _eliminate_external_force(e, dy, k, g, b):
     mj_jac(dy.m, dy.d, e.jacp.ctypes.data, e.jacr.ctypes.data,
            dy.xipos[body].ctypes.data, body)  # fmt: skip
     v = dy.root_dofadr
-    h = np.empty((6, 3))
+    h = w.h63
     for r in range(6):
         for c in range(3):
             h[r, c] = e.jacp[c, v + r] * e.row_scale[v + r]
-    gram = np.empty((3, 3))
+    gram = w.gram
     for a in range(3):
         for c in range(3):
             acc = 0.0
             for r in range(6):
                 acc += h[r, a] * h[r, c]
             gram[a, c] = acc
-    vec = np.empty((3, 3))
+    vec = w.vec
     sym3_eig(gram, vec)
     s2 = e.ext_sigma * e.ext_sigma
-    proj = np.zeros((6, 6))  # U diag(1 - sqrt(mu)) U^T
-    w = np.empty(6)
+    proj = w.proj  # U diag(1 - sqrt(mu)) U^T
+    proj[:, :] = 0.0
+    wv = w.w6
     for j in range(3):
         q = math.sqrt(1.0 + s2 * max(gram[j, j], 0.0))
         f = s2 / (q * (q + 1.0))
@@ -128,11 +149,11 @@ def _eliminate_external_force(e, dy, k, g, b):
             acc = 0.0
             for c in range(3):
                 acc += h[r, c] * vec[c, j]
-            w[r] = acc
+            wv[r] = acc
         for r in range(6):
             for c in range(6):
-                proj[r, c] += f * w[r] * w[c]
-    tmp = np.empty(6)
+                proj[r, c] += f * wv[r] * wv[c]
+    tmp = w.tmp6
     for ft in range(2):
         for c in range(6):
             for r in range(6):
@@ -184,19 +205,22 @@ def lu_solve(a, rhs, x):
 
 
 @njit(cache=True)
-def leg_wrenches(e, g, b, out):
-    """(2, 6) foot-frame wrench each leg's own joint rows imply (``leg_wrenches``)."""
+def leg_wrenches(e, g, b, out, w):
+    """(2, 6) foot-frame wrench each leg's own joint rows imply (``leg_wrenches``;
+    ``w``: the core's scratch)."""
     for i in range(2):
         nl = e.leg_n[i]
-        a = np.empty((nl, 6))
-        rhs = np.empty(nl)
+        a, rhs = w.leg_a[:nl], w.leg_rhs[:nl]
         for r in range(nl):
             a[r] = g[i, e.leg_dofs[i, r]]
             rhs[r] = b[e.leg_dofs[i, r]]
-        if not np.isfinite(a).all() or not np.isfinite(rhs).all():
+        if not _finite2(a) or not _finite1(rhs):
             out[i] = np.nan  # numpy propagates NaN here; numba's LAPACK calls refuse it
             continue
-        if nl == 6 and lu_solve(a.copy(), rhs.copy(), out[i]):
+        a2, rhs2 = w.leg_a2[:nl], w.leg_rhs2[:nl]
+        a2[:, :] = a
+        rhs2[:] = rhs
+        if nl == 6 and lu_solve(a2, rhs2, out[i]):
             continue
         # more or fewer than 6 own joints, or singular: least squares, minimum norm
         out[i] = np.linalg.lstsq(a, rhs, rcond=1e-9)[0]

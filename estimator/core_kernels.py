@@ -120,8 +120,9 @@ def lowpass(y, x, cutoff, dt):
 
 
 @njit(cache=True)
-def root_quat(k, imu_quat, joint_pos, out):
-    """World <- root quaternion from the IMU's (kinematics of the IMU chain if needed)."""
+def root_quat(k, imu_quat, joint_pos, out, rel):
+    """World <- root quaternion from the IMU's (kinematics of the IMU chain if needed;
+    ``rel`` (4,) scratch)."""
     if k.imu_on_root:
         mju_mulQuat(out.ctypes.data, imu_quat.ctypes.data, k.root_from_imu_conj.ctypes.data)
         return
@@ -130,7 +131,6 @@ def root_quat(k, imu_quat, joint_pos, out):
     for j in range(joint_pos.shape[0]):
         k.qpos[k.joint_qposadr[j]] = joint_pos[j]
     mj_kinematics(k.m, k.d)
-    rel = np.empty(4)
     mju_mat2Quat(rel.ctypes.data, k.site_xmat[k.imu_site].ctypes.data)
     mju_negQuat(rel.ctypes.data, rel.ctypes.data)
     mju_mulQuat(out.ctypes.data, imu_quat.ctypes.data, rel.ctypes.data)
@@ -161,10 +161,10 @@ def foot_frames(xpos, xmat, site_xpos, site_xmat, k, pos, rot):
 
 
 @njit(cache=True)
-def forward_kinematics(k, imu_quat, joint_pos, root_q, feet_pos_rel_com, feet_rot):
+def forward_kinematics(k, imu_quat, joint_pos, root_q, feet_pos_rel_com, feet_rot, rel):
     """Foot poses relative to the CoM (world axes); ``root_q`` (4,) receives the root
-    quaternion."""
-    root_quat(k, imu_quat, joint_pos, root_q)
+    quaternion (``rel`` (4,) scratch)."""
+    root_quat(k, imu_quat, joint_pos, root_q, rel)
     a = k.root_qposadr
     for j in range(4):
         k.qpos[a + 3 + j] = root_q[j]
@@ -187,9 +187,10 @@ def feet_rel_com(xpos, xmat, site_xpos, site_xmat, subtree_com, k, pos, rot):
 
 
 @njit(cache=True)
-def _free_joint_wrench(qfrc, v, r_root, com, out):
+def _free_joint_wrench(qfrc, v, r_root, com, out, m):
+    """The free joint's generalised force as the wrench ``out`` (6,) about the CoM
+    ``com`` (``m`` (3,) scratch)."""
     fx, fy, fz = qfrc[v], qfrc[v + 1], qfrc[v + 2]
-    m = np.zeros(3)
     for r in range(3):
         m[r] = r_root[r, 0] * qfrc[v + 3] + r_root[r, 1] * qfrc[v + 4] + r_root[r, 2] * qfrc[v + 5]
     cx, cy, cz = com[0], com[1], com[2]
@@ -218,11 +219,13 @@ def inverse_dynamics(dy):
 
 @njit(cache=True)
 def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, joint_vel,
-                    has_vel, dt, gravity, out):  # fmt: skip
+                    has_vel, dt, gravity, out, w):  # fmt: skip
     """Inverse-dynamics ground wrench ``out`` (6,) (force world, moment about the CoM);
-    ``root_q``: this sample's world <- root quaternion (from `forward_kinematics`)."""
+    ``root_q``: this sample's world <- root quaternion (from `forward_kinematics`);
+    ``w``: the core's scratch (``core_layout.Work``). Matrix products go through
+    ``np.dot(a, b, out)``, what ``a @ b`` runs (the same BLAS call), into scratch."""
     n = joint_pos.shape[0]
-    qd = np.empty(n)
+    qd = w.qd
     fresh = sc[SC_DYN_FRESH] != 0.0
     for j in range(n):
         if has_vel:
@@ -232,9 +235,9 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         else:
             qd[j] = (joint_pos[j] - st.prev_q[j]) / dt
     v = dy.root_dofadr
-    w_body = np.zeros(3)
+    w_body = w.w_body
     if k.imu_on_root:
-        w_body[:] = dy.r_root_imu @ gyro
+        np.dot(dy.r_root_imu, gyro, w_body)
     else:  # pose of the sample into the dynamics' MjData, then the IMU chain's share
         a = dy.root_qposadr
         for j in range(4):
@@ -244,7 +247,8 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         mj_kinematics(dy.m, dy.d)
         mj_comPos(dy.m, dy.d)
         mj_jacSite(dy.m, dy.d, dy.jacp.ctypes.data, dy.jacr.ctypes.data, k.imu_site)
-        w_world = imu_rot @ gyro
+        w_world = w.w_world
+        np.dot(imu_rot, gyro, w_world)
         for r in range(3):
             for j in range(n):
                 w_world[r] -= dy.jacr[r, dy.joint_dofadr[j]] * qd[j]
@@ -254,8 +258,13 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
     if fresh:
         sc[SC_DYN_FRESH] = 0.0
     else:
-        lowpass(st.qdd, (qd - st.prev_qd) / dt, dy.qdd_cutoff, dt)
-        lowpass(st.alpha, (w_body - st.prev_w) / dt, dy.alpha_cutoff, dt)
+        dqd, dw = w.dqd, w.dw
+        for j in range(n):
+            dqd[j] = (qd[j] - st.prev_qd[j]) / dt
+        for j in range(3):
+            dw[j] = (w_body[j] - st.prev_w[j]) / dt
+        lowpass(st.qdd, dqd, dy.qdd_cutoff, dt)
+        lowpass(st.alpha, dw, dy.alpha_cutoff, dt)
     st.prev_q[:] = joint_pos
     st.prev_qd[:] = qd
     st.prev_w[:] = w_body
@@ -272,12 +281,13 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         mj_comVel(dy.m, dy.d)
         mj_rnePostConstraint(dy.m, dy.d)
         mj_objectAcceleration(dy.m, dy.d, _OBJ_SITE, k.imu_site, dy.acc6.ctypes.data, 0)
-        ia = imu_rot @ accel
+        ia = w.v3
+        np.dot(imu_rot, accel, ia)
         for j in range(3):
             qacc[v + j] = ia[j] - dy.acc6[3 + j]
         inverse_dynamics(dy)
         r_root = dy.xmat[k.root_body].reshape(3, 3)
-        _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out)
+        _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out, w.m3)
         return
     a = dy.root_qposadr
     for j in range(4):  # root_q = imu_quat * conj(root <- IMU), as the reference
@@ -288,12 +298,17 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         qvel[v + 3 + j] = w_body[j]
     for j in range(n):
         qvel[jd[j]] = qd[j]
-    r_root = imu_rot @ dy.r_root_imu.T
-    wx, wy, wz = r_root @ w_body
-    ax, ay, az = r_root @ st.alpha
-    rx, ry, rz = r_root @ dy.imu_pos_in_root
+    r_root, v4 = w.r33, w.v4
+    np.dot(imu_rot, dy.r_root_imu.T, r_root)
+    np.dot(r_root, w_body, v4[0])
+    np.dot(r_root, st.alpha, v4[1])
+    np.dot(r_root, dy.imu_pos_in_root, v4[2])
+    np.dot(imu_rot, accel, v4[3])
+    wx, wy, wz = v4[0, 0], v4[0, 1], v4[0, 2]
+    ax, ay, az = v4[1, 0], v4[1, 1], v4[1, 2]
+    rx, ry, rz = v4[2, 0], v4[2, 1], v4[2, 2]
     ux, uy, uz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx
-    gx, gy, gz = imu_rot @ accel + gravity
+    gx, gy, gz = v4[3, 0] + gravity[0], v4[3, 1] + gravity[1], v4[3, 2] + gravity[2]
     qacc[v] = gx - (ay * rz - az * ry) - (wy * uz - wz * uy)
     qacc[v + 1] = gy - (az * rx - ax * rz) - (wz * ux - wx * uz)
     qacc[v + 2] = gz - (ax * ry - ay * rx) - (wx * uy - wy * ux)
@@ -302,4 +317,4 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
     for j in range(n):
         qacc[jd[j]] = st.qdd[j]
     inverse_dynamics(dy)
-    _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out)
+    _free_joint_wrench(dy.qfrc, v, r_root, dy.subtree_com[k.root_body], out, w.m3)

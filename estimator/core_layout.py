@@ -56,7 +56,33 @@ State = namedtuple("State", [
     "sc", "kal_x", "corners", "smoothed", "wrench", "cop", "contact", "target", "feet_rot",
     "act1", "act2", "pattern",
 ])  # fmt: skip
-GROUPS = (Cfg, Kin, Dyn, DynState, Effort, Contact, QP1, QP2, Hull, State)
+# scratch of one sample, owned by ``compiled.CompiledCore`` (no array is allocated in the
+# compiled sample loop: an allocation there and the reference counting of an owned array
+# passed between compiled functions cost ~40% of the sample). ``nj``: joints, ``nl``: the
+# longer leg's DoFs; every field is written before it is read in a sample, but for
+# ``leg``, zeroed at the start of each call (its value when no effort rows are built).
+Work = namedtuple("Work", [
+    "quat",  # (4,) world <- IMU
+    "root_q",  # (4,) world <- root
+    "rot9",  # (9,) world <- IMU rotation
+    "id_target",  # (6,) inverse-dynamics ground wrench
+    "fp", "fr",  # (2, 3), (2, 3, 3) foot poses
+    "leg",  # (2, 6) each leg's own wrench (effort rows)
+    "lfz", "loaded_fz", "heights",  # (2,) each
+    "cflag",  # (2,) int64 contact flags
+    "rel",  # (4,) a relative quaternion
+    "m3", "w_body", "dw", "v3", "w_world",  # (3,) each
+    "v4",  # (4, 3): products with the root rotation
+    "r33",  # (3, 3) world <- root
+    "qd", "dqd",  # (nj,) joint speeds, their change / dt
+    "leg_a", "leg_a2",  # (nl, 6) a leg's rows and their copy for the LU solve
+    "leg_rhs", "leg_rhs2",  # (nl,)
+    "chol",  # (12, 12) QP 1's Cholesky factor
+    "share",  # (12,) QP 1's load-share row
+    "cp",  # (4,) CoPs into the hulls
+    "h63", "gram", "vec", "proj", "w6", "tmp6",  # push-force elimination
+])  # fmt: skip
+GROUPS = (Cfg, Kin, Dyn, DynState, Effort, Contact, QP1, QP2, Hull, State, Work)
 
 K_INT, K_FLOAT, K_F1, K_F2, K_F3, K_I1, K_I2, K_J1, K_J2 = range(9)  # J: int32
 _KINDS = {
@@ -104,6 +130,32 @@ def _ptr_intrinsic(dtype):
 _fptr = _ptr_intrinsic(types.float64)
 _iptr = _ptr_intrinsic(types.int64)
 _jptr = _ptr_intrinsic(types.int32)
+
+
+@njit(cache=True)
+def borrow_f1(a):
+    """``a`` as an array that does not own its memory (no reference count: no atomic
+    increments and decrements each time compiled code passes it on); the caller keeps
+    ``a`` alive while the view is used."""
+    return carray(_fptr(a.ctypes.data), a.shape)
+
+
+@njit(cache=True)
+def borrow_f2(a):
+    """`borrow_f1` of a 2-d float array."""
+    return carray(_fptr(a.ctypes.data), a.shape)
+
+
+@njit(cache=True)
+def borrow_i1(a):
+    """`borrow_f1` of a 1-d int64 array."""
+    return carray(_iptr(a.ctypes.data), a.shape)
+
+
+@njit(cache=True)
+def borrow_i2(a):
+    """`borrow_f1` of a 2-d int64 array."""
+    return carray(_iptr(a.ctypes.data), a.shape)
 
 
 @njit(cache=True)
@@ -203,6 +255,13 @@ def unpack(t, f):
     s = State(_f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f2(t, f, c),
               _f1(t, f, c), _i1(t, f, c), _f1(t, f, c), _f3(t, f, c), _i1(t, f, c),
               _i1(t, f, c), _i1(t, f, c))  # fmt: skip
+    w = Work(_f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f2(t, f, c),
+             _f3(t, f, c), _f2(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
+             _i1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
+             _f1(t, f, c), _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f1(t, f, c),
+             _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f1(t, f, c), _f1(t, f, c),
+             _f2(t, f, c), _f1(t, f, c), _f1(t, f, c), _f2(t, f, c), _f2(t, f, c),
+             _f2(t, f, c), _f2(t, f, c), _f1(t, f, c), _f1(t, f, c))  # fmt: skip
     if c[0] != t.shape[0]:
         raise ValueError("compiled core: parameter table longer than its layout")
-    return cf, k, dy, dst, e, con, q1, q2, h, s
+    return cf, k, dy, dst, e, con, q1, q2, h, s, w

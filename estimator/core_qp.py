@@ -14,8 +14,9 @@ EQ = 5  # DAQP's sense of an equality row
 
 
 @njit(cache=True)
-def qp1_centroidal(cf, q1, p, fp, fr, target, contact):
-    """P and q of QP 1 (``FootWrenchQP.build``) for pattern ``p``; returns nv."""
+def qp1_centroidal(cf, q1, p, fp, fr, target, contact, a):
+    """P and q of QP 1 (``FootWrenchQP.build``) for pattern ``p``; returns nv (``a``
+    (12,) scratch)."""
     nf = q1.nfeet[p]
     nv = 6 * nf
     c = q1.c
@@ -43,7 +44,7 @@ def qp1_centroidal(cf, q1, p, fp, fr, target, contact):
         share = 0.5 if den < 1e-12 else min(max((-rx * dx - ry * dy) / den, 0.0), 1.0)
     _normal_equations(cf, q1, c, 6, nv, target)
     if share >= 0.0:
-        a = np.zeros(12)
+        a[:] = 0.0
         for col in range(3):
             a[col] = share * fr[0, 2, col]
             a[6 + col] = -(1.0 - share) * fr[1, 2, col]
@@ -87,17 +88,17 @@ def qp1_effort(cf, q1, p, g, b):
 
 
 @njit(cache=True)
-def qp1_unconstrained(q1, p, nv, m):
+def qp1_unconstrained(q1, p, nv, m, c):
     """QP 1's solution without DAQP when no row binds: the unconstrained minimiser
     ``x = -P^-1 q`` (Cholesky) into ``q1.x`` if it satisfies every row of pattern ``p``
     (then it is the optimum, the one DAQP's cold start returns first, with zero
     multipliers, written to ``q1.lam``). False (DAQP solves) if a row binds or is an
-    equality, or P is not positive definite. True on ~90% of the walk's samples."""
+    equality, or P is not positive definite. True on ~90% of the walk's samples. ``c``
+    (>= nv, >= nv) scratch: the Cholesky factor."""
     a, lo, up, sense = q1.a[p], q1.lower[p], q1.upper[p], q1.sense[p]
     for j in range(m):
         if sense[j] != 0:
             return False
-    c = np.empty((nv, nv))
     for r in range(nv):
         for k in range(r + 1):
             acc = q1.p[r * nv + k]
@@ -155,13 +156,13 @@ def _project(h, i, x, y):
 
 
 @njit(cache=True)
-def qp2(cf, q2, h, s, o, i, wrench, cop, loaded0, loaded1):
+def qp2(cf, q2, h, s, o, i, wrench, cop, loaded0, loaded1, cp):
     """QP 2 (``CornerForceQP``) of the loaded feet into ``o.corners[i]``; returns the
-    DAQP exit flag (1 if the equality solution served) and the solve time [s]."""
+    DAQP exit flag (1 if the equality solution served) and the solve time [s] (``cp``
+    (4,) scratch)."""
     p = 2 if (loaded0 and loaded1) else (0 if loaded0 else 1)
     nf = 2 if p == 2 else 1
     nv, m = q2.nv[p], q2.m[p]
-    cp = np.empty(4)
     cp[:] = cop
     for ft in range(2):
         if cf.project and ((ft == 0 and loaded0) or (ft == 1 and loaded1)):

@@ -1,0 +1,177 @@
+"""The compiled core's per-call inputs and outputs (``core_step.run``): reason codes,
+the sample checks of ``Sample.problem``, the field views of the flat output buffers,
+and the holds and keeps of the last estimate.
+
+Every array here reaches compiled code *borrowed* (`borrow`: a view that owns no
+memory): numba reference-counts an owned array with an atomic increment and decrement
+each time compiled code passes it on or takes a field of a tuple holding it, which
+cost ~20% of a sample; the Python caller keeps the buffers alive for the call.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from .core_kernels import SC_HAS_LAST
+from .core_layout import borrow_f1, borrow_f2, borrow_i1, borrow_i2
+
+# reason codes; ``flag`` adds detail: the field index (`FIELDS`) of a bad sample,
+# DAQP's exit flag of a failed solve, the notes (`NOTE_*` bits) of an estimate
+OK, FLIGHT, NO_ORIENTATION, QP1_FAILED, QP2_FAILED = 0, 1, 4, 5, 6
+NON_FINITE, NO_EFFORT, IMPLAUSIBLE, BAD_RESULT = 7, 8, 9, 10
+WARNED = (QP1_FAILED, QP2_FAILED, BAD_RESULT)  # the failures the reference warns of
+# the fields a sample check names (``sample._ARRAY_FIELDS`` order, then dt_s)
+FIELDS = ("accelerometer", "gyro", "joint_pos", "joint_vel", "joint_effort", "orientation",
+          "dt_s")  # fmt: skip
+F_ORIENT, F_DT = 5, 6
+# notes of an estimate: a flagged foot too high above the other, a flagged foot unloaded
+NOTE_R_HIGH, NOTE_L_HIGH, NOTE_R_UNLOADED, NOTE_L_UNLOADED = 1, 2, 4, 8
+EQ = 5
+
+Inp = namedtuple("Inp", [
+    "accel", "gyro", "joint_pos", "joint_vel", "effort", "orient", "contact", "dt",
+    "has_vel", "has_eff", "has_ori",
+])  # fmt: skip
+Out = namedtuple("Out", [
+    "corners", "smoothed", "wrench", "cop", "target", "feet_rot", "world", "solve_s", "aux",
+    "contact", "found", "code", "flag", "pattern", "act1", "act2",
+])  # fmt: skip
+
+
+def out_widths(n_total: int, m1: int, m2: int) -> tuple[int, int]:
+    """Floats and ints per sample of the flat output buffers (see `outputs`);
+    ``n_total``: the corners of both feet."""
+    return 2 * n_total + 12 + 4 + 6 + 18 + 12 + 1 + 2, 2 + 1 + 1 + 1 + 2 + m1 + m2
+
+
+@njit(cache=True)
+def outputs(out_f, out_i, k, nc, m1, m2):
+    """Field views of the flat output buffers, each field one contiguous segment
+    (``nc``: the corners of both feet)."""
+    sizes_f = (nc, nc, 12, 4, 6, 18, 12, 1, 2)
+    a = np.zeros(10, dtype=np.int64)
+    for j in range(9):
+        a[j + 1] = a[j] + k * sizes_f[j]
+    sizes_i = (2, 1, 1, 1, 2, m1, m2)
+    b = np.zeros(8, dtype=np.int64)
+    for j in range(7):
+        b[j + 1] = b[j] + k * sizes_i[j]
+    out_f, out_i = borrow_f1(out_f), borrow_i1(out_i)
+    return Out(
+        out_f[a[0] : a[1]].reshape(k, nc), out_f[a[1] : a[2]].reshape(k, nc),
+        out_f[a[2] : a[3]].reshape(k, 2, 6), out_f[a[3] : a[4]].reshape(k, 4),
+        out_f[a[4] : a[5]].reshape(k, 6), out_f[a[5] : a[6]].reshape(k, 2, 3, 3),
+        out_f[a[6] : a[7]].reshape(k, 2, 2, 3), out_f[a[7] : a[8]],
+        out_f[a[8] : a[9]].reshape(k, 2),
+        out_i[b[0] : b[1]].reshape(k, 2), out_i[b[1] : b[2]],
+        out_i[b[2] : b[3]], out_i[b[3] : b[4]], out_i[b[4] : b[5]].reshape(k, 2),
+        out_i[b[5] : b[6]].reshape(k, m1), out_i[b[6] : b[7]].reshape(k, m2),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _check_field(v, lim, is_orient, o, i):
+    """0 if the values ``v`` are usable, else NON_FINITE or IMPLAUSIBLE (value in
+    ``o.aux[i, 0]``): ``Sample.problem`` for one field."""
+    for x in v:
+        if not math.isfinite(x):
+            return NON_FINITE
+    if is_orient:
+        sq = 0.0
+        for x in v:
+            sq += x * x
+        norm = math.sqrt(sq)
+        if abs(norm - 1.0) > lim:
+            o.aux[i, 0] = norm
+            return IMPLAUSIBLE
+        return 0
+    big = 0.0
+    for x in v:
+        big = max(big, abs(x))
+    if big > lim:
+        o.aux[i, 0] = big
+        return IMPLAUSIBLE
+    return 0
+
+
+@njit(cache=True)
+def problem(inp, lim, o, i):
+    """Sample ``i`` checked as ``Sample.problem`` does (``lim``: the `InputLimits` in
+    `FIELDS` order, then max dt); returns the code (0: usable) and sets ``o.flag[i]``."""
+    fields = (inp.accel[i], inp.gyro[i], inp.joint_pos[i], inp.joint_vel[i], inp.effort[i],
+              inp.orient[i])  # fmt: skip
+    used = (True, True, True, inp.has_vel, inp.has_eff, inp.has_ori)
+    for j in range(6):
+        if used[j]:
+            code = _check_field(fields[j], lim[j], j == F_ORIENT, o, i)
+            if code:
+                o.flag[i] = j
+                return code
+    dt = inp.dt[i]
+    o.flag[i] = F_DT
+    if not math.isfinite(dt):
+        return NON_FINITE
+    if not lim[F_DT] <= dt <= lim[F_DT + 1]:
+        o.aux[i, 0] = dt
+        return IMPLAUSIBLE
+    o.flag[i] = 0
+    return 0
+
+
+@njit(cache=True)
+def hold(s, o, i, code):
+    """Row ``i`` of the outputs: the last estimate, ``found=False``, reason ``code``."""
+    o.corners[i] = s.corners
+    o.smoothed[i] = s.smoothed
+    o.wrench[i] = s.wrench
+    o.cop[i] = s.cop
+    o.contact[i] = s.contact
+    o.target[i] = s.target
+    o.feet_rot[i] = s.feet_rot
+    o.act1[i] = s.act1
+    o.act2[i] = s.act2
+    o.pattern[i] = s.pattern
+    o.found[i] = 0
+    o.code[i] = code
+    o.solve_s[i] = 0.0
+    world(o, i)
+
+
+@njit(cache=True)
+def world(o, i):
+    """World-axes force and moment of each foot of row ``i`` (``R_i F_i``, ``R_i M_i``)."""
+    for ft in range(2):
+        for part in range(2):
+            for r in range(3):
+                acc = 0.0
+                for c in range(3):
+                    acc += o.feet_rot[i, ft, r, c] * o.wrench[i, ft, 3 * part + c]
+                o.world[i, part, ft, r] = acc
+
+
+@njit(cache=True)
+def keep(s, o, i):
+    """Row ``i`` becomes the last estimate (what a later hold returns)."""
+    s.corners[:] = o.corners[i]
+    s.smoothed[:] = o.smoothed[i]
+    s.wrench[:] = o.wrench[i]
+    s.cop[:] = o.cop[i]
+    s.contact[:] = o.contact[i]
+    s.target[:] = o.target[i]
+    s.feet_rot[:] = o.feet_rot[i]
+    s.act1[:] = o.act1[i]
+    s.act2[:] = o.act2[i]
+    s.pattern[:] = o.pattern[i]
+    s.sc[SC_HAS_LAST] = 1.0
+
+
+@njit(cache=True)
+def inputs(accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags):
+    """The batch's input arrays, borrowed, as an `Inp`."""
+    return Inp(borrow_f2(accel), borrow_f2(gyro), borrow_f2(joint_pos), borrow_f2(joint_vel),
+               borrow_f2(effort), borrow_f2(orient), borrow_i2(contact), borrow_f1(dt),
+               flags[0] != 0, flags[1] != 0, flags[2] != 0)  # fmt: skip
