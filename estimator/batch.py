@@ -69,14 +69,13 @@ class EstimateBatch:
     """
 
     def __init__(self, core, out_f: np.ndarray, out_i: np.ndarray, k: int,
-                 update_time_us: float) -> None:  # fmt: skip
+                 update_time_us: float, failures: int) -> None:  # fmt: skip
         self._core = core
         self.k = k
         self._out_f, self._out_i = out_f, out_i
         self._f, self._i = core.segments(k)
-        i = self._i
         self.update_time_us = update_time_us
-        self.failures = int(k - np.count_nonzero(out_i[i[1] : i[2]]))
+        self.failures = failures  # (counted by the compiled core)
 
     def _fv(self, j: int, shape: tuple) -> np.ndarray:
         return self._out_f[self._f[j] : self._f[j + 1]].reshape(shape)

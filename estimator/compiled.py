@@ -174,9 +174,9 @@ class CompiledCore:
             if (dt <= 0).any():
                 raise ValueError(f"dt_s must be > 0 s, got {dt[dt <= 0][0]}")
         out_f, out_i = np.empty(k * self._wf), np.empty(k * self._wi, dtype=np.int64)
-        _run(self._table, self._ftab, acc, gyr, jp, jv, eff, ori, con, dt, flags, out_f, out_i,
-             self.m1, self.m2)  # fmt: skip
-        batch = EstimateBatch(self, out_f, out_i, k, (time.perf_counter() - t0) * 1e6)
+        failures = _run(self._table, self._ftab, acc, gyr, jp, jv, eff, ori, con, dt, flags,
+                        out_f, out_i, self.m1, self.m2)  # fmt: skip
+        batch = EstimateBatch(self, out_f, out_i, k, (time.perf_counter() - t0) * 1e6, failures)
         if batch.failures and warn:
             for i in np.flatnonzero(np.isin(batch.code, _WARNED)).tolist():
                 warnings.warn(f"estimator: {batch.reason(i)}; holding the previous estimate",
@@ -231,13 +231,13 @@ def cache_stats() -> tuple[int, int]:
     return hits, misses
 
 
-def _run(*args) -> None:
+def _run(*args) -> int:
     """``core_step.run`` (imported on first use: numba compiles or loads it then)."""
     global _run
     from .core_step import run
 
     _run = run
-    run(*args)
+    return run(*args)
 
 
 def _run1(*args) -> int:

@@ -7,14 +7,17 @@ import numpy as np
 
 from .errors import ShapeError
 
+_F64 = np.dtype(np.float64)
+
 
 def rows(name: str, value, width: int, k: int | None = None) -> np.ndarray:
     """``value`` as a C-contiguous float (k, width) array, else ShapeError naming it."""
-    a = value if type(value) is np.ndarray and value.dtype == np.float64 else np.asarray(
+    a = value if type(value) is np.ndarray and value.dtype is _F64 else np.asarray(
         value, dtype=np.float64)  # fmt: skip
-    if a.ndim != 2 or a.shape[1] != width or (k is not None and a.shape[0] != k):
-        raise ShapeError(name, ("k" if k is None else k, width), a.shape)
-    return a if a.flags.c_contiguous else np.ascontiguousarray(a)
+    shape = a.shape
+    if len(shape) != 2 or shape[1] != width or (k is not None and shape[0] != k):
+        raise ShapeError(name, ("k" if k is None else k, width), shape)
+    return a if a.flags.c_contiguous else a.copy()
 
 
 def check_lengths(sample) -> None:

@@ -69,7 +69,8 @@ from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags,
         out_f, out_i, m1, m2):  # fmt: skip
     """Estimate every sample of the batch (leading axis: samples) into the flat output
-    buffers (`outputs`); the core's parameters and state come from the table ``t``."""
+    buffers (`outputs`); the core's parameters and state come from the table ``t``.
+    Returns the number of samples not found (held)."""
     cf, k, dy, dst, e, con, q1, q2, h, s, w = unpack(t, ftab)
     n_s = dt.shape[0]
     inp = inputs(accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags)
@@ -253,6 +254,10 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         o.solve_s[i] = solve_s
         world(o, i)
         keep(s, o, i)
+    failures = 0
+    for i in range(n_s):
+        failures += o.found[i] == 0
+    return failures
 
 
 @njit(cache=True)

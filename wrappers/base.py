@@ -6,7 +6,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from wrappers.features import cop_one, feature_bounds, foot_points
+from wrappers.feature_kernels import MAX_POINTS, foot_cops, observation
+from wrappers.features import MIN_FOOT_FORCE_N, cop_one, feature_bounds, foot_points
+
+_NO_CONTACT = np.zeros(0, dtype=bool)
 
 
 class ForceFeatureWrapper(gym.Wrapper):
@@ -26,7 +29,8 @@ class ForceFeatureWrapper(gym.Wrapper):
             raise TypeError(f"needs a flat Box observation, got {base}")
         inner = env.unwrapped
         pts = inner.robot.contact_points_in_foot if points is None else points
-        self.foot_points = foot_points(pts)
+        # contiguous float arrays: what the compiled CoP (`feature_kernels`) reads
+        self.foot_points = tuple(np.ascontiguousarray(p) for p in foot_points(pts))
         self.corner_counts = (len(self.foot_points[0]), len(self.foot_points[1]))
         same = np.array_equal(*self.foot_points)
         # (n, 2) when both feet have the same points, else the pair (for cop_from_corner_forces)
@@ -49,18 +53,18 @@ class ForceFeatureWrapper(gym.Wrapper):
         if include_contact:
             struct["contact"] = slice(start + 4, start + 6)
         self.observation_structure = struct
+        self._low, self._high = self.observation_space.low, self.observation_space.high
+        self._compiled_cop = max(self.corner_counts) <= MAX_POINTS
 
     def _augment(self, obs: np.ndarray, forces, cop, contact) -> np.ndarray:
-        # the features (forces, CoP, flags) after the env's observation, clipped to the
-        # space's bounds (the forces' [0, FORCE_LIMIT_N] among them)
-        space = self.observation_space
-        out = np.empty(space.shape[0], dtype=np.float32)
-        # one call filling the slices in order, each value cast to float32 as a slice
-        # assignment casts it
-        parts = (obs, forces, cop, contact) if self.include_contact else (obs, forces, cop)
-        np.concatenate(parts, out=out, casting="same_kind")
-        # clipped in place (np.clip's wrapper costs ~5 us)
-        return np.minimum(np.maximum(out, space.low, out=out), space.high, out=out)
+        # the features (forces, CoP, flags) after the env's observation, each value cast
+        # to float32 and clipped to the space's bounds (the forces' [0, FORCE_LIMIT_N]
+        # among them): `feature_kernels.observation`, numpy's concatenate, cast and clip
+        # in one compiled call
+        out = np.empty(self._low.shape[0], dtype=np.float32)
+        observation(obs, forces, cop, contact if self.include_contact else _NO_CONTACT,
+                    self._low, self._high, out)  # fmt: skip
+        return out
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -81,7 +85,19 @@ class ForceFeatureWrapper(gym.Wrapper):
 
     def _cop(self, forces: np.ndarray) -> np.ndarray:
         """`features.cop_from_corner_forces` of one sample's corner forces (n_total,) N."""
-        return cop_one(forces, self.foot_points)
+        return self._cop_totals(forces)[0]
+
+    def _cop_totals(self, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(`_cop` (4,) m, each foot's total force (2,) N) of ``forces`` (n_total,) N, a
+        contiguous float array (`feature_kernels.foot_cops`)."""
+        if not self._compiled_cop:  # a foot longer than numpy's first summation block
+            f = np.asarray(forces, dtype=float)
+            nr = self.corner_counts[0]
+            return cop_one(f, self.foot_points), np.array([f[:nr].sum(), f[nr:].sum()])
+        cop, totals = np.empty(4), np.empty(2)
+        foot_cops(forces, self.foot_points[0], self.foot_points[1], MIN_FOOT_FORCE_N, cop,
+                  totals)  # fmt: skip
+        return cop, totals
 
     # to be provided by subclasses
     def _reset_source(self) -> None:

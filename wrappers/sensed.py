@@ -152,6 +152,9 @@ class ForceSensorArray:
             if not 0 <= f.corner < self.n:
                 raise ValueError(f"fault corner {f.corner} outside 0..{self.n - 1}")
         self.faults = tuple(faults)
+        # a step ending before this time has no fault to apply (NaN starts never fire)
+        self._first_fault_s = min((f.start_s for f in faults if f.start_s == f.start_s),
+                                  default=np.inf)  # fmt: skip
 
     def read(self, true_forces: np.ndarray, t_s: np.ndarray, rng: np.random.Generator):
         """Readings (k, n) in N for true forces (k, n) at times t_s (k,).
@@ -173,15 +176,16 @@ class ForceSensorArray:
         noise = rng.normal(0.0, m.noise_std_n, x.shape) if m.noise_std_n > 0 else x
         if m.lag_s > 0:
             alpha = self.dt_s / (m.lag_s + self.dt_s)
-            prev = np.array(x[0] if self.lagged is None else self.lagged, dtype=float)
+            # the filter's state, updated in place by the compiled pass
+            prev = np.array(x[0], dtype=float) if self.lagged is None else self.lagged
         else:
             alpha, prev = 0.0, self.bias  # (unused)
         # with no fault to apply in between, the saturation and quantisation in the same
-        # compiled pass
-        last = not any(t_s[-1] >= f.start_s for f in self.faults)
+        # compiled pass (which reads ``x`` with its strides: no contiguous copy first)
+        last = not t_s[-1] >= self._first_fault_s
         x = _lag_bias_noise(
-            np.ascontiguousarray(x), prev, alpha, m.lag_s > 0, self.bias, noise,
-            m.noise_std_n > 0, last, m.saturation_n, m.quantum_n,
+            x, prev, alpha, m.lag_s > 0, self.bias, noise, m.noise_std_n > 0, last,
+            m.saturation_n, m.quantum_n,
         )  # fmt: skip
         if m.lag_s > 0:
             self.lagged = prev  # the lag's state after the last row (before the bias)
@@ -217,9 +221,9 @@ def _all_finite(x):
 def _lag_bias_noise(x, prev, alpha, lag, bias, noise, has_noise, last, saturation, quantum):
     """``x`` (k, n) through the first-order lag (``prev += alpha (x_i - prev)`` row by
     row, from and into ``prev`` (n,), if ``lag``), plus ``bias`` (n,), plus ``noise``
-    (k, n) if ``has_noise``: a new array (compiled: ~15 tiny numpy calls less); if
-    ``last`` (no fault comes after), then `_saturate_quantise`d too."""
-    y = np.empty_like(x)
+    (k, n) if ``has_noise``: a new C-contiguous array (compiled: ~15 tiny numpy calls
+    less); if ``last`` (no fault comes after), then `_saturate_quantise`d too."""
+    y = np.empty(x.shape)
     for i in range(x.shape[0]):
         for j in range(x.shape[1]):
             v = x[i, j]
@@ -287,8 +291,9 @@ class SensorForceObservation(ForceFeatureWrapper):
         sub = substeps(self.env)
         t = sub["sensors"]["t_s"]
         reading = self.sensors.read(sub["truth"]["corner_forces"], t, self._rng)
-        cop = self._cop(reading[-1])
-        contact = reading[-1].reshape(2, -1).sum(axis=1) > MIN_FOOT_FORCE_N
+        last = reading[-1]
+        cop, totals = self._cop_totals(last)  # the feet's totals: numpy's sums of each
+        contact = totals > MIN_FOOT_FORCE_N
         publish_substeps(self.env, info, sensed_corner_forces=reading)
         info["sensed_cop"] = cop
         info["sensor_glitches"] = self.sensors.glitches
@@ -297,4 +302,4 @@ class SensorForceObservation(ForceFeatureWrapper):
             if t[-1] >= f.start_s:
                 active[f.corner] = True
         info["sensor_faults_active"] = active
-        return reading[-1], cop, contact
+        return last, cop, contact

@@ -14,7 +14,8 @@ from step_digests import CASES, run_case
 
 from suralp_env.benchmark import paired_blocks, ratio_summary
 from suralp_env.compiled import all_finite, effort_reading, run_substeps, substeps_python
-from wrappers.features import cop_from_corner_forces
+from wrappers.feature_kernels import foot_cops, observation
+from wrappers.features import MIN_FOOT_FORCE_N, cop_from_corner_forces, cop_one
 
 _DATA = os.path.join(os.path.dirname(__file__), "data", "step_digests.json")
 
@@ -104,6 +105,65 @@ def test_cop_of_one_sample_is_the_broadcast_definition():
         one = cop_from_corner_forces(f, feet)
         batch = cop_from_corner_forces(f[None], feet)[0]  # the np.where path
         assert one.tobytes() == batch.tobytes()
+
+
+def _forces(rng, n, i):
+    """Random corner forces (n,) N with zeros of both signs, NaN and infinities."""
+    f = rng.uniform(-5, 400, n) * (rng.random(n) < 0.8)
+    if i % 7 == 0:
+        f[rng.integers(n)] = -0.0
+    if i % 13 == 0:
+        f[:] = rng.choice([0.0, -0.0], n)
+    if i % 50 == 0:
+        f[i % n] = (np.nan, np.inf, -np.inf)[i % 3]
+    return f
+
+
+@pytest.mark.parametrize("counts", [(4, 4), (4, 3), (6, 6), (8, 8), (9, 12), (3, 16)])
+def test_compiled_cop_is_numpys_bit_for_bit(counts):
+    """`feature_kernels.foot_cops` (the force wrappers' CoP and contact totals) against
+    `features.cop_one` and numpy's sums: the same bytes, on feet of 3 to 16 points
+    (numpy's pairwise summation from 8), signed zeros, NaN and infinities."""
+    nr, nl = counts
+    rng = np.random.default_rng(nr * 100 + nl)
+    feet = (rng.uniform(-0.1, 0.2, (nr, 2)), rng.uniform(-0.1, 0.2, (nl, 2)))
+    cop, totals = np.empty(4), np.empty(2)
+    with np.errstate(invalid="ignore"):
+        for i in range(3000):
+            f = _forces(rng, nr + nl, i)
+            foot_cops(f, feet[0], feet[1], MIN_FOOT_FORCE_N, cop, totals)
+            assert cop.tobytes() == cop_one(f, feet).tobytes(), f
+            assert totals.tobytes() == np.array([f[:nr].sum(), f[nr:].sum()]).tobytes(), f
+
+
+def test_compiled_observation_is_numpys_concatenate_cast_and_clip():
+    """`feature_kernels.observation` against the numpy it replaced (concatenate into
+    float32, ``np.minimum(np.maximum(x, low), high)``): the same bytes, NaN and signed
+    zeros at the bounds included, with and without the contact flags."""
+    rng = np.random.default_rng(3)
+    n = 61
+    low = np.concatenate([np.full(n, -np.inf), np.zeros(8), [-0.11, -0.07, -0.11, -0.07],
+                          np.zeros(2)]).astype(np.float32)  # fmt: skip
+    high = np.concatenate([np.full(n, np.inf), np.full(8, 5000.0), [0.12, 0.07, 0.12, 0.07],
+                           np.ones(2)]).astype(np.float32)  # fmt: skip
+    for i in range(3000):
+        obs = (rng.normal(size=n) * 10).astype(np.float32)
+        forces = _forces(rng, 8, i) * rng.choice([1.0, 20.0])
+        cop = rng.normal(size=4) * 0.2
+        if i % 17 == 0:
+            cop[i % 4], obs[i % n] = np.nan, np.nan
+        lo = low.copy()
+        if i % 3 == 0:
+            lo[n : n + 8] = -0.0
+        contact = rng.random(2) < 0.5
+        for flags in (contact, contact[:0]):
+            m = n + 12 + len(flags)
+            want = np.empty(m, dtype=np.float32)
+            np.concatenate((obs, forces, cop, flags), out=want, casting="same_kind")
+            want = np.minimum(np.maximum(want, lo[:m], out=want), high[:m], out=want)
+            got = np.empty(m, dtype=np.float32)
+            observation(obs, forces, cop, flags, lo[:m], high[:m], got)
+            assert got.tobytes() == want.tobytes()
 
 
 def test_paired_blocks_and_their_ratio_summary():
