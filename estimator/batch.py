@@ -155,6 +155,18 @@ class EstimateBatch:
     def _act2(self) -> np.ndarray:
         return self._iv(6, (self.k, self._core.m2))
 
+    def corners_of(self, i: int, smoothed: bool = False) -> np.ndarray:
+        """A copy of sample ``i``'s ``corner_forces`` (``corner_forces_smoothed`` if
+        ``smoothed``) (n_right + n_left,) [N], read from the buffer (no field view)."""
+        n = self._core.n_total
+        a = self._f[1 if smoothed else 0] + (i % self.k) * n
+        return self._out_f[a : a + n].copy()
+
+    def contact_of(self, i: int) -> np.ndarray:
+        """Sample ``i``'s ``contact`` flags (2,) bool, read from the buffer."""
+        a = self._i[0] + 2 * (i % self.k)
+        return self._out_i[a : a + 2].astype(bool)
+
     def reason(self, i: int) -> str:
         """The ``reason`` text of sample ``i``."""
         a = self._aux[i]

@@ -123,11 +123,12 @@ class EstimatedForceObservation(ForceFeatureWrapper):
             out = b.corner_forces_smoothed if self.smoothed else b.corner_forces
             failures = b.failures
             reason = b.reason(int(np.flatnonzero(~b.found)[-1])) if failures else "ok"
-            last_contact = b.contact[-1]
+            last_contact = b.contact_of(-1)
+            forces = b.corners_of(-1, self.smoothed)
         else:
             out, failures, reason, last_contact = self._estimate_each(s, planned)
+            forces = out[-1].copy()
         self.total_failures += failures
-        forces = out[-1].copy()
         cop = self._cop(forces)
         info["estimated_corner_forces"] = forces
         info["estimated_cop"] = cop

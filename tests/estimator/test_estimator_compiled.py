@@ -215,6 +215,13 @@ def test_batch_entry_point_equals_single_samples(paper_walk):
                 np.testing.assert_array_equal(getattr(e, name), getattr(got, name))
             assert e.active_constraints == got.active_constraints == b.active_constraints(i)
             np.testing.assert_array_equal(e.force_in_world, b.force_in_world[i])
+            # the one-row readers (the estimated wrapper's) against the field views
+            for smoothed, name in ((False, "corner_forces"), (True, "corner_forces_smoothed")):
+                row = b.corners_of(i - k if i % 2 else i, smoothed)
+                np.testing.assert_array_equal(row, getattr(b, name)[i])
+                assert row.base is None  # a copy, not a view of the buffer
+            assert b.contact_of(i).dtype == bool
+            np.testing.assert_array_equal(b.contact_of(i), b.contact[i])
     np.testing.assert_array_equal(batch.last.corner_forces, single.last.corner_forces)
 
 
