@@ -164,31 +164,23 @@ class ForceSensorArray:
         lag filter's state."""
         m = self.model
         x = np.asarray(true_forces, dtype=float)
-        if not _all_finite(x):
-            bad = ~np.isfinite(x)
-            x = x.copy()
-            last = np.zeros(self.n) if self.last_input is None else self.last_input
-            for i in np.flatnonzero(bad.any(axis=1)).tolist():
-                prev = last if i == 0 else x[i - 1]
-                x[i, bad[i]] = prev[bad[i]]  # rows in order: x[i - 1] is already finite
-            self.glitches += int(bad.sum())
-        self.last_input = x[-1].copy()
+        if self.last_input is None:
+            self.last_input = np.zeros(self.n)
         noise = rng.normal(0.0, m.noise_std_n, x.shape) if m.noise_std_n > 0 else x
-        if m.lag_s > 0:
-            alpha = self.dt_s / (m.lag_s + self.dt_s)
-            # the filter's state, updated in place by the compiled pass
-            prev = np.array(x[0], dtype=float) if self.lagged is None else self.lagged
-        else:
-            alpha, prev = 0.0, self.bias  # (unused)
+        lag = m.lag_s > 0
+        alpha = self.dt_s / (m.lag_s + self.dt_s) if lag else 0.0
+        start = lag and self.lagged is None  # the filter starts at the first input
+        if start:
+            self.lagged = np.empty(self.n)
+        prev = self.lagged if lag else self.bias  # (unused without a lag)
         # with no fault to apply in between, the saturation and quantisation in the same
         # compiled pass (which reads ``x`` with its strides: no contiguous copy first)
         last = not t_s[-1] >= self._first_fault_s
-        x = _lag_bias_noise(
-            x, prev, alpha, m.lag_s > 0, self.bias, noise, m.noise_std_n > 0, last,
-            m.saturation_n, m.quantum_n,
+        x, glitches = _read(
+            x, self.last_input, prev, start, alpha, lag, self.bias, noise, m.noise_std_n > 0,
+            last, m.saturation_n, m.quantum_n,
         )  # fmt: skip
-        if m.lag_s > 0:
-            self.lagged = prev  # the lag's state after the last row (before the bias)
+        self.glitches += glitches
         if last:
             return x
         for f in self.faults:
@@ -210,24 +202,29 @@ class ForceSensorArray:
 
 
 @njit(cache=True)
-def _all_finite(x):
-    for v in x.ravel():  # noqa: SIM110  (a loop numba compiles)
-        if not np.isfinite(v):
-            return False
-    return True
+def _read(x, held, prev, start, alpha, lag, bias, noise, has_noise, last, saturation, quantum):
+    """The readings of ``x`` (k, n), a new C-contiguous array, and the glitches held:
 
+    - a non-finite input holds that sensor's previous input (``held`` (n,): the last
+      row's, updated in place; rows in order, so a held value is finite);
+    - the first-order lag ``prev += alpha (x_i - prev)`` row by row, from and into
+      ``prev`` (n,) (if ``lag``; ``start``: ``prev`` begins at the first input);
+    - plus ``bias`` (n,), plus ``noise`` (k, n) if ``has_noise``;
+    - if ``last`` (no fault comes after), `_saturate_quantise`.
 
-@njit(cache=True)
-def _lag_bias_noise(x, prev, alpha, lag, bias, noise, has_noise, last, saturation, quantum):
-    """``x`` (k, n) through the first-order lag (``prev += alpha (x_i - prev)`` row by
-    row, from and into ``prev`` (n,), if ``lag``), plus ``bias`` (n,), plus ``noise``
-    (k, n) if ``has_noise``: a new C-contiguous array (compiled: ~15 tiny numpy calls
-    less); if ``last`` (no fault comes after), then `_saturate_quantise`d too."""
+    Compiled: ~15 tiny numpy calls less; each value the same operations as before."""
     y = np.empty(x.shape)
+    glitches = 0
     for i in range(x.shape[0]):
         for j in range(x.shape[1]):
             v = x[i, j]
+            if not np.isfinite(v):
+                v = held[j]
+                glitches += 1
+            held[j] = v
             if lag:
+                if start and i == 0:
+                    prev[j] = v
                 prev[j] = prev[j] + alpha * (v - prev[j])
                 v = prev[j]
             v = v + bias[j]
@@ -236,7 +233,7 @@ def _lag_bias_noise(x, prev, alpha, lag, bias, noise, has_noise, last, saturatio
             y[i, j] = v
     if last:
         _saturate_quantise(y, saturation, quantum)
-    return y
+    return y, glitches
 
 
 @njit(cache=True)
