@@ -69,14 +69,13 @@ class EstimateBatch:
     """
 
     def __init__(self, core, out_f: np.ndarray, out_i: np.ndarray, k: int,
-                 update_time_us: float) -> None:  # fmt: skip
+                 update_time_us: float, failures: int) -> None:  # fmt: skip
         self._core = core
         self.k = k
         self._out_f, self._out_i = out_f, out_i
         self._f, self._i = core.segments(k)
-        i = self._i
         self.update_time_us = update_time_us
-        self.failures = int(k - np.count_nonzero(out_i[i[1] : i[2]]))
+        self.failures = failures  # (counted by the compiled core)
 
     def _fv(self, j: int, shape: tuple) -> np.ndarray:
         return self._out_f[self._f[j] : self._f[j + 1]].reshape(shape)
@@ -155,6 +154,18 @@ class EstimateBatch:
     @_lazy
     def _act2(self) -> np.ndarray:
         return self._iv(6, (self.k, self._core.m2))
+
+    def corners_of(self, i: int, smoothed: bool = False) -> np.ndarray:
+        """A copy of sample ``i``'s ``corner_forces`` (``corner_forces_smoothed`` if
+        ``smoothed``) (n_right + n_left,) [N], read from the buffer (no field view)."""
+        n = self._core.n_total
+        a = self._f[1 if smoothed else 0] + (i % self.k) * n
+        return self._out_f[a : a + n].copy()
+
+    def contact_of(self, i: int) -> np.ndarray:
+        """Sample ``i``'s ``contact`` flags (2,) bool, read from the buffer."""
+        a = self._i[0] + 2 * (i % self.k)
+        return self._out_i[a : a + 2].astype(bool)
 
     def reason(self, i: int) -> str:
         """The ``reason`` text of sample ``i``."""
