@@ -13,7 +13,8 @@ One file, written atomically, for either learner:
   entropy coefficient with its optimizer.
 
 Restored in that order, with the RNG states last, a run continues bit-identically
-(`tests/training/test_residual.py`).
+(`tests/training/test_residual.py`). `load_model` and `load_policy` read a finished
+run's final model.
 """
 
 from __future__ import annotations
@@ -138,3 +139,37 @@ def load_checkpoint(path: Path, build_model, cfg, seed: int):
     model.ep_success_buffer = deque(doc["ep_success_buffer"], maxlen=model._stats_window_size)
     _set_rng_state(doc["rng"])
     return model, doc["log"], float(doc["wall_s"]), float(doc.get("cpu_s", 0.0))
+
+
+def load_model(path: str | Path, algo: str):
+    """A finished run's ``model.zip`` (PPO or `ResidualSAC`), on the CPU."""
+    if algo == "sac":
+        from training.asymmetric_sac import ResidualSAC
+
+        return ResidualSAC.load(path, device="cpu")
+    from stable_baselines3 import PPO
+
+    return PPO.load(path, device="cpu")
+
+
+def load_policy(run_dir: str | Path):
+    """(controller factory, run config, run extras) of a finished run folder: the final
+    model; ``factory(task_env)`` is its deterministic policy as a controller."""
+    import pickle
+
+    from training.config import load_saved_config
+    from training.residual import PolicyController
+
+    d = Path(run_dir)
+    cfg, extra = load_saved_config(d / "config.yml")
+    model = load_model(d / "model.zip", cfg.algo)
+    with open(d / "vecnormalize.pkl", "rb") as f:
+        norm = pickle.load(f)
+    gains = {k: v for k, v in extra["base_params"].items() if k != "attitude_kp"}
+
+    def factory(env):
+        return PolicyController(
+            env, model.policy, gains, extra["residual_scale"], normalize=norm.normalize_obs
+        )
+
+    return factory, cfg, extra

@@ -42,7 +42,7 @@ def write_rl_media(
     from training.controllers import ImuAnkleStabiliser
     from training.envs import make_env
     from training.experiment import PRESETS, run_episode
-    from training.rl_train import load_policy
+    from training.rl_checkpoint import load_policy
     from training.video import write_side_by_side
 
     seed = first_b_fall() if seed is None else int(seed)

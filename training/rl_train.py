@@ -69,6 +69,8 @@ PRESETS: dict[str, list[str]] = {
     ],
     # design 3: SAC with the same asymmetric critic (configs/residual_sac.yml)
     "sac": [],
+    # design 3b: the same, the actor anchored at (b) (TD3+BC's term, (b) the behaviour)
+    "sac-anchor": ["hyperparams.residual_anchor=50.0"],
     # the SAC resume test: a few hundred gradient steps on short episodes
     "sac-small": [
         "n_timesteps=512",
@@ -83,7 +85,7 @@ PRESETS: dict[str, list[str]] = {
         "task.push_window_s=[0.2,0.4]",
     ],
 }
-PRESET_ALGO = {"sac": "sac", "sac-small": "sac"}
+PRESET_ALGO = {"sac": "sac", "sac-anchor": "sac", "sac-small": "sac"}
 """The learner of each preset (the others: PPO)."""
 
 
@@ -220,40 +222,6 @@ def _build_sac(cfg: TrainConfig, venv, seed: int, layout):
             "init_seed": seed,
         },
     )
-
-
-def load_model(path: str | Path, algo: str):
-    """A finished run's ``model.zip`` (PPO or `ResidualSAC`), on the CPU."""
-    if algo == "sac":
-        from training.asymmetric_sac import ResidualSAC
-
-        return ResidualSAC.load(path, device="cpu")
-    from stable_baselines3 import PPO
-
-    return PPO.load(path, device="cpu")
-
-
-def load_policy(run_dir: str | Path):
-    """(controller factory, run config, run extras) of a finished run folder: the final
-    model; ``factory(task_env)`` is its deterministic policy as a controller."""
-    import pickle
-
-    from training.config import load_saved_config
-    from training.residual import PolicyController
-
-    d = Path(run_dir)
-    cfg, extra = load_saved_config(d / "config.yml")
-    model = load_model(d / "model.zip", cfg.algo)
-    with open(d / "vecnormalize.pkl", "rb") as f:
-        norm = pickle.load(f)
-    gains = {k: v for k, v in extra["base_params"].items() if k != "attitude_kp"}
-
-    def factory(env):
-        return PolicyController(
-            env, model.policy, gains, extra["residual_scale"], normalize=norm.normalize_obs
-        )
-
-    return factory, cfg, extra
 
 
 # ---------------------------------------------------------------- monitoring

@@ -177,7 +177,7 @@ def test_a_sac_checkpoint_interval_is_checked():
 
 @pytest.mark.slow
 def test_the_grid_tests_a_sac_design_and_films_it(tmp_path):
-    """The grid trains, loads (`training.rl_train.load_model`) and tests a SAC run, and
+    """The grid trains, loads (`training.rl_checkpoint.load_model`) and tests a SAC run, and
     names and records its design; the loaded policy is the trained one. `write_rl_media`
     films (b) and the run side by side, each tile's fall that of the test episode."""
     out = tmp_path / "grid"
@@ -188,7 +188,7 @@ def test_the_grid_tests_a_sac_design_and_films_it(tmp_path):
     assert arm["design_config"]["algo"] == "sac" and arm["episodes"] == 2
     assert arm["design_config"]["hyperparams.target_entropy"] == -4.32
 
-    from training.rl_train import load_model
+    from training.rl_checkpoint import load_model
 
     run = out / "runs/none-s0"
     model = load_model(run / "model.zip", "sac")

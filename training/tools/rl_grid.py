@@ -31,7 +31,7 @@ from pathlib import Path
 from training.config import FEEDBACKS
 from training.experiment import SELECT_SEED, TEST_SEED, git_commit, run_episode
 from training.resume import write_json
-from training.rl_train import load_policy
+from training.rl_checkpoint import load_policy
 from training.tools._cli import parser
 
 CHUNK = 50
