@@ -65,6 +65,12 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="comma-separated vectorisations of --vector (default: all)",
     )
+    ap.add_argument(
+        "--vector-counts",
+        type=lambda t: tuple(positive_int(x) for x in t.split(",")),
+        default=(1, 2, 4),
+        help="comma-separated env counts of --vector (default: 1,2,4)",
+    )
     ap.add_argument("--info", action="store_true", help="the step-info cost table instead")
     ap.add_argument("--ipc", action="store_true", help="the inter-process round-trip table")
     args = ap.parse_args(argv)
@@ -81,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
             ipc_table(step_info("wrappers:SuralpWalkEstimatedForces-v0"))
         if args.vector:
             vector_table(
+                counts=args.vector_counts,
                 modes=tuple(args.vector_modes or MODES),
                 steps=args.vector_steps,
                 repeats=args.vector_repeats,

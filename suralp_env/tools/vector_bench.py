@@ -35,9 +35,14 @@ import numpy as np
 MODES = ("gym-sync", "gym-async", "gym-shm", "sb3-dummy", "sb3-subproc", "sb3-shm")
 """Vectorisations timed by `vector_table`."""
 
-EXTRA_MODES = ("gym-shm-spin", "gym-shm-block")
-"""`gym-shm` variants `vector_table` times when asked (``--vector-modes``): spinning
-whatever the load (``load_gate=False``), and never spinning (``spin_us=0``)."""
+EXTRA_MODES = ("gym-shm-spin", "gym-shm-block", "gym-shm-pickle", "sb3-shm-pickle", "independent")
+"""What `vector_table` times when asked (``--vector-modes``): `gym-shm` spinning
+whatever the load (``load_gate=False``) and never spinning (``spin_us=0``);
+`gym-shm` and `sb3-shm` pickling every step info (``info_schemas=False``, as before
+the info schemas); and ``independent``, the ceiling of any vector env: ``n``
+processes (one per env, none of them this one) stepping their own env with no
+communication at all, the sum of their steps/s (its CPU column: the busiest
+process's CPU time per step)."""
 
 ENV_IDS = {"bare": "SuralpWalk-v0", "estimated": "wrappers:SuralpWalkEstimatedForces-v0"}
 """Default envs of the tables (label -> Gymnasium id)."""
@@ -47,10 +52,16 @@ def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
     """``n`` copies of ``env_id`` (made with ``env_kwargs``) vectorised by ``mode``."""
     if mode not in MODES + EXTRA_MODES:
         raise ValueError(f"mode must be one of {MODES + EXTRA_MODES}, got {mode!r}")
+    if mode == "independent":
+        raise ValueError("'independent' is not a vector env: time it with timed()")
     if mode.startswith("gym-shm"):
         from suralp_env.vector import make_vec
 
-        options = {"gym-shm-spin": {"load_gate": False}, "gym-shm-block": {"spin_us": 0}}
+        options = {
+            "gym-shm-spin": {"load_gate": False},
+            "gym-shm-block": {"spin_us": 0},
+            "gym-shm-pickle": {"info_schemas": False},
+        }
         return make_vec(env_id, n, vector_kwargs=options.get(mode), **env_kwargs)
     if mode.startswith("gym-"):
         kind = mode.removeprefix("gym-")
@@ -63,6 +74,8 @@ def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
     from suralp_env.vector.sb3 import SharedMemoryVecEnv
 
     fns = [functools.partial(gym.make, env_id, **env_kwargs) for _ in range(n)]
+    if mode == "sb3-shm-pickle":
+        return SharedMemoryVecEnv(fns, info_schemas=False)
     kinds = {"sb3-dummy": DummyVecEnv, "sb3-subproc": SubprocVecEnv, "sb3-shm": SharedMemoryVecEnv}
     return kinds[mode](fns)
 
@@ -79,6 +92,8 @@ def timed(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kw
     The CPU time (this thread's, user + system) is what the main process spends per
     vector step, its own envs included; waiting blocked on workers is not counted,
     spinning is. It moves less with other jobs' load than the wall-clock rate."""
+    if mode == "independent":
+        return independent(env_id, n, steps, warmup, **env_kwargs)
     venv = make_vector(mode, env_id, n, **env_kwargs)
     try:
         space = venv.single_action_space if mode.startswith("gym-") else venv.action_space
@@ -97,6 +112,55 @@ def timed(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kw
         return n * steps / wall, 1e6 * cpu / steps
     finally:
         venv.close()
+
+
+def _independent_one(env_id: str, steps: int, warmup: int, env_kwargs: dict, barrier, queue):
+    """One process of `independent`: step an env of its own, report (steps/s, CPU us)."""
+    module, _, name = env_id.rpartition(":")
+    if module:
+        __import__(module)
+    import suralp_env  # noqa: F401  (registers the ids)
+
+    env = gym.make(name, **env_kwargs)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+
+    def run(k: int) -> None:
+        for _ in range(k):
+            terminated, truncated = env.step(zero)[2:4]
+            if terminated or truncated:
+                env.reset()
+
+    run(warmup)
+    barrier.wait()
+    c0, t0 = time.thread_time(), time.perf_counter()
+    run(steps)
+    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+    env.close()
+    queue.put((steps / wall, 1e6 * cpu / steps))
+
+
+def independent(env_id: str, n: int, steps: int, warmup: int = 20, **env_kwargs):
+    """(summed steps/s, the largest CPU us per step) of ``n`` processes each stepping its
+    own copy of ``env_id`` with zero actions, started together and never talking: what
+    ``n`` envs on this machine can reach without any vector env's cost."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+    barrier, queue = ctx.Barrier(n), ctx.Queue()
+    args = (env_id, steps, warmup, env_kwargs, barrier, queue)
+    procs = [ctx.Process(target=_independent_one, args=args) for _ in range(n)]
+    for p in procs:
+        p.start()
+    try:
+        got = [queue.get(timeout=600) for _ in procs]
+    finally:
+        for p in procs:
+            p.join(10)
+            if p.exitcode is None:
+                p.kill()
+                p.join()
+    return sum(r[0] for r in got), max(r[1] for r in got)
 
 
 def vector_table(

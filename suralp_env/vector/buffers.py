@@ -14,7 +14,11 @@ inherited by them (``multiprocessing`` shared ctypes, so any start method works)
 - a control block of int64 per worker (`CTL_STRIDE` slots: sequence counters of
   the two `channel.Signal` directions on separate cache lines, the command, the
   action dtype, the reply status and the length of the reply's pickled blob);
-- one blob buffer per worker (``blob_bytes``) for its pickled step infos.
+- one blob buffer per worker (``blob_bytes``) for what a step's reply pickles
+  (new info schemas, object values, infos that fit no schema);
+- an info row of ``info_bytes`` per env, where its step info's numeric values
+  go when a schema fits (`suralp_env.vector.infos`), and each env's schema id
+  (n_envs,) int64.
 """
 
 from __future__ import annotations
@@ -75,14 +79,18 @@ class SharedBuffers:
         n_workers: int,
         reward_dtype: type = np.float64,
         blob_bytes: int = 1 << 18,
+        info_bytes: int = 1 << 13,
     ) -> None:
         if not isinstance(action_space, _ACTION_SPACES):
             names = ", ".join(s.__name__ for s in _ACTION_SPACES)
             raise ValueError(f"action space must be one of {names}, got {action_space}")
         if blob_bytes < 1:
             raise ValueError(f"blob_bytes must be >= 1, got {blob_bytes}")
+        if info_bytes < 0 or info_bytes % 16:
+            raise ValueError(f"info_bytes must be a multiple of 16 >= 0, got {info_bytes}")
         self.observation_space, self.action_space = observation_space, action_space
         self.n_envs, self.n_workers, self.blob_bytes = n_envs, n_workers, blob_bytes
+        self.info_bytes = info_bytes
         self.reward_dtype = np.dtype(reward_dtype)
         self._act_size = int(np.prod(action_space.shape, dtype=np.int64))
         self._raw = {
@@ -92,6 +100,8 @@ class SharedBuffers:
             "flags": ctx.RawArray("b", 2 * n_envs),
             "control": ctx.RawArray("q", CTL_STRIDE * max(1, n_workers)),
             "blobs": ctx.RawArray("b", max(1, n_workers) * blob_bytes),
+            "info_rows": ctx.RawArray("b", max(1, n_envs * info_bytes)),
+            "info_ids": ctx.RawArray("q", n_envs),
         }
         self._attach()
 
@@ -106,6 +116,9 @@ class SharedBuffers:
         self._blobs = memoryview(raw["blobs"]).cast("B")
         self._act_bytes = np.frombuffer(raw["actions"], dtype=np.uint8)
         self._act_views: dict[str, np.ndarray] = {}
+        rows = np.frombuffer(raw["info_rows"], dtype=np.uint8)
+        self.info_rows = rows[: n * self.info_bytes].reshape(n, self.info_bytes)
+        self.info_ids = np.frombuffer(raw["info_ids"], dtype=np.int64)
 
     def actions(self, dtype_char: str) -> np.ndarray:
         """The action block viewed as ``np.dtype(dtype_char)``, shape (n_envs, *action shape)."""
@@ -143,7 +156,8 @@ class SharedBuffers:
         return obs.copy() if isinstance(obs, np.ndarray) else copy.deepcopy(obs)
 
     def __getstate__(self) -> dict:
-        keep = ("observation_space", "action_space", "n_envs", "n_workers", "blob_bytes")
+        keep = ("observation_space", "action_space", "n_envs", "n_workers", "blob_bytes",
+                "info_bytes")  # fmt: skip
         state = {k: self.__dict__[k] for k in keep}
         state.update(reward_dtype=self.reward_dtype, _act_size=self._act_size, _raw=self._raw)
         return state

@@ -1,8 +1,10 @@
 """`SharedMemoryVectorEnv`: a Gymnasium `VectorEnv` over an `EnvPool`.
 
 Same results as `gymnasium.vector.SyncVectorEnv` for the same seeds (observations,
-rewards, flags and infos: Gymnasium's own ``_add_info`` merges the infos, env by
-env in index order), at any of Gymnasium's autoreset modes (default NEXT_STEP);
+rewards, flags and infos), at any of Gymnasium's autoreset modes (default NEXT_STEP).
+A step whose infos all have one schema (`suralp_env.vector.infos`) gets its vector
+info in one pass from the shared info rows; any other step's infos are merged by
+Gymnasium's own ``_add_info``, env by env in index order;
 env 0 steps in this process, the others in workers (`suralp_env.vector.pool`).
 """
 
@@ -35,7 +37,8 @@ class SharedMemoryVectorEnv(VectorEnv):
             buffer, overwritten by the next step).
         autoreset_mode: Gymnasium's autoreset mode (NEXT_STEP by default).
         pool_options: `EnvPool`'s ``workers``, ``spin_us``, ``context``,
-            ``blob_bytes``, ``poll_s``, ``load_gate`` (defaults: one process per
+            ``blob_bytes``, ``poll_s``, ``load_gate``, ``info_schemas``,
+            ``info_bytes`` (defaults: one process per
             usable core, this one included; spin 2 ms then block, unless the load
             leaves no free core; "forkserver").
 
@@ -112,18 +115,20 @@ class SharedMemoryVectorEnv(VectorEnv):
         """Step every env (actions: (num_envs, *single action shape)); returns
         (observations, rewards float64, terminations, truncations, infos)."""
         self._pool.step_async(actions)
-        infos: dict[str, Any] = {}
-        add = self._add_info
-
-        def sink(start: int, payloads: list, local: bool) -> None:
-            nonlocal infos
-            for j, p in enumerate(payloads, start):
+        got = self._pool.step_wait()
+        rows = self._pool.bufs.info_rows
+        schema = got.common_schema()
+        if schema is not None:  # the usual step: every info in its row, one schema
+            infos = schema.merged(rows, got.objects)
+        else:  # env by env, as SyncVectorEnv merges them
+            infos: dict[str, Any] = {}
+            add = self._add_info
+            for j, s in enumerate(got.schemas):
+                p = got.payloads[j] if s is None else s.decode(rows, j, got.objects[j])
                 if type(p) is tuple:  # SAME_STEP: (final obs, final info, reset info)
                     infos = add(infos, {"final_obs": p[0], "final_info": p[1]}, j)
                     p = p[2]
                 infos = add(infos, p, j)
-
-        self._pool.step_wait(sink)
         b = self._pool.bufs
         return self._obs(), b.rewards.copy(), b.terminated.copy(), b.truncated.copy(), infos
 

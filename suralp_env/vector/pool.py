@@ -46,6 +46,7 @@ from suralp_env.vector.buffers import (
 )
 from suralp_env.vector.channel import LoadGate, Signal
 from suralp_env.vector.errors import ErrorReport, SubEnvAttributeError, SubEnvError, worker_error
+from suralp_env.vector.infos import InfoEncoder, InfoSchema, SchemaRegistry
 from suralp_env.vector.runner import EnvGroup
 from suralp_env.vector.worker import CALL, CLOSE, ERROR, PIPE, STEP, worker_main
 
@@ -103,6 +104,10 @@ class EnvPool:
         poll_s: how often a blocked wait checks that the worker is alive [s].
         load_gate: spin only while the load average leaves a core per process
             (`channel.LoadGate`); False spins whatever the load.
+        info_schemas: step infos that fit a schema cross processes as fixed arrays
+            in shared memory (`suralp_env.vector.infos`); False pickles them all.
+        info_bytes: each env's info row in shared memory; an info whose numeric
+            values do not fit is pickled.
     """
 
     def __init__(
@@ -117,6 +122,8 @@ class EnvPool:
         reward_dtype: type = np.float64,
         poll_s: float = 0.05,
         load_gate: bool = True,
+        info_schemas: bool = True,
+        info_bytes: int = 1 << 13,
     ) -> None:
         n = len(env_fns)
         if n < 1:
@@ -141,17 +148,24 @@ class EnvPool:
         self._broken: SubEnvError | None = None
         self._pending = False
         self._errors: list[tuple[ErrorReport, int | None]] = []
+        self.info_schemas = info_schemas
+        self.schemas: dict[int, InfoSchema] = {}  # schema id -> schema, of every process
         first = _build(env_fns[0], 0)
         local_envs = [first]
         try:
             ctx = mp.get_context(context)
             self.bufs = SharedBuffers(
                 ctx, first.observation_space, first.action_space, n, workers,
-                reward_dtype, blob_bytes,
+                reward_dtype, blob_bytes, info_bytes,
             )  # fmt: skip
+            self.registry = SchemaRegistry(self.bufs.info_bytes)
             self._start_workers(ctx, env_fns, mode)
             local_envs += [_build(fn, i) for i, fn in enumerate(env_fns[1 : self.sizes[0]], 1)]
-            self.local = EnvGroup(local_envs, 0, self.bufs, mode)
+            encoder = None
+            if info_schemas:
+                b = self.bufs
+                encoder = InfoEncoder(b.info_rows, b.info_ids, self.registry)
+            self.local = EnvGroup(local_envs, 0, self.bufs, mode, encoder=encoder)
             self._handshake(local_envs)
         except BaseException:
             self.local = self.local or EnvGroup(local_envs, 0, None, mode)  # type: ignore[arg-type]
@@ -180,6 +194,7 @@ class EnvPool:
                     mode,
                     self.spin_s,
                     self.gate,
+                    self.info_schemas,
                 ),
                 daemon=True,
             )
@@ -231,28 +246,45 @@ class EnvPool:
             w.cmd.post()
         self._pending = char
 
-    def step_wait(self, sink: Callable[[int, list, bool], None]) -> None:
-        """Step group 0 here, then collect the workers; ``sink(start, payloads, local)``
-        gets each process's per-env info payloads in env order. Raises `SubEnvError`
-        (after every reply is in) if any env raised."""
+    def step_wait(self) -> StepInfos:
+        """Step group 0 here, then collect the workers; returns every env's step info
+        (`StepInfos`). Raises `SubEnvError` (after every reply is in) if any env raised."""
         char = self._pending
         if not char:
             raise RuntimeError("step_wait called without step_async")
         self._pending = False
+        out = StepInfos(self.n_envs, self.local.stop)
         with self._in_step("step"):
             payloads, errors = self.local.step(char)
             if errors:
                 self._errors += [(e, os.getpid()) for e in errors]
             else:
-                sink(0, payloads, True)
+                new, objects, rest = self.local.encode_infos(payloads)
+                self._take(out, 0, self.local.stop, new, objects, rest)
             for w in self.workers:
                 status, payload = self._reply(w)
                 if status == ERROR:
                     self._errors += [(e, w.proc.pid) for e in payload]
                 else:
-                    empty = [{} for _ in range(w.stop - w.start)]
-                    sink(w.start, empty if payload is None else payload, False)
+                    self._take(out, w.start, w.stop, *(payload or (None, None, None)))
         self._raise_errors()
+        return out
+
+    def _take(self, out: StepInfos, start: int, stop: int, new, objects, rest) -> None:
+        """Record envs ``start..stop - 1``'s infos in ``out``: each env's schema (by the
+        id in its row) and object values, or its payload that fits none."""
+        if new:
+            for sid, sig in new.items():
+                self.schemas[sid] = self.registry.get(sig)
+        ids = self.bufs.info_ids
+        schemas = self.schemas
+        for i in range(start, stop):
+            if rest and i in rest:
+                out.payloads[i] = rest[i]
+            else:
+                out.schemas[i] = schemas[int(ids[i])]
+                if objects and i in objects:
+                    out.objects[i] = objects[i]
 
     # -------------------------------------------------------------- commands
     def run(self, op: str, per_env: dict[int, Any]) -> dict[int, Any]:
@@ -376,6 +408,31 @@ class EnvPool:
     def __del__(self) -> None:
         if not getattr(self, "closed", True):
             self.close(timeout_s=1.0)
+
+
+class StepInfos:
+    """One vector step's infos, per env: ``schemas[i]`` (an `InfoSchema`, the info in
+    the env's info row, with ``objects[i]`` its object keys' values) or, where that is
+    None, ``payloads[i]`` (the step's payload as the env's group returned it, the
+    main process's own for envs below ``local_stop``, unpickled copies otherwise)."""
+
+    __slots__ = ("local_stop", "objects", "payloads", "schemas")
+
+    def __init__(self, n_envs: int, local_stop: int) -> None:
+        self.schemas: list[InfoSchema | None] = [None] * n_envs
+        self.objects: list[tuple] = [()] * n_envs
+        self.payloads: list[Any] = [None] * n_envs
+        self.local_stop = local_stop
+
+    def common_schema(self) -> InfoSchema | None:
+        """The schema every env's info has, if they all have the same one."""
+        first = self.schemas[0]
+        if first is None:
+            return None
+        for s in self.schemas:
+            if s is not first:
+                return None
+        return first
 
 
 def _build(fn: Callable[[], gym.Env], index: int) -> gym.Env:

@@ -13,7 +13,9 @@ in a worker follow the same rules. ``mode`` selects the vector API's semantics:
   ``TimeLimit.truncated`` in its info, the reset's info kept apart).
 
 Observations, rewards and flags go straight into `SharedBuffers`; a step
-returns one small Python object per env (its info) for the caller to pass on.
+returns one small Python object per env (its info) for the caller to pass on,
+and `EnvGroup.encode_infos` writes those that fit a schema into the envs' info
+rows (`suralp_env.vector.infos`).
 An env's exception does not stop the others: it is returned as an
 `ErrorReport` naming the env's index.
 """
@@ -26,6 +28,7 @@ import gymnasium as gym
 
 from suralp_env.vector.buffers import SharedBuffers
 from suralp_env.vector.errors import ErrorReport
+from suralp_env.vector.infos import InfoEncoder
 
 MODES = ("next_step", "same_step", "disabled", "sb3")
 
@@ -34,6 +37,7 @@ class EnvGroup:
     """Envs ``start .. start + len(envs) - 1`` of a vector env, stepped by one process.
 
     ``picklable_errors``: reports must cross a process boundary (worker side).
+    ``encoder``: writes step infos into the shared info rows (None: none are).
     """
 
     def __init__(
@@ -43,6 +47,7 @@ class EnvGroup:
         bufs: SharedBuffers,
         mode: str,
         picklable_errors: bool = False,
+        encoder: InfoEncoder | None = None,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -50,6 +55,7 @@ class EnvGroup:
         self.stop = start + len(envs)
         self.autoreset = [False] * len(envs)
         self._picklable = picklable_errors
+        self.encoder = encoder
         self._step_one = getattr(self, f"_step_{mode}")
 
     # ------------------------------------------------------------------ step
@@ -68,6 +74,28 @@ class EnvGroup:
                 errors.append(ErrorReport.capture(i, e, self._picklable))
                 out.append(None)
         return out, errors
+
+    def encode_infos(self, payloads: list) -> tuple[dict | None, dict, dict]:
+        """Write the infos of a step's ``payloads`` (from `step`) that fit a schema into
+        their envs' info rows; returns (signatures of schemas new to this process or
+        None, index -> object values of each written info that has some, index ->
+        payload not written). A payload is written when it is an info dict (SB3: an
+        ``(info, None)`` pair, i.e. no episode ended) that a schema describes."""
+        enc = self.encoder
+        objects: dict[int, tuple] = {}
+        rest: dict[int, Any] = {}
+        sb3 = self.mode == "sb3"
+        for i, p in enumerate(payloads, self.start):
+            if enc is None:
+                rest[i] = p
+                continue
+            info = (p[0] if p[1] is None else None) if sb3 else p
+            got = enc.encode(i, info)
+            if got is None:
+                rest[i] = p
+            elif got:
+                objects[i] = got
+        return (None if enc is None else enc.take_new()), objects, rest
 
     def _store(self, i: int, obs, reward, terminated: bool, truncated: bool) -> None:
         b = self.bufs

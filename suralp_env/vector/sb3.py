@@ -58,17 +58,23 @@ class SharedMemoryVecEnv(VecEnv):
         self._pool.step_async(actions)
 
     def step_wait(self):
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-
-        def sink(start: int, payloads: list, local: bool) -> None:
-            if local:  # a worker's payloads were unpickled: copies already
-                payloads = copy.deepcopy(payloads)
-            for j, (info, reset_info) in enumerate(payloads, start):
-                infos[j] = info
-                if reset_info is not None:
-                    self.reset_infos[j] = reset_info
-
-        self._pool.step_wait(sink)
+        got = self._pool.step_wait()
+        rows = self._pool.bufs.info_rows
+        infos: list[dict[str, Any]] = []
+        for i, schema in enumerate(got.schemas):
+            if schema is not None:  # no episode ended: the info from its row (fresh objects)
+                objects = got.objects[i]
+                if objects and i < got.local_stop:  # as DummyVecEnv's deep copy
+                    objects = copy.deepcopy(objects)
+                infos.append(schema.decode(rows, i, objects))
+                continue
+            payload = got.payloads[i]
+            if i < got.local_stop:  # a worker's payloads were unpickled: copies already
+                payload = copy.deepcopy(payload)
+            info, reset_info = payload
+            infos.append(info)
+            if reset_info is not None:
+                self.reset_infos[i] = reset_info
         b = self._pool.bufs
         return b.obs_copy(), b.rewards.copy(), b.terminated.copy(), infos
 

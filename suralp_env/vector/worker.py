@@ -9,12 +9,17 @@ Protocol (one worker, see `channel` and `buffers` for the pieces):
    ``(op, {index: argument})`` into the pipe) and posts the command signal;
    the worker runs it, writes the reply status and its pickled payload (into
    its shared blob buffer, or after the signal into the pipe when larger than
-   the buffer; nothing when every info is empty) and posts the reply signal.
+   the buffer; nothing when there is nothing to pickle) and posts the reply signal.
 
-A step's payload is the list of its envs' infos; a reply with status `ERROR`
-carries the list of `ErrorReport`. The worker ignores SIGINT (a Ctrl-C stops
-the main process, whose `close` ends the workers) and exits by itself when its
-parent process disappears (it checks while blocked on the command signal).
+A step writes each env's info into its info row when a schema fits
+(`suralp_env.vector.infos`, the schema's id in ``info_ids``); its payload is
+then ``(new schemas' signatures, object values, infos that fit no schema)``
+(`EnvGroup.encode_infos`), or None when all three are empty, which is the
+usual step. A reply with status `ERROR` carries the list of `ErrorReport`.
+
+The worker ignores SIGINT (a Ctrl-C stops the main process, whose `close` ends
+the workers) and exits by itself when its parent process disappears (it checks
+while blocked on the command signal).
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from suralp_env.vector.buffers import (
 )
 from suralp_env.vector.channel import LoadGate, Signal
 from suralp_env.vector.errors import ErrorReport
+from suralp_env.vector.infos import InfoEncoder, SchemaRegistry
 from suralp_env.vector.runner import EnvGroup
 
 STEP, CALL, CLOSE = 1, 2, 3
@@ -80,9 +86,11 @@ def worker_main(
     mode: str,
     spin_s: float,
     gate: LoadGate | None,
+    info_schemas: bool = True,
 ) -> None:
     """Entry point of worker ``worker`` stepping envs ``start, start + 1, ...``
-    (``env_fns``: their constructors, cloudpickled)."""
+    (``env_fns``: their constructors, cloudpickled; ``info_schemas``: write step
+    infos into the shared info rows, else pickle them all)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent = os.getppid()
     envs = []
@@ -94,7 +102,11 @@ def worker_main(
                 conn.send(("error", ErrorReport.capture(start + k, e, picklable=True)))
                 return
         conn.send(("ready", [(e.observation_space, e.action_space) for e in envs]))
-        group = EnvGroup(envs, start, bufs, mode, picklable_errors=True)
+        encoder = None
+        if info_schemas:
+            registry = SchemaRegistry(bufs.info_bytes)
+            encoder = InfoEncoder(bufs.info_rows, bufs.info_ids, registry)
+        group = EnvGroup(envs, start, bufs, mode, picklable_errors=True, encoder=encoder)
         _serve(worker, group, bufs, cmd_sem, res_sem, conn, spin_s, gate, parent)
     finally:
         for env in envs:  # on the way out: nothing left to report an error to
@@ -118,8 +130,9 @@ def _serve(worker, group, bufs, cmd_sem, res_sem, conn, spin_s, gate, parent) ->
         code = ctl[base + CMD]
         if code == STEP:
             payloads, errors = group.step(chr(ctl[base + CMD_DTYPE]))
-            if not any(payloads):
-                payloads = None  # every info empty: nothing to pickle
+            if not errors:
+                new, objects, rest = group.encode_infos(payloads)
+                payloads = (new, objects, rest) if new or objects or rest else None
         elif code == CALL:
             op, per_env = pickle.loads(conn.recv_bytes())
             payloads, errors = group.execute(op, per_env)
