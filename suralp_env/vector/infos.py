@@ -101,11 +101,11 @@ class InfoSchema:
         self.id = int.from_bytes(hashlib.blake2b(repr(signature).encode(), digest_size=7).digest())
         groups: dict[str, list] = {}  # dtype str -> [scalar positions, array positions]
         self.objects: list[int] = []
-        for p, (_, _, dt, shape) in enumerate(signature):
+        for p, (_, _, dt, _) in enumerate(signature):
             if dt is None:
                 self.objects.append(p)
             else:
-                groups.setdefault(dt, [[], []])[0 if shape == () else 1].append(p)
+                groups.setdefault(dt, [[], []])[int(signature[p][1] is np.ndarray)].append(p)
         # per group: dtype, byte offset, scalar positions, [(array position, element
         # offset, elements)], bytes
         self.groups: list[tuple[np.dtype, int, list[int], list[tuple[int, int, int]], int]] = []
@@ -130,7 +130,7 @@ class InfoSchema:
         self.nbytes = offset
         self.fits_row = offset <= capacity
         self._arrays = [(p, np.dtype(signature[p][2]), signature[p][3])
-                        for p, s in enumerate(signature) if s[3] not in (None, ())]  # fmt: skip
+                        for p, s in enumerate(signature) if s[1] is np.ndarray]  # fmt: skip
         self._objects = itemgetter(*self.objects) if self.objects else None
         self._plan = [
             (k, pl, p) for p, (k, pl) in enumerate(zip(self.keys, self.place, strict=True))

@@ -150,6 +150,7 @@ class EnvPool:
         self._errors: list[tuple[ErrorReport, int | None]] = []
         self.info_schemas = info_schemas
         self.schemas: dict[int, InfoSchema] = {}  # schema id -> schema, of every process
+        self.info_counts = [0, 0]  # step infos so far: through the rows, pickled/passed on
         first = _build(env_fns[0], 0)
         local_envs = [first]
         try:
@@ -278,6 +279,9 @@ class EnvPool:
                 self.schemas[sid] = self.registry.get(sig)
         ids = self.bufs.info_ids
         schemas = self.schemas
+        kept = len(rest) if rest else 0
+        self.info_counts[0] += stop - start - kept
+        self.info_counts[1] += kept
         for i in range(start, stop):
             if rest and i in rest:
                 out.payloads[i] = rest[i]
