@@ -82,9 +82,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.info:
             info_table()
         if args.ipc:
-            from suralp_env.tools.ipc_bench import ipc_table
+            from suralp_env.tools.ipc_bench import info_paths_table, ipc_table
 
-            ipc_table(step_info("wrappers:SuralpWalkEstimatedForces-v0"))
+            estimated = step_info("wrappers:SuralpWalkEstimatedForces-v0")
+            ipc_table(estimated)
+            info_paths_table({"bare": step_info("SuralpWalk-v0"), "estimated": estimated})
         if args.vector:
             vector_table(
                 counts=args.vector_counts,

@@ -12,7 +12,9 @@ message at once), median of 3 runs of ``n`` round trips:
   the vector env uses it; the semaphore is released but nobody blocks on it).
 
 And the two ways a worker could return a step's ~1 KB pickled info, once the
-main process is awake: copied through a shared buffer, or sent over a pipe.
+main process is awake: copied through a shared buffer, or sent over a pipe; and
+what a vector step's infos cost each process, pickled (``info_schemas=False``)
+or through the info rows of `suralp_env.vector.infos` (`info_paths_us`).
 """
 
 from __future__ import annotations
@@ -121,6 +123,86 @@ def info_transfer_us(info: dict, n: int = 5000) -> dict[str, float]:
         pickle.loads(pickle.dumps(info, protocol=pickle.HIGHEST_PROTOCOL))
     pickling = 1e6 * (time.perf_counter() - t0) / n
     return {"bytes": float(len(data)), "shared buffer": shm, "pipe": pipe, "pickle": pickling}
+
+
+def info_paths_us(info: dict, n_envs: int = 2, n: int = 2000, rounds: int = 5) -> dict:
+    """Per vector step of ``n_envs`` envs whose step infos are all ``info`` (env 0 in
+    the main process, the others in workers), the CPU time [us] of moving and merging
+    them: {(api, path): (main process, each worker)}, api "gym" (the merged
+    Gymnasium info) or "sb3" (a list of dicts, deep copies as DummyVecEnv's), path
+    "pickle" (pickled in the worker; unpickled, then merged by ``_add_info`` or deep
+    copied, in the main process) or "rows" (written into the info rows by each
+    process, then merged in one pass or decoded). Median of ``rounds`` interleaved
+    runs of ``n``, each process's part timed on its own in this process."""
+    import copy
+
+    from gymnasium.vector import SyncVectorEnv
+
+    from suralp_env.vector.infos import InfoEncoder, SchemaRegistry
+
+    venv = SyncVectorEnv.__new__(SyncVectorEnv)  # only for its _add_info
+    venv.num_envs = n_envs
+    add = venv._add_info
+    rows = np.zeros((n_envs, 1 << 13), np.uint8)
+    enc = InfoEncoder(rows, np.zeros(n_envs, np.int64), SchemaRegistry(1 << 13))
+    objects = [enc.encode(i, info) for i in range(n_envs)]
+    schema = enc.learnt[int(enc.ids[0])]
+    blob = pickle.dumps(info, protocol=pickle.HIGHEST_PROTOCOL)
+    others = range(1, n_envs)
+    # a worker's reply beside its rows: its infos' object values (a str, None), if any
+    reply = (None, {i: objects[i] for i in others}, None) if objects[0] else None
+    reply_blob = pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL)
+
+    def rows_worker():
+        enc.encode(1, info)
+        if reply is not None:
+            pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL)
+
+    def gym_pickle_main():
+        out = add({}, info, 0)
+        for i in others:
+            out = add(out, pickle.loads(blob), i)
+
+    def sb3_pickle_main():
+        [copy.deepcopy(info)] + [pickle.loads(blob) for _ in others]
+
+    def gym_rows_main():
+        enc.encode(0, info)
+        if reply is not None:
+            pickle.loads(reply_blob)
+        schema.merged(rows, objects)
+
+    def sb3_rows_main():
+        enc.encode(0, info)
+        if reply is not None:
+            pickle.loads(reply_blob)
+        [schema.decode(rows, i, objects[i]) for i in range(n_envs)]
+
+    parts = {
+        ("gym", "pickle"): (gym_pickle_main, lambda: pickle.dumps(info, protocol=5)),
+        ("sb3", "pickle"): (sb3_pickle_main, lambda: pickle.dumps(info, protocol=5)),
+        ("gym", "rows"): (gym_rows_main, rows_worker),
+        ("sb3", "rows"): (sb3_rows_main, rows_worker),
+    }
+    times: dict = {(k, side): [] for k in parts for side in (0, 1)}
+    for _ in range(rounds):
+        for k, fns in parts.items():
+            for side, fn in enumerate(fns):
+                c0 = time.thread_time()
+                for _ in range(n):
+                    fn()
+                times[(k, side)].append(1e6 * (time.thread_time() - c0) / n)
+    return {k: (float(np.median(times[(k, 0)])), float(np.median(times[(k, 1)]))) for k in parts}
+
+
+def info_paths_table(infos: dict[str, dict], n_envs: int = 2, log=print) -> None:
+    """Prints `info_paths_us` of each labelled info as a Markdown table."""
+    log(f"\nCPU time of a vector step's infos, {n_envs} envs (env 0 in the main process) [us]:\n")
+    log("| env | API | path | main process | each worker |")
+    log("|---|---|---|---|---|")
+    for label, info in infos.items():
+        for (api, path), (main, worker) in info_paths_us(info, n_envs).items():
+            log(f"| {label} | {api} | {path} | {main:.1f} | {worker:.1f} |")
 
 
 def ipc_table(info: dict, rounds: int = 3, log=print) -> None:

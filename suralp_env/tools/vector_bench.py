@@ -35,14 +35,40 @@ import numpy as np
 MODES = ("gym-sync", "gym-async", "gym-shm", "sb3-dummy", "sb3-subproc", "sb3-shm")
 """Vectorisations timed by `vector_table`."""
 
-EXTRA_MODES = ("gym-shm-spin", "gym-shm-block", "gym-shm-pickle", "sb3-shm-pickle", "independent")
-"""What `vector_table` times when asked (``--vector-modes``): `gym-shm` spinning
-whatever the load (``load_gate=False``) and never spinning (``spin_us=0``);
-`gym-shm` and `sb3-shm` pickling every step info (``info_schemas=False``, as before
-the info schemas); and ``independent``, the ceiling of any vector env: ``n``
-processes (one per env, none of them this one) stepping their own env with no
-communication at all, the sum of their steps/s (its CPU column: the busiest
+_SHM_OPTIONS = {
+    "spin": {"load_gate": False},
+    "block": {"spin_us": 0},
+    "pickle": {"info_schemas": False},
+}
+"""`suralp_env.vector` variants, as suffixes of ``gym-shm`` and ``sb3-shm``."""
+
+EXTRA_MODES = (
+    *(
+        f"{api}-shm{wait}{info}"
+        for api in ("gym", "sb3")
+        for wait in ("", "-spin", "-block")
+        for info in ("", "-pickle")
+        if wait or info
+    ),
+    "independent",
+)
+"""What `vector_table` times when asked (``--vector-modes``): ``gym-shm`` and
+``sb3-shm`` with suffixes ``-spin`` (spin whatever the load: ``load_gate=False``)
+or ``-block`` (never spin: ``spin_us=0``), and ``-pickle`` (pickle every step
+info, as before the info schemas: ``info_schemas=False``), e.g.
+``gym-shm-spin-pickle``; and ``independent``, the ceiling of any vector env:
+``n`` processes (one per env, none of them this one) stepping their own env with
+no communication at all, the sum of their steps/s (its CPU column: the busiest
 process's CPU time per step)."""
+
+
+def shm_options(mode: str) -> dict:
+    """The `suralp_env.vector` options of a ``gym-shm...`` or ``sb3-shm...`` mode."""
+    out: dict = {}
+    for part in mode.split("-")[2:]:
+        out.update(_SHM_OPTIONS[part])
+    return out
+
 
 ENV_IDS = {"bare": "SuralpWalk-v0", "estimated": "wrappers:SuralpWalkEstimatedForces-v0"}
 """Default envs of the tables (label -> Gymnasium id)."""
@@ -57,12 +83,7 @@ def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
     if mode.startswith("gym-shm"):
         from suralp_env.vector import make_vec
 
-        options = {
-            "gym-shm-spin": {"load_gate": False},
-            "gym-shm-block": {"spin_us": 0},
-            "gym-shm-pickle": {"info_schemas": False},
-        }
-        return make_vec(env_id, n, vector_kwargs=options.get(mode), **env_kwargs)
+        return make_vec(env_id, n, vector_kwargs=shm_options(mode), **env_kwargs)
     if mode.startswith("gym-"):
         kind = mode.removeprefix("gym-")
         vector_kwargs = {"shared_memory": True} if kind == "async" else {}
@@ -74,8 +95,8 @@ def make_vector(mode: str, env_id: str, n: int, **env_kwargs):
     from suralp_env.vector.sb3 import SharedMemoryVecEnv
 
     fns = [functools.partial(gym.make, env_id, **env_kwargs) for _ in range(n)]
-    if mode == "sb3-shm-pickle":
-        return SharedMemoryVecEnv(fns, info_schemas=False)
+    if mode.startswith("sb3-shm"):
+        return SharedMemoryVecEnv(fns, **shm_options(mode))
     kinds = {"sb3-dummy": DummyVecEnv, "sb3-subproc": SubprocVecEnv, "sb3-shm": SharedMemoryVecEnv}
     return kinds[mode](fns)
 
@@ -87,13 +108,17 @@ def throughput(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **e
 
 
 def timed(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kwargs):
-    """(env steps/s as `throughput`, the main process's CPU time per vector step [us]).
+    """(env steps/s as `throughput`, the main process's CPU time per vector step [us],
+    and for `suralp_env.vector` modes the part of it spent outside the main process's
+    own envs' steps and resets and outside waiting for the workers [us], else None).
 
     The CPU time (this thread's, user + system) is what the main process spends per
     vector step, its own envs included; waiting blocked on workers is not counted,
-    spinning is. It moves less with other jobs' load than the wall-clock rate."""
+    spinning is. It moves less with other jobs' load than the wall-clock rate. The
+    third figure is the vector env's own work (actions, signals, infos, copies); the
+    clock reads that split it off add about 1 us of their own to it."""
     if mode == "independent":
-        return independent(env_id, n, steps, warmup, **env_kwargs)
+        return (*independent(env_id, n, steps, warmup, **env_kwargs), None)
     venv = make_vector(mode, env_id, n, **env_kwargs)
     try:
         space = venv.single_action_space if mode.startswith("gym-") else venv.action_space
@@ -105,13 +130,40 @@ def timed(mode: str, env_id: str, n: int, steps: int, warmup: int = 20, **env_kw
             venv.reset()
         for _ in range(warmup):
             venv.step(actions)
+        aside = _clock_envs_and_waits(venv) if "shm" in mode else None
         c0, t0 = time.thread_time(), time.perf_counter()
         for _ in range(steps):
             venv.step(actions)
         wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
-        return n * steps / wall, 1e6 * cpu / steps
+        own = None if aside is None else 1e6 * (cpu - aside[0]) / steps
+        return n * steps / wall, 1e6 * cpu / steps, own
     finally:
         venv.close()
+
+
+def _clock_envs_and_waits(venv) -> list[float]:
+    """Wraps the main process's envs' step/reset and the waits for the workers of a
+    `suralp_env.vector` env so that they add their CPU time [s] to the returned list's
+    one item."""
+    spent = [0.0]
+    clock = time.thread_time
+
+    def clocked(fn):
+        def run(*args, **kwargs):
+            c = clock()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[0] += clock() - c
+
+        return run
+
+    pool = venv._pool
+    for env in pool.local.envs:
+        env.step, env.reset = clocked(env.step), clocked(env.reset)
+    for w in pool.workers:
+        w.res.wait = clocked(w.res.wait)
+    return spent
 
 
 def _independent_one(env_id: str, steps: int, warmup: int, env_kwargs: dict, barrier, queue):
@@ -179,15 +231,18 @@ def vector_table(
     modes = ("gym-sync", *(m for m in modes if m != "gym-sync"))  # the baseline first
     out: dict[tuple[str, str, int], float] = {}
     cpu: dict[tuple[str, str, int], float] = {}
+    own: dict[tuple[str, str, int], float] = {}
     load = [os.getloadavg()[0]]
     for r in range(repeats):
         for label, env_id in env_ids.items():
             for mode in modes:
                 for n in counts:
                     key = (label, mode, n)
-                    rate, us = timed(mode, env_id, n, steps)
+                    rate, us, mine = timed(mode, env_id, n, steps)
                     out[key] = max(out.get(key, 0.0), rate)
                     cpu[key] = min(cpu.get(key, np.inf), us)
+                    if mine is not None:
+                        own[key] = min(own.get(key, np.inf), mine)
                     log(
                         f"round {r + 1}: {label:10s} {mode:12s} {n} envs {rate:8.0f} steps/s, "
                         f"main CPU {us:6.0f} us a vector step"
@@ -213,6 +268,18 @@ def vector_table(
         for mode in modes:
             cells = " | ".join(f"{cpu[(label, mode, n)]:.0f}" for n in counts)
             log(f"| {label} | {mode} | {cells} |")
+    shm = [m for m in modes if "shm" in m]
+    if shm:
+        log(
+            "\nof which outside the main process's own env steps and the waits for the "
+            "workers [us] (suralp_env.vector's own work), least of the rounds\n"
+        )
+        log("| env | vectorisation | " + " | ".join(f"{n} envs" for n in counts) + " |")
+        log("|---|---|" + "---|" * len(counts))
+        for label in env_ids:
+            for mode in shm:
+                cells = " | ".join(f"{own[(label, mode, n)]:.0f}" for n in counts)
+                log(f"| {label} | {mode} | {cells} |")
     return out
 
 
