@@ -155,6 +155,8 @@ def _serve(worker, group, bufs, cmd_sem, res_sem, conn, spin_s, gate, parent) ->
             report = ErrorReport.capture(group.start, e, picklable=True)
             report.text += " (while pickling the result to send it back)"
             late = encode_reply(ctl, base, blob, ERROR, [report])
+            if code == STEP and payload and payload[0]:  # its new schemas did not get there
+                group.encoder.announce.update(payload[0])
         res.post()
         if late is not None:
             conn.send_bytes(late)

@@ -166,3 +166,45 @@ def test_arguments_and_results_larger_than_a_pipe_buffer_go_through():
         assert all(np.array_equal(b, big) for b in v.get_attr("big"))
     finally:
         v.close()
+
+
+class Hooked(Echo):
+    """Echo with a numeric info (``extra``: one key more); on its first step, with
+    ``hook``, a lambda (which does not pickle) in a nested dict."""
+
+    def __init__(self, hook: bool, extra: bool = False) -> None:
+        super().__init__()
+        self.hook, self.extra, self.t = hook, extra, 0
+
+    def step(self, action):
+        obs, reward, terminated, truncated, _ = super().step(action)
+        self.t += 1
+        info = {"t": self.t, "a": np.asarray(action, np.float64)}
+        if self.extra:
+            info["extra"] = 1.5
+        if self.hook and self.t == 1:
+            info["nested"] = {"f": lambda: None}
+        return obs, reward, terminated, truncated, info
+
+
+def test_an_info_that_does_not_pickle_is_an_error_and_the_next_steps_are_right():
+    """Env 2's first info does not pickle, in the reply that also first announces env 1's
+    info schema: the step raises (naming the worker's first env), and the next steps' infos (env 1's from
+    its row, under the schema announced again) are SyncVectorEnv's."""
+    from gymnasium.vector import SyncVectorEnv
+    from vector_compare import assert_identical
+
+    fns = [lambda: Hooked(False, extra=True), lambda: Hooked(False), lambda: Hooked(True)]
+    v = SharedMemoryVectorEnv(fns, workers=1, context="fork")  # env 0: another schema
+    ref = SyncVectorEnv([fns[0], fns[1], fns[1]])
+    try:
+        assert_identical(v.reset(seed=0), ref.reset(seed=0))
+        with pytest.raises(SubEnvError, match="env 1 raised .*while pickling the result"):
+            v.step(_zeros(3))
+        ref.step(_zeros(3))
+        for t in range(3):
+            act = np.full((3, 3), 0.1 * t, np.float32)
+            assert_identical(v.step(act), ref.step(act), f"step {t}")
+    finally:
+        v.close()
+        ref.close()
