@@ -189,8 +189,8 @@ class Hooked(Echo):
 
 def test_an_info_that_does_not_pickle_is_an_error_and_the_next_steps_are_right():
     """Env 2's first info does not pickle, in the reply that also first announces env 1's
-    info schema: the step raises (naming the worker's first env), and the next steps' infos (env 1's from
-    its row, under the schema announced again) are SyncVectorEnv's."""
+    info schema: the step raises (naming the worker's first env), and the next steps'
+    infos (env 1's from its row, under the schema announced again) are SyncVectorEnv's."""
     from gymnasium.vector import SyncVectorEnv
     from vector_compare import assert_identical
 
