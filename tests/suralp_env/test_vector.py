@@ -95,11 +95,32 @@ def test_vector_bench_times_the_shared_memory_rows():
     from suralp_env.tools.vector_bench import vector_table
 
     lines: list[str] = []
-    modes = ("gym-sync", "gym-shm", "sb3-shm", "gym-shm-block")
+    modes = ("gym-sync", "gym-shm", "sb3-shm", "gym-shm-block", "sb3-shm-pickle", "independent")
     out = vector_table({"bare": "SuralpWalk-v0"}, (1, 2), modes, steps=5, repeats=1,
                        log=lines.append)  # fmt: skip
     assert set(out) == {("bare", m, n) for m in modes for n in (1, 2)}
     assert min(out.values()) > 0
     rows = [x for x in lines if x.startswith("| bare | gym-shm |")]
-    assert len(rows) == 2  # the rate table and the main-process CPU table
+    assert len(rows) == 3  # the rate table, the main-process CPU table, its own work
     assert rows[0].count("x)") == 2  # a ratio to one sync env in every cell
+    own = [x for x in lines if x.startswith("| bare | ")][-4:]  # the own-work table
+    assert [x.split(" | ")[1] for x in own] == ["gym-shm", "sb3-shm", "gym-shm-block",
+                                                "sb3-shm-pickle"]  # fmt: skip
+    assert all(float(c) > 0 for x in own for c in x.strip(" |").split(" | ")[2:])
+
+
+def test_shm_bench_modes_map_to_their_options():
+    from suralp_env.tools.vector_bench import EXTRA_MODES, shm_options
+
+    assert shm_options("gym-shm") == {} and shm_options("sb3-shm-block") == {"spin_us": 0}
+    assert shm_options("gym-shm-spin-pickle") == {"load_gate": False, "info_schemas": False}
+    assert "sb3-shm-pickle" in EXTRA_MODES and "independent" in EXTRA_MODES
+
+
+def test_info_paths_time_both_paths_of_both_apis():
+    from suralp_env.tools.ipc_bench import info_paths_us
+    from suralp_env.tools.vector_bench import step_info
+
+    got = info_paths_us(step_info("SuralpWalk-v0"), n_envs=3, n=20, rounds=1)
+    assert set(got) == {(api, path) for api in ("gym", "sb3") for path in ("pickle", "rows")}
+    assert all(main > 0 and worker > 0 for main, worker in got.values())
