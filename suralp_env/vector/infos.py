@@ -261,6 +261,31 @@ class SchemaRegistry:
         return schema
 
 
+class StepInfos:
+    """One vector step's infos, per env: ``schemas[i]`` (an `InfoSchema`, the info in
+    the env's info row, with ``objects[i]`` its object keys' values) or, where that is
+    None, ``payloads[i]`` (the step's payload as the env's group returned it, the
+    main process's own for envs below ``local_stop``, unpickled copies otherwise)."""
+
+    __slots__ = ("local_stop", "objects", "payloads", "schemas")
+
+    def __init__(self, n_envs: int, local_stop: int) -> None:
+        self.schemas: list[InfoSchema | None] = [None] * n_envs
+        self.objects: list[tuple] = [()] * n_envs
+        self.payloads: list[Any] = [None] * n_envs
+        self.local_stop = local_stop
+
+    def common_schema(self) -> InfoSchema | None:
+        """The schema every env's info has, if they all have the same one."""
+        first = self.schemas[0]
+        if first is None:
+            return None
+        for s in self.schemas:
+            if s is not first:
+                return None
+        return first
+
+
 class InfoEncoder:
     """One process's side: writes its envs' infos into their rows when a schema fits.
 

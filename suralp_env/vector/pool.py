@@ -46,7 +46,7 @@ from suralp_env.vector.buffers import (
 )
 from suralp_env.vector.channel import LoadGate, Signal
 from suralp_env.vector.errors import ErrorReport, SubEnvAttributeError, SubEnvError, worker_error
-from suralp_env.vector.infos import InfoEncoder, InfoSchema, SchemaRegistry
+from suralp_env.vector.infos import InfoEncoder, InfoSchema, SchemaRegistry, StepInfos
 from suralp_env.vector.runner import EnvGroup
 from suralp_env.vector.worker import CALL, CLOSE, ERROR, PIPE, STEP, worker_main
 
@@ -412,31 +412,6 @@ class EnvPool:
     def __del__(self) -> None:
         if not getattr(self, "closed", True):
             self.close(timeout_s=1.0)
-
-
-class StepInfos:
-    """One vector step's infos, per env: ``schemas[i]`` (an `InfoSchema`, the info in
-    the env's info row, with ``objects[i]`` its object keys' values) or, where that is
-    None, ``payloads[i]`` (the step's payload as the env's group returned it, the
-    main process's own for envs below ``local_stop``, unpickled copies otherwise)."""
-
-    __slots__ = ("local_stop", "objects", "payloads", "schemas")
-
-    def __init__(self, n_envs: int, local_stop: int) -> None:
-        self.schemas: list[InfoSchema | None] = [None] * n_envs
-        self.objects: list[tuple] = [()] * n_envs
-        self.payloads: list[Any] = [None] * n_envs
-        self.local_stop = local_stop
-
-    def common_schema(self) -> InfoSchema | None:
-        """The schema every env's info has, if they all have the same one."""
-        first = self.schemas[0]
-        if first is None:
-            return None
-        for s in self.schemas:
-            if s is not first:
-                return None
-        return first
 
 
 def _build(fn: Callable[[], gym.Env], index: int) -> gym.Env:
