@@ -255,7 +255,7 @@ class EnvPool:
             raise RuntimeError("step_wait called without step_async")
         self._pending = False
         out = StepInfos(self.n_envs, self.local.stop)
-        with self._in_step("step"):
+        try:  # as _in_step, without a context manager's ~1.4 us on every step
             payloads, errors = self.local.step(char)
             if errors:
                 self._errors += [(e, os.getpid()) for e in errors]
@@ -268,6 +268,9 @@ class EnvPool:
                     self._errors += [(e, w.proc.pid) for e in payload]
                 else:
                     self._take(out, w.start, w.stop, *(payload or (None, None, None)))
+        except BaseException as e:
+            self._interrupted("step", e)
+            raise
         self._raise_errors()
         return out
 
@@ -329,12 +332,15 @@ class EnvPool:
         try:
             yield
         except BaseException as e:
-            if self._broken is None:
-                self._broken = SubEnvError(
-                    f"a {what} was interrupted ({type(e).__name__}) before every worker replied; "
-                    "close this vector env and make a new one", -1, None,
-                )  # fmt: skip
+            self._interrupted(what, e)
             raise
+
+    def _interrupted(self, what: str, e: BaseException) -> None:
+        if self._broken is None:
+            self._broken = SubEnvError(
+                f"a {what} was interrupted ({type(e).__name__}) before every worker replied; "
+                "close this vector env and make a new one", -1, None,
+            )  # fmt: skip
 
     # --------------------------------------------------------------- replies
     def _reply(self, w: _Worker) -> tuple[int, Any]:

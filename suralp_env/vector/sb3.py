@@ -21,6 +21,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from suralp_env.vector.pool import EnvPool
 
+_ATOMS = frozenset((str, bytes, int, float, bool, complex, type(None)))
+"""Types `copy.deepcopy` returns as they are (so a deep copy of them can be skipped)."""
+
 
 class SharedMemoryVecEnv(VecEnv):
     """``len(env_fns)`` envs stepped in parallel for SB3, env 0 in this process.
@@ -64,8 +67,8 @@ class SharedMemoryVecEnv(VecEnv):
         for i, schema in enumerate(got.schemas):
             if schema is not None:  # no episode ended: the info from its row (fresh objects)
                 objects = got.objects[i]
-                if objects and i < got.local_stop:  # as DummyVecEnv's deep copy
-                    objects = copy.deepcopy(objects)
+                if i < got.local_stop and not all(type(o) in _ATOMS for o in objects):
+                    objects = copy.deepcopy(objects)  # as DummyVecEnv's deep copy
                 infos.append(schema.decode(rows, i, objects))
                 continue
             payload = got.payloads[i]
