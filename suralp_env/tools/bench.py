@@ -65,6 +65,12 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="comma-separated vectorisations of --vector (default: all)",
     )
+    ap.add_argument(
+        "--vector-counts",
+        type=lambda t: tuple(positive_int(x) for x in t.split(",")),
+        default=(1, 2, 4),
+        help="comma-separated env counts of --vector (default: 1,2,4)",
+    )
     ap.add_argument("--info", action="store_true", help="the step-info cost table instead")
     ap.add_argument("--ipc", action="store_true", help="the inter-process round-trip table")
     args = ap.parse_args(argv)
@@ -76,11 +82,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.info:
             info_table()
         if args.ipc:
-            from suralp_env.tools.ipc_bench import ipc_table
+            from suralp_env.tools.ipc_bench import info_paths_table, ipc_table
 
-            ipc_table(step_info("wrappers:SuralpWalkEstimatedForces-v0"))
+            estimated = step_info("wrappers:SuralpWalkEstimatedForces-v0")
+            ipc_table(estimated)
+            info_paths_table({"bare": step_info("SuralpWalk-v0"), "estimated": estimated})
         if args.vector:
             vector_table(
+                counts=args.vector_counts,
                 modes=tuple(args.vector_modes or MODES),
                 steps=args.vector_steps,
                 repeats=args.vector_repeats,
