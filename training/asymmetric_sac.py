@@ -140,6 +140,9 @@ class ResidualSAC(SAC):
             update at or before this many env steps (0: no warm-up).
         actor_learning_rate: the actor's learning rate after the warm-up (None: the
             critics' ``learning_rate``).
+        residual_anchor: the actor loss's weight on its mean squared residual (`train`).
+        fixed_exploration: the log-std head never learns (exploration stays at its
+            initial std); needs a fixed ``ent_coef``.
         *args, **kwargs: `stable_baselines3.SAC`'s.
     """
 
@@ -149,6 +152,7 @@ class ResidualSAC(SAC):
         actor_warmup_steps: int = 0,
         actor_learning_rate: float | None = None,
         residual_anchor: float = 0.0,
+        fixed_exploration: bool = False,
         **kwargs,
     ) -> None:
         if actor_warmup_steps < 0:
@@ -160,7 +164,16 @@ class ResidualSAC(SAC):
         self.actor_warmup_steps = int(actor_warmup_steps)
         self.actor_learning_rate = actor_learning_rate
         self.residual_anchor = float(residual_anchor)
+        self.fixed_exploration = bool(fixed_exploration)
+        if self.fixed_exploration and str(kwargs.get("ent_coef", "auto")).startswith("auto"):
+            raise ValueError("fixed_exploration needs a fixed ent_coef (e.g. 0.0), not 'auto'")
         super().__init__(*args, **kwargs)
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        if self.fixed_exploration:  # the log-std head keeps its initial constant
+            for p in self.actor.log_std.parameters():
+                p.requires_grad_(False)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """SB3's SAC update; with ``residual_anchor`` > 0 the actor's loss also pays

@@ -115,8 +115,9 @@ class SACParams:
     "auto", minus the action dimension). ``actor_warmup_steps``,
     ``actor_learning_rate``, ``residual_anchor``: the residual trainer's
     (`training.asymmetric_sac.ResidualSAC`) actor warm-up, actor learning rate
-    (None: ``learning_rate``) and the actor loss's weight on the squared residual
-    [Q units per squared action unit].
+    (None: ``learning_rate``), the actor loss's weight on the squared residual
+    [Q units per squared action unit] and whether exploration stays at its
+    initial std (``fixed_exploration``, with a fixed ``ent_coef``).
     """
 
     learning_rate: float = 3e-4
@@ -134,6 +135,7 @@ class SACParams:
     actor_warmup_steps: int = 0
     actor_learning_rate: float | None = None
     residual_anchor: float = 0.0
+    fixed_exploration: bool = False
 
 
 @dataclass

@@ -90,6 +90,7 @@ DESIGN_KEYS = {
         "actor_warmup_steps",
         "actor_learning_rate",
         "residual_anchor",
+        "fixed_exploration",
         "log_std_init",
     ),
 }

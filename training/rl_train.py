@@ -71,6 +71,13 @@ PRESETS: dict[str, list[str]] = {
     "sac": [],
     # design 3b: the same, the actor anchored at (b) (TD3+BC's term, (b) the behaviour)
     "sac-anchor": ["hyperparams.residual_anchor=50.0"],
+    # design 3c: the anchor, and exploration fixed at std 0.082 (no entropy term): at
+    # the actor's release the learnt std rose from 0.08 to ~0.8 within 4k steps
+    "sac-fixed": [
+        "hyperparams.residual_anchor=50.0",
+        "hyperparams.fixed_exploration=true",
+        'hyperparams.ent_coef="0.0"',
+    ],
     # the SAC resume test: a few hundred gradient steps on short episodes
     "sac-small": [
         "n_timesteps=512",
@@ -85,7 +92,7 @@ PRESETS: dict[str, list[str]] = {
         "task.push_window_s=[0.2,0.4]",
     ],
 }
-PRESET_ALGO = {"sac": "sac", "sac-anchor": "sac", "sac-small": "sac"}
+PRESET_ALGO = {"sac": "sac", "sac-anchor": "sac", "sac-fixed": "sac", "sac-small": "sac"}
 """The learner of each preset (the others: PPO)."""
 
 
@@ -200,6 +207,7 @@ def _build_sac(cfg: TrainConfig, venv, seed: int, layout):
         actor_warmup_steps=h.actor_warmup_steps,
         actor_learning_rate=h.actor_learning_rate,
         residual_anchor=h.residual_anchor,
+        fixed_exploration=h.fixed_exploration,
         learning_rate=h.learning_rate,
         buffer_size=h.buffer_size,
         batch_size=h.batch_size,

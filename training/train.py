@@ -183,11 +183,12 @@ def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
             verbose=0,
         )
     if cfg.algo == "sac":
-        if h.actor_warmup_steps or h.actor_learning_rate is not None or h.residual_anchor:
+        extras = (h.actor_warmup_steps, h.actor_learning_rate, h.residual_anchor)
+        if any(extras) or h.fixed_exploration:
             raise ConfigError(
-                "hyperparams.actor_warmup_steps, actor_learning_rate and residual_anchor are "
-                "residual-trainer options (python -m training.tools.rl_run); this trainer "
-                "has none"
+                "hyperparams.actor_warmup_steps, actor_learning_rate, residual_anchor and "
+                "fixed_exploration are residual-trainer options (python -m "
+                "training.tools.rl_run); this trainer has none"
             )
         return SAC(
             "MlpPolicy",

@@ -118,21 +118,29 @@ def _state(run: Path) -> dict:
     return torch.load(run / "checkpoint.pt", weights_only=False)
 
 
+FIXED = ("hyperparams.fixed_exploration=true", 'hyperparams.ent_coef="0.0"',
+         "hyperparams.residual_anchor=5.0")  # fmt: skip
+
+
 @pytest.mark.slow
-def test_a_stopped_sac_run_resumes_bit_identically(tmp_path):
+@pytest.mark.parametrize("extra", [(), FIXED], ids=["auto-entropy", "fixed-anchored"])
+def test_a_stopped_sac_run_resumes_bit_identically(tmp_path, extra):
     """Stopped after its first checkpoint and continued in a new process, a SAC run ends
     with the same weights, optimizers, entropy coefficient, replay buffer,
-    normalisation, envs, RNGs and episode log as a run never stopped."""
+    normalisation, envs, RNGs and episode log as a run never stopped (SB3's update
+    with a tuned temperature, and the anchored update with fixed exploration)."""
     whole, split = tmp_path / "whole", tmp_path / "split"
-    _run("--run-dir", str(whole))
-    _run("--run-dir", str(split), "--stop-after", "256")
+    _run("--run-dir", str(whole), *extra)
+    _run("--run-dir", str(split), "--stop-after", "256", *extra)
     assert _state(split)["num_timesteps"] == 256 and not (split / "done.json").exists()
-    _run("--run-dir", str(split))
+    _run("--run-dir", str(split), *extra)
     a, b = _state(whole), _state(split)
     assert a["algo"] == "sac" and a["n_updates"] > 0
+    assert ("log_ent_coef" in a) == (not extra)
     for key in ("policy", "optimizer", "log_ent_coef", "norm_state", "last_obs", "rng", "log",
                 "num_timesteps", "n_updates", "episode_num"):  # fmt: skip
-        assert same(a[key], b[key]), f"{key} differs after the resume"
+        if key in a or key in b:
+            assert same(a[key], b[key]), f"{key} differs after the resume"
     import pickle
 
     ra, rb = pickle.loads(a["replay_buffer"]), pickle.loads(b["replay_buffer"])
@@ -280,3 +288,27 @@ def test_the_anchored_update_is_sacs_update_plus_the_anchor():
     m.train(20, 32)
     anchored = mean_residual()
     assert anchored < free - 0.1, (anchored, free)
+
+
+@pytest.mark.slow
+def test_fixed_exploration_keeps_the_std_and_moves_the_mean():
+    """``fixed_exploration``: updates leave the log-std head at its constant (the action
+    std stays exp(-2.5)) and move the mean; an 'auto' temperature is refused."""
+    from training.asymmetric_sac import ResidualSAC
+
+    m = _filled("hyperparams.fixed_exploration=true", 'hyperparams.ent_coef="0.0"',
+                "hyperparams.residual_anchor=5.0")  # fmt: skip
+    assert m.ent_coef_optimizer is None
+    before = {k: v.clone() for k, v in m.actor.state_dict().items()}
+    m.actor_learning_rate = 3e-3
+    m.train(20, 32)
+    after = m.actor.state_dict()
+    assert torch.equal(after["log_std.weight"], before["log_std.weight"])
+    assert torch.equal(after["log_std.bias"], before["log_std.bias"])
+    assert not torch.equal(after["mu.weight"], before["mu.weight"])
+    obs = torch.randn(64, m.observation_space.shape[0])
+    with torch.no_grad():
+        _, log_std, _ = m.actor.get_action_dist_params(obs)
+    assert torch.allclose(log_std, torch.full_like(log_std, -2.5))
+    with pytest.raises(ValueError, match="fixed ent_coef"):
+        ResidualSAC("MlpPolicy", m.get_env(), fixed_exploration=True)
