@@ -167,4 +167,3 @@ def stance_slip(rec: WalkRecord) -> np.ndarray:
 
 
 __all__ = ["Phase", "WalkRecord", "contact_agreement", "record_walk", "stance_slip"]
-

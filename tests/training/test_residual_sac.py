@@ -204,6 +204,12 @@ def test_the_grid_tests_a_sac_design_and_films_it(tmp_path):
     for key, value in model.policy.state_dict().items():
         assert torch.equal(value, trained[key]), key
 
+    from training.tools.rl_buffer import buffer_table
+
+    rows = buffer_table(run, 128)  # what it explored: every transition, in step order
+    assert sum(r["transitions"] for r in rows) == 512 and rows[0]["steps"] == [0, 128]
+    assert max(rows[0]["std"]) < 0.15 and rows[0]["near_bounds"] == 0.0  # std 0.082 at first
+
     from PIL import Image
 
     from training.rl_media import first_b_fall, write_rl_media

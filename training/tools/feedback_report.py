@@ -121,7 +121,8 @@ def markdown(summary: dict, command: str) -> str:
     for name, a in summary["arms"].items():
         lo, hi = a["ci95"]
         if a["kind"] == "rl":  # the mean of its seeds, a t interval over seeds
-            gains = f"PPO residual on {a['base']}, design `{a['design']}`"
+            algo = a.get("design_config", {}).get("algo", "ppo").upper()
+            gains = f"{algo} residual on {a['base']}, design `{a['design']}`"
             n = f"{a['episodes']} x {len(a['seeds'])} seeds"
         else:
             gains = ", ".join(f"{k} {v:g}" for k, v in a["params"].items()) or "-"

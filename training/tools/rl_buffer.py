@@ -28,11 +28,12 @@ def buffer_table(run_dir: Path, window: int) -> list[dict]:
     if doc.get("algo", "ppo") != "sac":
         raise ValueError(f"{path} is not a SAC checkpoint: PPO keeps no replay buffer")
     rb = pickle.loads(doc["replay_buffer"])
-    if rb.full:
+    if rb.full and rb.pos:
         raise ValueError(f"{path}: the buffer has wrapped; its rows no longer follow the steps")
+    rows_used = rb.buffer_size if rb.full else rb.pos  # full at pos 0: exactly filled
     n_envs = rb.actions.shape[1]
-    acts = rb.actions[: rb.pos].reshape(-1, rb.actions.shape[-1])
-    steps = np.repeat(np.arange(rb.pos) * n_envs, n_envs)
+    acts = rb.actions[:rows_used].reshape(-1, rb.actions.shape[-1])
+    steps = np.repeat(np.arange(rows_used) * n_envs, n_envs)
     rows = []
     for lo in range(0, int(steps.max(initial=0)) + 1, window):
         a = acts[(steps >= lo) & (steps < lo + window)]
