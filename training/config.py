@@ -208,23 +208,19 @@ class TrainConfig:
             ("task.action_filter_alpha", 0.0 < self.task.action_filter_alpha <= 1.0),
             ("hyperparams.learning_rate", self.hyperparams.learning_rate > 0),
         ]
-        if isinstance(self.hyperparams, PPOParams):
-            h = self.hyperparams
+        h = self.hyperparams
+        checks.append(("hyperparams.actor_warmup_steps", h.actor_warmup_steps >= 0))
+        if isinstance(h, PPOParams):
             checks += [
                 ("hyperparams.batch_size", h.batch_size >= 2),
                 ("hyperparams.target_kl", h.target_kl is None or h.target_kl > 0),
-                ("hyperparams.actor_warmup_steps", h.actor_warmup_steps >= 0),
             ]
         else:
-            h = self.hyperparams
+            actor_lr = h.actor_learning_rate
             checks += [
                 ("hyperparams.batch_size", h.batch_size >= 1),
                 ("hyperparams.buffer_size", h.buffer_size >= h.batch_size),
-                ("hyperparams.actor_warmup_steps", h.actor_warmup_steps >= 0),
-                (
-                    "hyperparams.actor_learning_rate",
-                    h.actor_learning_rate is None or h.actor_learning_rate > 0,
-                ),
+                ("hyperparams.actor_learning_rate", actor_lr is None or actor_lr > 0),
                 ("hyperparams.residual_anchor", h.residual_anchor >= 0),
             ]
         for key, ok in checks:

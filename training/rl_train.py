@@ -186,19 +186,25 @@ def build_model(cfg: TrainConfig, venv, seed: int):
         seed=seed,
         device="cpu",
         verbose=0,
-        policy_kwargs={
-            "net_arch": list(h.net_arch),
-            "log_std_init": h.log_std_init,
-            "n_common": layout.n_common,
-            "n_force": layout.n_force,
-            "n_privileged": layout.n_privileged,
-            "init_seed": seed,
-        },
+        policy_kwargs=_policy_kwargs(h, layout, seed),
     )
+
+
+def _policy_kwargs(h, layout, seed: int) -> dict:
+    """The asymmetric policies' keyword arguments: sizes, layout, init seed."""
+    return {
+        "net_arch": list(h.net_arch),
+        "log_std_init": h.log_std_init,
+        "n_common": layout.n_common,
+        "n_force": layout.n_force,
+        "n_privileged": layout.n_privileged,
+        "init_seed": seed,
+    }
 
 
 def _build_sac(cfg: TrainConfig, venv, seed: int, layout):
     from training.asymmetric_sac import AsymmetricSACPolicy, ResidualSAC
+    from training.train import sac_hyperparams
 
     h = cfg.hyperparams
     return ResidualSAC(
@@ -208,27 +214,11 @@ def _build_sac(cfg: TrainConfig, venv, seed: int, layout):
         actor_learning_rate=h.actor_learning_rate,
         residual_anchor=h.residual_anchor,
         fixed_exploration=h.fixed_exploration,
-        learning_rate=h.learning_rate,
-        buffer_size=h.buffer_size,
-        batch_size=h.batch_size,
-        learning_starts=h.learning_starts,
-        tau=h.tau,
-        gamma=h.gamma,
-        train_freq=h.train_freq,
-        gradient_steps=h.gradient_steps,
-        ent_coef=h.ent_coef,
-        target_entropy="auto" if h.target_entropy is None else h.target_entropy,
+        **sac_hyperparams(h),
         seed=seed,
         device="cpu",
         verbose=0,
-        policy_kwargs={
-            "net_arch": list(h.net_arch),
-            "log_std_init": h.log_std_init,
-            "n_common": layout.n_common,
-            "n_force": layout.n_force,
-            "n_privileged": layout.n_privileged,
-            "init_seed": seed,
-        },
+        policy_kwargs=_policy_kwargs(h, layout, seed),
     )
 
 

@@ -158,6 +158,22 @@ def ppo_hyperparams(h) -> dict:
     }
 
 
+def sac_hyperparams(h) -> dict:
+    """The SAC keyword arguments of a config's ``hyperparams`` (learning rate to entropy)."""
+    return {
+        "learning_rate": h.learning_rate,
+        "buffer_size": h.buffer_size,
+        "batch_size": h.batch_size,
+        "learning_starts": h.learning_starts,
+        "tau": h.tau,
+        "gamma": h.gamma,
+        "train_freq": h.train_freq,
+        "gradient_steps": h.gradient_steps,
+        "ent_coef": h.ent_coef,
+        "target_entropy": "auto" if h.target_entropy is None else h.target_entropy,
+    }
+
+
 def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
     """A stable-baselines3 PPO or SAC model of the config on ``venv``."""
     from stable_baselines3 import PPO, SAC
@@ -193,16 +209,7 @@ def build_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None):
         return SAC(
             "MlpPolicy",
             venv,
-            learning_rate=h.learning_rate,
-            buffer_size=h.buffer_size,
-            batch_size=h.batch_size,
-            learning_starts=h.learning_starts,
-            tau=h.tau,
-            gamma=h.gamma,
-            train_freq=h.train_freq,
-            gradient_steps=h.gradient_steps,
-            ent_coef=h.ent_coef,
-            target_entropy="auto" if h.target_entropy is None else h.target_entropy,
+            **sac_hyperparams(h),
             policy_kwargs={"net_arch": list(h.net_arch), "log_std_init": h.log_std_init},
             seed=seed,
             device="cpu",
