@@ -1,0 +1,86 @@
+"""Privileged probes: what simple rules that *know* the robot's state add to controller (b).
+
+A residual policy can only beat (b) if the task's action (footstep x, y; stance
+ankle pitch, roll) holds a better recovery than (b)'s. `StateProbe` asks that
+question with the simulator's own state instead of a learnt policy: (b)'s
+action plus a fixed linear rule on the true capture-point error, the quantity
+the textbook recoveries use (Pratt et al., capture point; Kajita et al., ZMP
+control). A probe is not a controller a robot can run (it reads simulator
+truth, `training.residual.privileged_features`); it is a diagnosis of the
+action space. If no gain of any probe falls less often than (b), the residual
+policies' failure to beat (b) is at least partly the task's, not only the
+learner's.
+
+Rules (``e`` = the true capture-point error against the plan, world x, y [m];
+``e_v`` = its velocity part (v - v_plan) / omega [m]; ``k`` the gain):
+
+- ``"step-cp"``: footstep shift = ``k e`` (the swing foot lands ``k`` times
+  nearer the capture point), (b)'s ankle offsets unchanged;
+- ``"step-velocity"``: footstep shift = ``k e_v`` (the position part is already
+  carried by a position-controlled leg: its foot lands relative to the trunk);
+- ``"ankle-cp"``: (b)'s ankle offsets plus ``k (e_x, -e_y)`` rad per m (pitch
+  moves +x, roll +y down: the signs of `training.controllers.CopFeedbackStabiliser`).
+
+Every action is clipped to the task's range, as a policy's would be.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from training.controllers import ImuAnkleStabiliser, _task
+from training.residual import privileged_features
+
+PROBES = ("step-cp", "step-velocity", "ankle-cp")
+"""Names of the probe rules (module docstring)."""
+
+
+class StateProbe(ImuAnkleStabiliser):
+    """Controller (b) plus a privileged linear rule (module docstring).
+
+    Args:
+        env: the task env it acts in (`training.envs.make_env`, ``gravity_source="imu"``).
+        rule: one of `PROBES`.
+        gain: ``k``: footstep metres per metre of error (``step-*``) or ankle radians
+            per metre (``ankle-cp``). 0 is (b) exactly.
+        kp, kd_s: (b)'s gains.
+    """
+
+    def __init__(
+        self, env: gym.Env, rule: str, gain: float, kp: float = 1.0, kd_s: float = 0.1
+    ) -> None:
+        super().__init__(env, kp, kd_s)
+        if rule not in PROBES:
+            raise ValueError(f"rule must be one of {PROBES}, got {rule!r}")
+        if not np.isfinite(gain):
+            raise ValueError(f"gain must be finite, got {gain}")
+        task = _task(env)
+        self._env = env
+        self.footstep_scale_m = task.footstep_scale_m
+        self.rule = rule
+        self.params.update(gain=float(gain))
+        self._after_step = False
+
+    def reset(self) -> None:
+        """The next call follows a reset (no step's truth to read yet)."""
+        self._after_step = False
+
+    def capture_error(self) -> tuple[np.ndarray, np.ndarray]:
+        """(e, e_v): the true capture-point error and its velocity part, world (x, y) [m]."""
+        priv = privileged_features(self._env, self._after_step)
+        com_err, cp_err = priv[0:2], priv[2:4]
+        return cp_err, cp_err - com_err
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        e, e_v = self.capture_error()
+        self._after_step = True
+        k = self.params["gain"]
+        offsets = self.tilt_offsets(obs)
+        if self.rule == "ankle-cp":
+            offsets = offsets + k * np.array([e[0], -e[1]])
+        a = self.action(offsets)
+        if self.rule != "ankle-cp":
+            shift = k * (e if self.rule == "step-cp" else e_v)
+            a[0:2] = np.clip(shift / self.footstep_scale_m, -1.0, 1.0)
+        return a
