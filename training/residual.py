@@ -215,4 +215,6 @@ class PolicyController:
         return np.asarray(act, dtype=np.float64)
 
     def __call__(self, task_obs: np.ndarray) -> np.ndarray:
-        return self._residual.total_action(task_obs, self.residual(task_obs))
+        """(4,) task action; the residual it holds is kept in ``last_residual``."""
+        self.last_residual = self.residual(task_obs)
+        return self._residual.total_action(task_obs, self.last_residual)

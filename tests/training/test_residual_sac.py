@@ -226,6 +226,13 @@ def test_the_grid_tests_a_sac_design_and_films_it(tmp_path):
     gif = Image.open(tmp_path / "report" / recs[0]["file"])
     assert gif.size == (2 * 160, 120) and gif.n_frames >= 2
 
+    from training.tools.rl_residual import residual_stats
+
+    stats = residual_stats(run, 2)  # the same policy on the same two test walks
+    assert stats["falls"] == sum(r["fell"] for r in test)
+    assert stats["steps"] == sum(r["steps"] for r in test)
+    assert all(0.0 <= v <= 1.0 for v in stats["max_abs"]) and np.all(np.isfinite(stats["rms"]))
+
 
 def _filled(*over: str):
     """A sac-small model whose buffer holds 200 transitions and which has not trained."""
