@@ -20,6 +20,7 @@ from .sample import (
     unloaded_note,
 )
 
+_new = object.__new__
 _F_SIZES = ("corners", "smoothed", 12, 4, 6, 18, 12, 1, 2)
 _I_SIZES = (2, 1, 1, 1, 2, "m1", "m2")
 
@@ -254,11 +255,17 @@ class CoreEstimate(Estimate):
     """
 
     @classmethod
-    def make(cls, core, out_f, out_i, found: bool, reason: str, update_time_us: float):
-        e = cls.__new__(cls)
-        e.__dict__.update(_core=core, _out_f=out_f, _out_i=out_i, found=found, reason=reason,
-                          update_time_us=update_time_us)  # fmt: skip
+    def make(cls, core, out: np.ndarray, found: bool, reason: str, update_time_us: float):
+        """The estimate in ``out``, the sample's float64 buffer of ``core_step.run1``
+        (the float outputs, then the ints as int64 words)."""
+        e = _new(cls)
+        e.__dict__ = {"_core": core, "_out_f": out, "found": found, "reason": reason,
+                      "update_time_us": update_time_us}  # fmt: skip
         return e
+
+    @_lazy
+    def _out_i(self) -> np.ndarray:
+        return self._out_f[self._core._wf :].view(np.int64)
 
     def _f(self, j: int) -> np.ndarray:
         return self._out_f[self._core._views1[j]]

@@ -194,23 +194,24 @@ class CompiledCore:
             sample.orientation)  # fmt: skip
         acc = sample.accelerometer
         has = (jv is not None) | (eff is not None) << 1 | (ori is not None) << 2
-        out_f, out_i = np.empty(self._wf), np.empty(self._wi, dtype=np.int64)
+        out = np.empty(self._w1)  # the float outputs, then the ints (int64 words)
         fast = _run1(self._table, self._ftab, acc, sample.gyro, jp, jp if jv is None else jv,
                      jp if eff is None else eff, acc if ori is None else ori, sample.contact,
-                     sample.dt_s, has, out_f, out_i, self.m1, self.m2)  # fmt: skip
+                     sample.dt_s, has, out, self.m1, self.m2)  # fmt: skip
         if fast >= 0:  # found, no notes: "ok" or "flight"
-            return CoreEstimate.make(self, out_f, out_i, True, _FAST_REASONS[fast],
+            return CoreEstimate.make(self, out, True, _FAST_REASONS[fast],
                                      (time.perf_counter() - t0) * 1e6)  # fmt: skip
         if fast == -2:
             check_lengths(sample)
+        out_i = out[self._wf :].view(np.int64)
         i = self._seg1[1]
         code, flag = out_i[i[2]].item(), out_i[i[3]].item()
         f = self._seg1[0]
-        reason = reason_text(self, code, flag, out_f[f[8]], out_f[f[8] + 1])
+        reason = reason_text(self, code, flag, out[f[8]], out[f[8] + 1])
         if code in _WARNED:
             warnings.warn(f"estimator: {reason}; holding the previous estimate",
                           EstimatorWarning, stacklevel=3)  # fmt: skip
-        return CoreEstimate.make(self, out_f, out_i, out_i[i[1]].item() == 1, reason,
+        return CoreEstimate.make(self, out, out_i[i[1]].item() == 1, reason,
                                  (time.perf_counter() - t0) * 1e6)  # fmt: skip
 
 

@@ -17,7 +17,7 @@ from .native import mj_jac, mj_jacSite
 @njit(cache=True)
 def effort_rows(e, dy, k, effort, g, b, w):
     """Weighted rows ``g`` (2, m, 6), ``b`` (m,) of ``effort.EffortRows.build`` (``w``:
-    the core's scratch, ``core_layout.Work``)."""
+    the core's scratch, ``core_layout.EffortWork``)."""
     nv = e.nv
     foot_frames(dy.xpos, dy.xmat, dy.site_xpos, dy.site_xmat, k, e.feet_pos, e.feet_rot)
     for i in range(2):
@@ -207,7 +207,7 @@ def lu_solve(a, rhs, x):
 @njit(cache=True)
 def leg_wrenches(e, g, b, out, w):
     """(2, 6) foot-frame wrench each leg's own joint rows imply (``leg_wrenches``;
-    ``w``: the core's scratch)."""
+    ``w``: the core's scratch, ``core_layout.EffortWork``)."""
     for i in range(2):
         nl = e.leg_n[i]
         a, rhs = w.leg_a[:nl], w.leg_rhs[:nl]

@@ -48,6 +48,18 @@ def out_widths(n_total: int, m1: int, m2: int) -> tuple[int, int]:
     return 2 * n_total + 12 + 4 + 6 + 18 + 12 + 1 + 2, 2 + 1 + 1 + 1 + 2 + m1 + m2
 
 
+# the single-sample entry point (``core_step.run1``) gets one float64 buffer: the
+# sample's float outputs (``wf``), its int outputs (``wi`` int64 words), then its
+# scratch: the (1, 2) contact flags and (3,) flags as int64, the (1,) time step
+ONE_SCRATCH = 2 + 3 + 1
+
+
+def one_width(n_total: int, m1: int, m2: int) -> int:
+    """Length of ``run1``'s float64 buffer (`out_widths` plus `ONE_SCRATCH`)."""
+    wf, wi = out_widths(n_total, m1, m2)
+    return wf + wi + ONE_SCRATCH
+
+
 @njit(cache=True)
 def outputs(out_f, out_i, k, nc, m1, m2):
     """Field views of the flat output buffers, each field one contiguous segment
@@ -74,51 +86,54 @@ def outputs(out_f, out_i, k, nc, m1, m2):
 
 
 @njit(cache=True)
-def _check_field(v, lim, is_orient, o, i):
-    """0 if the values ``v`` are usable, else NON_FINITE or IMPLAUSIBLE (value in
-    ``o.aux[i, 0]``): ``Sample.problem`` for one field."""
+def _check_field(v, lim, is_orient):
+    """(0, 0) if the values ``v`` are usable, else (NON_FINITE, 0) or (IMPLAUSIBLE, the
+    value that is out of its limit): ``Sample.problem`` for one field. (Only the
+    field's values go in: a call that passes the output tuple costs more than the
+    check.)"""
     for x in v:
         if not math.isfinite(x):
-            return NON_FINITE
+            return NON_FINITE, 0.0
     if is_orient:
         sq = 0.0
         for x in v:
             sq += x * x
         norm = math.sqrt(sq)
         if abs(norm - 1.0) > lim:
-            o.aux[i, 0] = norm
-            return IMPLAUSIBLE
-        return 0
+            return IMPLAUSIBLE, norm
+        return 0, 0.0
     big = 0.0
     for x in v:
         big = max(big, abs(x))
     if big > lim:
-        o.aux[i, 0] = big
-        return IMPLAUSIBLE
-    return 0
+        return IMPLAUSIBLE, big
+    return 0, 0.0
 
 
 @njit(cache=True)
-def problem(inp, lim, o, i):
+def problem(inp, lim, flag, aux, i):
     """Sample ``i`` checked as ``Sample.problem`` does (``lim``: the `InputLimits` in
-    `FIELDS` order, then max dt); returns the code (0: usable) and sets ``o.flag[i]``."""
+    `FIELDS` order, then max dt); returns the code (0: usable) and sets ``flag[i]``
+    (and ``aux[i, 0]``, the implausible value) of the outputs (`Out`)."""
     fields = (inp.accel[i], inp.gyro[i], inp.joint_pos[i], inp.joint_vel[i], inp.effort[i],
               inp.orient[i])  # fmt: skip
     used = (True, True, True, inp.has_vel, inp.has_eff, inp.has_ori)
     for j in range(6):
         if used[j]:
-            code = _check_field(fields[j], lim[j], j == F_ORIENT, o, i)
+            code, value = _check_field(fields[j], lim[j], j == F_ORIENT)
             if code:
-                o.flag[i] = j
+                flag[i] = j
+                if code == IMPLAUSIBLE:
+                    aux[i, 0] = value
                 return code
     dt = inp.dt[i]
-    o.flag[i] = F_DT
+    flag[i] = F_DT
     if not math.isfinite(dt):
         return NON_FINITE
     if not lim[F_DT] <= dt <= lim[F_DT + 1]:
-        o.aux[i, 0] = dt
+        aux[i, 0] = dt
         return IMPLAUSIBLE
-    o.flag[i] = 0
+    flag[i] = 0
     return 0
 
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from .native import (
@@ -218,12 +217,29 @@ def inverse_dynamics(dy):
 
 
 @njit(cache=True)
+def mat3_vec(a, x, out):
+    """``out = a @ x`` for a (3, 3) ``a`` and (3,) ``x`` (a plain loop, no BLAS call)."""
+    for r in range(3):
+        out[r] = a[r, 0] * x[0] + a[r, 1] * x[1] + a[r, 2] * x[2]
+
+
+@njit(cache=True)
+def mat3_mat3t(a, b, out):
+    """``out = a @ b.T`` for (3, 3) ``a``, ``b`` (a plain loop, no BLAS call)."""
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = a[r, 0] * b[c, 0] + a[r, 1] * b[c, 1] + a[r, 2] * b[c, 2]
+
+
+@njit(cache=True)
 def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, joint_vel,
                     has_vel, dt, gravity, out, w):  # fmt: skip
     """Inverse-dynamics ground wrench ``out`` (6,) (force world, moment about the CoM);
     ``root_q``: this sample's world <- root quaternion (from `forward_kinematics`);
-    ``w``: the core's scratch (``core_layout.Work``). Matrix products go through
-    ``np.dot(a, b, out)``, what ``a @ b`` runs (the same BLAS call), into scratch."""
+    ``w``: the core's scratch (``core_layout.DynWork``). The 3x3 products are plain
+    loops (`mat3_vec`, `mat3_mat3t`), not BLAS calls: each call's overhead was more
+    than its arithmetic. Their sums may round differently from the reference's ``@``
+    (last bits only; the tests hold both paths to 1e-6 N on whole walks)."""
     n = joint_pos.shape[0]
     qd = w.qd
     fresh = sc[SC_DYN_FRESH] != 0.0
@@ -237,7 +253,7 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
     v = dy.root_dofadr
     w_body = w.w_body
     if k.imu_on_root:
-        np.dot(dy.r_root_imu, gyro, w_body)
+        mat3_vec(dy.r_root_imu, gyro, w_body)
     else:  # pose of the sample into the dynamics' MjData, then the IMU chain's share
         a = dy.root_qposadr
         for j in range(4):
@@ -248,7 +264,7 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         mj_comPos(dy.m, dy.d)
         mj_jacSite(dy.m, dy.d, dy.jacp.ctypes.data, dy.jacr.ctypes.data, k.imu_site)
         w_world = w.w_world
-        np.dot(imu_rot, gyro, w_world)
+        mat3_vec(imu_rot, gyro, w_world)
         for r in range(3):
             for j in range(n):
                 w_world[r] -= dy.jacr[r, dy.joint_dofadr[j]] * qd[j]
@@ -282,7 +298,7 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
         mj_rnePostConstraint(dy.m, dy.d)
         mj_objectAcceleration(dy.m, dy.d, _OBJ_SITE, k.imu_site, dy.acc6.ctypes.data, 0)
         ia = w.v3
-        np.dot(imu_rot, accel, ia)
+        mat3_vec(imu_rot, accel, ia)
         for j in range(3):
             qacc[v + j] = ia[j] - dy.acc6[3 + j]
         inverse_dynamics(dy)
@@ -299,11 +315,11 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
     for j in range(n):
         qvel[jd[j]] = qd[j]
     r_root, v4 = w.r33, w.v4
-    np.dot(imu_rot, dy.r_root_imu.T, r_root)
-    np.dot(r_root, w_body, v4[0])
-    np.dot(r_root, st.alpha, v4[1])
-    np.dot(r_root, dy.imu_pos_in_root, v4[2])
-    np.dot(imu_rot, accel, v4[3])
+    mat3_mat3t(imu_rot, dy.r_root_imu, r_root)
+    mat3_vec(r_root, w_body, v4[0])
+    mat3_vec(r_root, st.alpha, v4[1])
+    mat3_vec(r_root, dy.imu_pos_in_root, v4[2])
+    mat3_vec(imu_rot, accel, v4[3])
     wx, wy, wz = v4[0, 0], v4[0, 1], v4[0, 2]
     ax, ay, az = v4[1, 0], v4[1, 1], v4[1, 2]
     rx, ry, rz = v4[2, 0], v4[2, 1], v4[2, 2]

@@ -82,6 +82,14 @@ Work = namedtuple("Work", [
     "cp",  # (4,) CoPs into the hulls
     "h63", "gram", "vec", "proj", "w6", "tmp6",  # push-force elimination
 ])  # fmt: skip
+# the parts of ``Work`` one kernel uses, built once per call (``core_step.run``): a
+# named tuple reaches a compiled function that is not inlined as one argument per
+# field of each of its arrays (and a reference-count call per array), so the kernels
+# called every sample get the few arrays they use, not all of ``Work``
+DynWork = namedtuple("DynWork", ["qd", "w_body", "w_world", "dw", "dqd", "v3", "m3", "r33",
+                                 "v4"])  # fmt: skip
+EffortWork = namedtuple("EffortWork", ["leg_a", "leg_a2", "leg_rhs", "leg_rhs2", "h63", "gram",
+                                       "vec", "proj", "w6", "tmp6"])  # fmt: skip
 GROUPS = (Cfg, Kin, Dyn, DynState, Effort, Contact, QP1, QP2, Hull, State, Work)
 
 K_INT, K_FLOAT, K_F1, K_F2, K_F3, K_I1, K_I2, K_J1, K_J2 = range(9)  # J: int32
@@ -130,6 +138,18 @@ def _ptr_intrinsic(dtype):
 _fptr = _ptr_intrinsic(types.float64)
 _iptr = _ptr_intrinsic(types.int64)
 _jptr = _ptr_intrinsic(types.int32)
+
+
+@njit(cache=True)
+def view_f(addr, shape):
+    """A float64 array of ``shape`` at address ``addr`` (owning nothing, as `borrow_f1`)."""
+    return carray(_fptr(addr), shape)
+
+
+@njit(cache=True)
+def view_i(addr, shape):
+    """An int64 array of ``shape`` at address ``addr`` (owning nothing)."""
+    return carray(_iptr(addr), shape)
 
 
 @njit(cache=True)
@@ -265,3 +285,11 @@ def unpack(t, f):
     if c[0] != t.shape[0]:
         raise ValueError("compiled core: parameter table longer than its layout")
     return cf, k, dy, dst, e, con, q1, q2, h, s, w
+
+
+@njit(cache=True)
+def work_parts(w):
+    """The `DynWork` and `EffortWork` views of the scratch ``w``."""
+    return (DynWork(w.qd, w.w_body, w.w_world, w.dw, w.dqd, w.v3, w.m3, w.r33, w.v4),
+            EffortWork(w.leg_a, w.leg_a2, w.leg_rhs, w.leg_rhs2, w.h63, w.gram, w.vec, w.proj,
+                       w.w6, w.tmp6))  # fmt: skip

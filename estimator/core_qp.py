@@ -56,15 +56,20 @@ def qp1_centroidal(cf, q1, p, fp, fr, target, contact, a):
 
 @njit(cache=True)
 def _normal_equations(cf, q1, c, rows, nv, rhs):
-    """``P = 2 (C'C + w I)``, ``q = -lf C' rhs`` into ``q1.p`` (nv, nv) and ``q1.q``."""
+    """``P = 2 (C'C + w I)``, ``q = -lf C' rhs`` into ``q1.p`` (nv, nv) and ``q1.q``.
+
+    P is symmetric: each entry below the diagonal is the one above it (the same
+    products summed in the same order), so only the upper triangle is summed."""
+    p = q1.p
     for r in range(nv):
-        for col in range(nv):
+        for col in range(r, nv):
             acc = 0.0
             for j in range(rows):
                 acc += c[j, r] * c[j, col]
             if r == col:
                 acc += cf.qp1_weight
-            q1.p[r * nv + col] = 2.0 * acc
+            p[r * nv + col] = 2.0 * acc
+            p[col * nv + r] = 2.0 * acc
         acc = 0.0
         for j in range(rows):
             acc += rhs[j] * c[j, r]
@@ -156,10 +161,10 @@ def _project(h, i, x, y):
 
 
 @njit(cache=True)
-def qp2(cf, q2, h, s, o, i, wrench, cop, loaded0, loaded1, cp):
-    """QP 2 (``CornerForceQP``) of the loaded feet into ``o.corners[i]``; returns the
-    DAQP exit flag (1 if the equality solution served) and the solve time [s] (``cp``
-    (4,) scratch)."""
+def qp2(cf, q2, h, corners, act2, pattern, wrench, cop, loaded0, loaded1, cp):
+    """QP 2 (``CornerForceQP``) of the loaded feet into one sample's output rows
+    ``corners``, ``act2`` (active rows) and ``pattern[1]``; returns the DAQP exit flag
+    (1 if the equality solution served) and the solve time [s] (``cp`` (4,) scratch)."""
     p = 2 if (loaded0 and loaded1) else (0 if loaded0 else 1)
     nf = 2 if p == 2 else 1
     nv, m = q2.nv[p], q2.m[p]
@@ -204,19 +209,19 @@ def qp2(cf, q2, h, s, o, i, wrench, cop, loaded0, loaded1, cp):
             if acc < 0.0:
                 solve = True
     flag, t = 1, 0.0
-    o.act2[i, :] = 0
+    act2[:] = 0
     if solve:
         flag, t = daqp_solve(q2.buf, q2.p[p], q, q2.a[p], up, lo, q2.sense[p], q2.ws, x,
                              q2.lam, nv, m, nv)  # fmt: skip
         if flag <= 0:
             return flag, t
         for j in range(m):
-            o.act2[i, j] = q2.lam[j] != 0.0 and q2.sense[p, j] != EQ
-    o.pattern[i, 1] = p
+            act2[j] = q2.lam[j] != 0.0 and q2.sense[p, j] != EQ
+    pattern[1] = p
     # the right foot's corners, then the left's (``feet.FeetGeometry.slices``)
     if p == 2:
-        o.corners[i, :nv] = x[:nv]
+        corners[:nv] = x[:nv]
     else:
         o0 = 0 if p == 0 else cf.n_r
-        o.corners[i, o0 : o0 + nv] = x[:nv]
+        corners[o0 : o0 + nv] = x[:nv]
     return flag, t

@@ -38,6 +38,7 @@ from .core_io import (  # noqa: F401  (the codes and layout, re-exported)
     NOTE_R_HIGH,
     NOTE_R_UNLOADED,
     OK,
+    ONE_SCRATCH,
     QP1_FAILED,
     QP2_FAILED,
     WARNED,
@@ -60,7 +61,7 @@ from .core_kernels import (
     mahony,
     root_quat,
 )
-from .core_layout import unpack
+from .core_layout import unpack, view_f, view_i, work_parts
 from .core_qp import qp1_centroidal, qp1_effort, qp1_unconstrained, qp2
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
@@ -72,6 +73,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
     buffers (`outputs`); the core's parameters and state come from the table ``t``.
     Returns the number of samples not found (held)."""
     cf, k, dy, dst, e, con, q1, q2, h, s, w = unpack(t, ftab)
+    wd, we = work_parts(w)
     n_s = dt.shape[0]
     inp = inputs(accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags)
     nc = cf.n_r + cf.n_l  # corners of both feet, the right foot's first
@@ -92,7 +94,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
     for i in range(n_s):
         o.flag[i] = 0
         o.aux[i, 0], o.aux[i, 1] = 0.0, 0.0
-        bad = problem(inp, cf.limits, o, i)
+        bad = problem(inp, cf.limits, o.flag, o.aux, i)
         if bad:
             hold(s, o, i, bad)
             continue
@@ -129,7 +131,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
             mju_quat2Mat(rot9.ctypes.data, quat.ctypes.data)
             dynamics_target(dy, k, s.sc, dst, root_q, rot9.reshape(3, 3), inp.gyro[i],
                             inp.accel[i], jp, inp.joint_vel[i], inp.has_vel, dt, cf.gravity,
-                            id_target, w)  # fmt: skip
+                            id_target, wd)  # fmt: skip
         if shared:
             feet_rel_com(dy.xpos, dy.xmat, dy.site_xpos, dy.site_xmat, dy.subtree_com, k, fp,
                          fr)  # fmt: skip
@@ -143,12 +145,12 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
             tgt[:] = id_target
         rows = cf.has_effort != 0 and inp.has_eff
         if rows:
-            effort_rows(e, dy, k, inp.effort[i], e.g, e.b, w)
+            effort_rows(e, dy, k, inp.effort[i], e.g, e.b, we)
         lowest_point_heights(con.points, con.npts, fp, fr, heights)
         c0, c1 = inp.contact[i, 0] != 0, inp.contact[i, 1] != 0
         if cf.contact_est:
             if rows:
-                leg_wrenches(e, e.g, e.b, leg, w)
+                leg_wrenches(e, e.g, e.b, leg, we)
             lfz[0], lfz[1] = leg[0, 2], leg[1, 2]
             ground = math.sqrt(tgt[0] * tgt[0] + tgt[1] * tgt[1] + tgt[2] * tgt[2])
             loaded_fz[0], loaded_fz[1] = s.wrench[0, 2], s.wrench[1, 2]
@@ -216,7 +218,8 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
                 wr[:, :] = 0.0
                 c0, c1 = False, False
             else:
-                flag, t = qp2(cf, q2, h, s, o, i, wr, cop, loaded[0], loaded[1], w.cp)
+                flag, t = qp2(cf, q2, h, cor, o.act2[i], o.pattern[i], wr, cop, loaded[0],
+                              loaded[1], w.cp)  # fmt: skip
                 solve_s += t
                 if flag <= 0:
                     hold(s, o, i, QP2_FAILED)
@@ -261,12 +264,14 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
 
 
 @njit(cache=True)
-def run1(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt_s, has, out_f,
-         out_i, m1, m2):  # fmt: skip
+def run1(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt_s, has, out,
+         m1, m2):  # fmt: skip
     """`run` on one sample given as 1-D arrays (the `Sample` fields), contact (2,) bool,
     ``dt_s`` a float and ``has`` the bits of the optional fields (1: joint_vel, 2:
-    joint_effort, 4: orientation): the single-sample entry point, which builds the
-    (1, ...) batch in compiled code. Returns the reason code if the estimate is found
+    joint_effort, 4: orientation): the single-sample entry point. ``out`` is one
+    float64 buffer (``core_io.one_width``): the float outputs, the int outputs (int64
+    words), then the (1, ...) inputs `run` takes that are not views of the sample
+    (nothing is allocated here). Returns the reason code if the estimate is found
     with no notes (OK or FLIGHT), -1 for any other outcome (the caller reads the
     outputs), -2 if an optional array's length differs from ``joint_pos``'s (nothing
     was run)."""
@@ -275,18 +280,33 @@ def run1(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt
         return -2
     if (has >> 2) & 1 and orient.size != 4:
         return -2
-    con = np.empty((1, 2), dtype=np.int64)
+    wi = 7 + m1 + m2  # ``out_widths``' ints
+    wf = out.size - wi - ONE_SCRATCH
+    a = out.ctypes.data
+    out_f, out_i = view_f(a, (wf,)), view_i(a + 8 * wf, (wi,))
+    con = view_i(a + 8 * (wf + wi), (1, 2))
+    flags = view_i(a + 8 * (wf + wi + 2), (3,))
+    dt = view_f(a + 8 * (wf + wi + 5), (1,))
     con[0, 0], con[0, 1] = contact[0], contact[1]
-    dt = np.empty(1)
     dt[0] = dt_s
-    flags = np.empty(3, dtype=np.int64)
     flags[0], flags[1], flags[2] = has & 1, (has >> 1) & 1, (has >> 2) & 1
-    no = orient.size
-    run(t, ftab, np.ascontiguousarray(accel).reshape(1, 3),
-        np.ascontiguousarray(gyro).reshape(1, 3), np.ascontiguousarray(joint_pos).reshape(1, nj),
-        np.ascontiguousarray(joint_vel).reshape(1, nj),
-        np.ascontiguousarray(effort).reshape(1, nj), np.ascontiguousarray(orient).reshape(1, no),
-        con, dt, flags, out_f, out_i, m1, m2)  # fmt: skip
+    # the sample's arrays as (1, n) views (contiguous copies only of strided ones,
+    # kept alive past `run` by the `_alive` call)
+    ac, gy, jp = np.ascontiguousarray(accel), np.ascontiguousarray(gyro), (
+        np.ascontiguousarray(joint_pos))  # fmt: skip
+    jv, ef, ori = np.ascontiguousarray(joint_vel), np.ascontiguousarray(effort), (
+        np.ascontiguousarray(orient))  # fmt: skip
+    run(t, ftab, view_f(ac.ctypes.data, (1, 3)), view_f(gy.ctypes.data, (1, 3)),
+        view_f(jp.ctypes.data, (1, nj)), view_f(jv.ctypes.data, (1, nj)),
+        view_f(ef.ctypes.data, (1, nj)), view_f(ori.ctypes.data, (1, ori.size)), con, dt,
+        flags, out_f, out_i, m1, m2)  # fmt: skip
+    _alive(ac, gy, jp, jv, ef, ori)
     # int outputs of one sample: contact (2), found, code, flag, ...
     code = out_i[3]
     return code if code <= FLIGHT and out_i[4] == 0 else -1  # (OK = 0, FLIGHT = 1)
+
+
+@njit(cache=True)
+def _alive(*arrays):
+    """Nothing: a use of ``arrays`` after the call that reads them through views."""
+    return len(arrays)
