@@ -82,14 +82,26 @@ Work = namedtuple("Work", [
     "cp",  # (4,) CoPs into the hulls
     "h63", "gram", "vec", "proj", "w6", "tmp6",  # push-force elimination
 ])  # fmt: skip
-# the parts of ``Work`` one kernel uses, built once per call (``core_step.run``): a
-# named tuple reaches a compiled function that is not inlined as one argument per
-# field of each of its arrays (and a reference-count call per array), so the kernels
-# called every sample get the few arrays they use, not all of ``Work``
+# the parts of the groups one kernel uses, built once per call (``core_step.run``,
+# `parts`): a named tuple reaches a compiled function that is not inlined as one
+# argument per field of each of its arrays (and a reference-count call per array), so
+# the kernels called every sample get the fields they read (the same names: their
+# code is unchanged), not whole groups (``Work`` alone has 34 arrays)
 DynWork = namedtuple("DynWork", ["qd", "w_body", "w_world", "dw", "dqd", "v3", "m3", "r33",
                                  "v4"])  # fmt: skip
 EffortWork = namedtuple("EffortWork", ["leg_a", "leg_a2", "leg_rhs", "leg_rhs2", "h63", "gram",
                                        "vec", "proj", "w6", "tmp6"])  # fmt: skip
+KinDyn = namedtuple("KinDyn", ["imu_on_root", "imu_site", "root_body"])
+KinFeet = namedtuple("KinFeet", ["foot_site_ids", "foot_body_ids", "foot_pos_in_body",
+                                 "foot_rot_in_body", "root_body"])  # fmt: skip
+DynEffort = namedtuple("DynEffort", ["m", "d", "qfrc", "xpos", "xmat", "site_xpos", "site_xmat",
+                                     "xipos", "root_dofadr"])  # fmt: skip
+LegRows = namedtuple("LegRows", ["leg_dofs", "leg_n"])
+QP1Rows = namedtuple("QP1Rows", ["nfeet", "feet", "p", "q", "c", "ce"])
+QP1Check = namedtuple("QP1Check", ["a", "lower", "upper", "sense", "p", "q", "x", "lam"])
+CfQP1 = namedtuple("CfQP1", ["share_weight", "linear_factor", "qp1_weight"])
+CfQP2 = namedtuple("CfQP2", ["fast_path", "n_r", "project", "qp2_exact"])
+Parts = namedtuple("Parts", ["wd", "we", "kd", "kf", "dye", "legs", "q1r", "q1c", "cq1", "cq2"])
 GROUPS = (Cfg, Kin, Dyn, DynState, Effort, Contact, QP1, QP2, Hull, State, Work)
 
 K_INT, K_FLOAT, K_F1, K_F2, K_F3, K_I1, K_I2, K_J1, K_J2 = range(9)  # J: int32
@@ -288,8 +300,20 @@ def unpack(t, f):
 
 
 @njit(cache=True)
-def work_parts(w):
-    """The `DynWork` and `EffortWork` views of the scratch ``w``."""
-    return (DynWork(w.qd, w.w_body, w.w_world, w.dw, w.dqd, w.v3, w.m3, w.r33, w.v4),
-            EffortWork(w.leg_a, w.leg_a2, w.leg_rhs, w.leg_rhs2, w.h63, w.gram, w.vec, w.proj,
-                       w.w6, w.tmp6))  # fmt: skip
+def parts(cf, k, dy, e, q1, w):
+    """The `Parts` of the groups (see `DynWork`)."""
+    return Parts(
+        DynWork(w.qd, w.w_body, w.w_world, w.dw, w.dqd, w.v3, w.m3, w.r33, w.v4),
+        EffortWork(w.leg_a, w.leg_a2, w.leg_rhs, w.leg_rhs2, w.h63, w.gram, w.vec, w.proj,
+                   w.w6, w.tmp6),
+        KinDyn(k.imu_on_root, k.imu_site, k.root_body),
+        KinFeet(k.foot_site_ids, k.foot_body_ids, k.foot_pos_in_body, k.foot_rot_in_body,
+                k.root_body),
+        DynEffort(dy.m, dy.d, dy.qfrc, dy.xpos, dy.xmat, dy.site_xpos, dy.site_xmat, dy.xipos,
+                  dy.root_dofadr),
+        LegRows(e.leg_dofs, e.leg_n),
+        QP1Rows(q1.nfeet, q1.feet, q1.p, q1.q, q1.c, q1.ce),
+        QP1Check(q1.a, q1.lower, q1.upper, q1.sense, q1.p, q1.q, q1.x, q1.lam),
+        CfQP1(cf.share_weight, cf.linear_factor, cf.qp1_weight),
+        CfQP2(cf.fast_path, cf.n_r, cf.project, cf.qp2_exact),
+    )  # fmt: skip

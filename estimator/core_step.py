@@ -61,7 +61,7 @@ from .core_kernels import (
     mahony,
     root_quat,
 )
-from .core_layout import unpack, view_f, view_i, work_parts
+from .core_layout import parts, unpack, view_f, view_i
 from .core_qp import qp1_centroidal, qp1_effort, qp1_unconstrained, qp2
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
@@ -73,7 +73,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
     buffers (`outputs`); the core's parameters and state come from the table ``t``.
     Returns the number of samples not found (held)."""
     cf, k, dy, dst, e, con, q1, q2, h, s, w = unpack(t, ftab)
-    wd, we = work_parts(w)
+    pt = parts(cf, k, dy, e, q1, w)  # what the kernels below read
     n_s = dt.shape[0]
     inp = inputs(accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags)
     nc = cf.n_r + cf.n_l  # corners of both feet, the right foot's first
@@ -129,9 +129,9 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
             forward_kinematics(k, quat, jp, root_q, fp, fr, w.rel)
         if cf.has_dyn:
             mju_quat2Mat(rot9.ctypes.data, quat.ctypes.data)
-            dynamics_target(dy, k, s.sc, dst, root_q, rot9.reshape(3, 3), inp.gyro[i],
+            dynamics_target(dy, pt.kd, s.sc, dst, root_q, rot9.reshape(3, 3), inp.gyro[i],
                             inp.accel[i], jp, inp.joint_vel[i], inp.has_vel, dt, cf.gravity,
-                            id_target, wd)  # fmt: skip
+                            id_target, pt.wd)  # fmt: skip
         if shared:
             feet_rel_com(dy.xpos, dy.xmat, dy.site_xpos, dy.site_xmat, dy.subtree_com, k, fp,
                          fr)  # fmt: skip
@@ -145,12 +145,12 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
             tgt[:] = id_target
         rows = cf.has_effort != 0 and inp.has_eff
         if rows:
-            effort_rows(e, dy, k, inp.effort[i], e.g, e.b, we)
+            effort_rows(e, pt.dye, pt.kf, inp.effort[i], e.g, e.b, pt.we)
         lowest_point_heights(con.points, con.npts, fp, fr, heights)
         c0, c1 = inp.contact[i, 0] != 0, inp.contact[i, 1] != 0
         if cf.contact_est:
             if rows:
-                leg_wrenches(e, e.g, e.b, leg, we)
+                leg_wrenches(pt.legs, e.g, e.b, leg, pt.we)
             lfz[0], lfz[1] = leg[0, 2], leg[1, 2]
             ground = math.sqrt(tgt[0] * tgt[0] + tgt[1] * tgt[1] + tgt[2] * tgt[2])
             loaded_fz[0], loaded_fz[1] = s.wrench[0, 2], s.wrench[1, 2]
@@ -180,11 +180,11 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
         else:
             p = 2 if (c0 and c1) else (0 if c0 else 1)
             if cf.dyn_mode == 2:
-                nv = qp1_effort(cf, q1, p, e.g, e.b)
+                nv = qp1_effort(pt.cq1, pt.q1r, p, e.g, e.b)
             else:
-                nv = qp1_centroidal(cf, q1, p, fp, fr, tgt, (c0, c1), w.share)
+                nv = qp1_centroidal(pt.cq1, pt.q1r, p, fp, fr, tgt, (c0, c1), w.share)
             m = q1.m[p]
-            if qp1_unconstrained(q1, p, nv, m, w.chol):  # no row binds: DAQP's answer, no call
+            if qp1_unconstrained(pt.q1c, p, nv, m, w.chol):  # no row binds: DAQP's answer, no call
                 flag = 1
             else:
                 flag, t = daqp_solve(q1.buf, q1.p, q1.q, q1.a[p], q1.upper[p], q1.lower[p],
@@ -218,7 +218,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
                 wr[:, :] = 0.0
                 c0, c1 = False, False
             else:
-                flag, t = qp2(cf, q2, h, cor, o.act2[i], o.pattern[i], wr, cop, loaded[0],
+                flag, t = qp2(pt.cq2, q2, h, cor, o.act2[i], o.pattern[i], wr, cop, loaded[0],
                               loaded[1], w.cp)  # fmt: skip
                 solve_s += t
                 if flag <= 0:

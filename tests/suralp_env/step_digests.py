@@ -14,6 +14,14 @@ running this module on the env's code before its per-step overhead was cut
 `test_env_speed.py` re-runs the cases and compares. A deliberate change of the env's
 outputs (new physics, a new info key) re-records the file with the same command and
 says so in its commit message.
+
+Re-recorded on purpose (issue 12, branch speed12b): ``estimated-effort-aware`` only.
+The compiled estimator core computes the 3x3 products of its inverse-dynamics target
+as plain loops instead of BLAS calls (each call cost more than its arithmetic); the
+sums round differently in the last bits, so the estimated corner forces move by at
+most 3.7e-13 N over the case (the tests hold the compiled core to the Python
+reference within 1e-6 N on whole walks). Every other case's digests, the bare env's,
+the sensed cases' and ``estimated-paper`` among them, are unchanged.
 """
 
 from __future__ import annotations
