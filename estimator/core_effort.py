@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from .core_kernels import foot_frames
+from .core_layout import copy1, copy2, fill2
 from .native import mj_jac, mj_jacSite
 
 
@@ -140,7 +141,7 @@ def _eliminate_external_force(e, dy, k, g, b, w):
     sym3_eig(gram, vec)
     s2 = e.ext_sigma * e.ext_sigma
     proj = w.proj  # U diag(1 - sqrt(mu)) U^T
-    proj[:, :] = 0.0
+    fill2(proj, 0.0)
     wv = w.w6
     for j in range(3):
         q = math.sqrt(1.0 + s2 * max(gram[j, j], 0.0))
@@ -218,8 +219,8 @@ def leg_wrenches(e, g, b, out, w):
             out[i] = np.nan  # numpy propagates NaN here; numba's LAPACK calls refuse it
             continue
         a2, rhs2 = w.leg_a2[:nl], w.leg_rhs2[:nl]
-        a2[:, :] = a
-        rhs2[:] = rhs
+        copy2(a2, a)
+        copy1(rhs2, rhs)
         if nl == 6 and lu_solve(a2, rhs2, out[i]):
             continue
         # more or fewer than 6 own joints, or singular: least squares, minimum norm

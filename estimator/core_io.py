@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from .core_kernels import SC_HAS_LAST
-from .core_layout import borrow_f1, borrow_f2, borrow_i1, borrow_i2
+from .core_layout import borrow_f1, borrow_f2, borrow_i1, borrow_i2, copy1, copy2, copy3
 
 # reason codes; ``flag`` adds detail: the field index (`FIELDS`) of a bad sample,
 # DAQP's exit flag of a failed solve, the notes (`NOTE_*` bits) of an estimate
@@ -171,16 +171,16 @@ def world(o, i):
 @njit(cache=True)
 def keep(s, o, i):
     """Row ``i`` becomes the last estimate (what a later hold returns)."""
-    s.corners[:] = o.corners[i]
-    s.smoothed[:] = o.smoothed[i]
-    s.wrench[:] = o.wrench[i]
-    s.cop[:] = o.cop[i]
-    s.contact[:] = o.contact[i]
-    s.target[:] = o.target[i]
-    s.feet_rot[:] = o.feet_rot[i]
-    s.act1[:] = o.act1[i]
-    s.act2[:] = o.act2[i]
-    s.pattern[:] = o.pattern[i]
+    copy1(s.corners, o.corners[i])
+    copy1(s.smoothed, o.smoothed[i])
+    copy2(s.wrench, o.wrench[i])
+    copy1(s.cop, o.cop[i])
+    copy1(s.contact, o.contact[i])
+    copy1(s.target, o.target[i])
+    copy3(s.feet_rot, o.feet_rot[i])
+    copy1(s.act1, o.act1[i])
+    copy1(s.act2, o.act2[i])
+    copy1(s.pattern, o.pattern[i])
     s.sc[SC_HAS_LAST] = 1.0
 
 

@@ -20,6 +20,7 @@ import math
 
 from numba import njit
 
+from .core_layout import copy1
 from .native import (
     mj_comPos,
     mj_comVel,
@@ -111,7 +112,7 @@ def _tilt(ax, ay, az, an, sc):
 def lowpass(y, x, cutoff, dt):
     """``y += a (x - y)``, ``a = 1 - exp(-2 pi f_c dt)`` (``y = x`` for f_c <= 0)."""
     if cutoff <= 0:
-        y[:] = x
+        copy1(y, x)
     else:
         a = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
         for j in range(y.shape[0]):
@@ -281,9 +282,9 @@ def dynamics_target(dy, k, sc, st, root_q, imu_rot, gyro, accel, joint_pos, join
             dw[j] = (w_body[j] - st.prev_w[j]) / dt
         lowpass(st.qdd, dqd, dy.qdd_cutoff, dt)
         lowpass(st.alpha, dw, dy.alpha_cutoff, dt)
-    st.prev_q[:] = joint_pos
-    st.prev_qd[:] = qd
-    st.prev_w[:] = w_body
+    copy1(st.prev_q, joint_pos)
+    copy1(st.prev_qd, qd)
+    copy1(st.prev_w, w_body)
     qvel, qacc, jd = dy.qvel, dy.qacc, dy.joint_dofadr
     if not k.imu_on_root:
         for j in range(3):

@@ -152,6 +152,50 @@ _iptr = _ptr_intrinsic(types.int64)
 _jptr = _ptr_intrinsic(types.int32)
 
 
+# copies and fills of the small arrays as plain loops: numba's slice assignment
+# (``a[:] = b``) checks shapes, broadcasts and guards overlap, ~1 KB of machine code
+# per site, and the sample's code is larger than the instruction cache
+
+
+@njit(cache=True)
+def copy1(dst, src):
+    """``dst[:] = src`` for 1-d arrays of one length."""
+    for j in range(dst.shape[0]):
+        dst[j] = src[j]
+
+
+@njit(cache=True)
+def copy2(dst, src):
+    """``dst[:, :] = src`` for 2-d arrays of one shape."""
+    for r in range(dst.shape[0]):
+        for c in range(dst.shape[1]):
+            dst[r, c] = src[r, c]
+
+
+@njit(cache=True)
+def copy3(dst, src):
+    """``dst[:, :, :] = src`` for 3-d arrays of one shape."""
+    for r in range(dst.shape[0]):
+        for c in range(dst.shape[1]):
+            for j in range(dst.shape[2]):
+                dst[r, c, j] = src[r, c, j]
+
+
+@njit(cache=True)
+def fill1(a, value):
+    """``a[:] = value`` for a 1-d array."""
+    for j in range(a.shape[0]):
+        a[j] = value
+
+
+@njit(cache=True)
+def fill2(a, value):
+    """``a[:, :] = value`` for a 2-d array."""
+    for r in range(a.shape[0]):
+        for c in range(a.shape[1]):
+            a[r, c] = value
+
+
 @njit(cache=True)
 def view_f(addr, shape):
     """A float64 array of ``shape`` at address ``addr`` (owning nothing, as `borrow_f1`)."""

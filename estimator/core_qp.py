@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .core_layout import copy1, fill1, fill2
 from .native import daqp_solve
 
 EQ = 5  # DAQP's sense of an equality row
@@ -20,7 +21,7 @@ def qp1_centroidal(cf, q1, p, fp, fr, target, contact, a):
     nf = q1.nfeet[p]
     nv = 6 * nf
     c = q1.c
-    c[:, :] = 0.0
+    fill2(c, 0.0)
     for k in range(nf):
         i = q1.feet[p, k]
         r = fr[i]
@@ -44,7 +45,7 @@ def qp1_centroidal(cf, q1, p, fp, fr, target, contact, a):
         share = 0.5 if den < 1e-12 else min(max((-rx * dx - ry * dy) / den, 0.0), 1.0)
     _normal_equations(cf, q1, c, 6, nv, target)
     if share >= 0.0:
-        a[:] = 0.0
+        fill1(a, 0.0)
         for col in range(3):
             a[col] = share * fr[0, 2, col]
             a[6 + col] = -(1.0 - share) * fr[1, 2, col]
@@ -168,13 +169,13 @@ def qp2(cf, q2, h, corners, act2, pattern, wrench, cop, loaded0, loaded1, cp):
     p = 2 if (loaded0 and loaded1) else (0 if loaded0 else 1)
     nf = 2 if p == 2 else 1
     nv, m = q2.nv[p], q2.m[p]
-    cp[:] = cop
+    copy1(cp, cop)
     for ft in range(2):
         if cf.project and ((ft == 0 and loaded0) or (ft == 1 and loaded1)):
             cp[2 * ft], cp[2 * ft + 1] = _project(h, ft, cop[2 * ft], cop[2 * ft + 1])
     lo, up, rhs, q = q2.lo, q2.up, q2.rhs, q2.q
-    lo[:m] = q2.lower[p, :m]
-    up[:m] = q2.upper[p, :m]
+    for j in range(m):
+        lo[j], up[j] = q2.lower[p, j], q2.upper[p, j]
     for k in range(nf):
         ft = k if p == 2 else p
         f = wrench[ft, 2]
@@ -190,7 +191,8 @@ def qp2(cf, q2, h, corners, act2, pattern, wrench, cop, loaded0, loaded1, cp):
             lo[nv + k] = f
             up[nv + k] = f
     if cf.qp2_exact:
-        q[:nv] = 0.0
+        for r in range(nv):
+            q[r] = 0.0
     else:
         for r in range(nv):
             acc = 0.0
@@ -209,7 +211,7 @@ def qp2(cf, q2, h, corners, act2, pattern, wrench, cop, loaded0, loaded1, cp):
             if acc < 0.0:
                 solve = True
     flag, t = 1, 0.0
-    act2[:] = 0
+    fill1(act2, 0)
     if solve:
         flag, t = daqp_solve(q2.buf, q2.p[p], q, q2.a[p], up, lo, q2.sense[p], q2.ws, x,
                              q2.lam, nv, m, nv)  # fmt: skip
@@ -220,8 +222,10 @@ def qp2(cf, q2, h, corners, act2, pattern, wrench, cop, loaded0, loaded1, cp):
     pattern[1] = p
     # the right foot's corners, then the left's (``feet.FeetGeometry.slices``)
     if p == 2:
-        corners[:nv] = x[:nv]
+        for r in range(nv):
+            corners[r] = x[r]
     else:
         o0 = 0 if p == 0 else cf.n_r
-        corners[o0 : o0 + nv] = x[:nv]
+        for r in range(nv):
+            corners[o0 + r] = x[r]
     return flag, t

@@ -61,7 +61,7 @@ from .core_kernels import (
     mahony,
     root_quat,
 )
-from .core_layout import parts, unpack, view_f, view_i
+from .core_layout import copy1, copy3, fill1, fill2, parts, unpack, view_f, view_i
 from .core_qp import qp1_centroidal, qp1_effort, qp1_unconstrained, qp2
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
@@ -142,7 +142,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
                 tgt[j] *= cf.mass
                 tgt[3 + j] = 0.0
         else:
-            tgt[:] = id_target
+            copy1(tgt, id_target)
         rows = cf.has_effort != 0 and inp.has_eff
         if rows:
             effort_rows(e, pt.dye, pt.kf, inp.effort[i], e.g, e.b, pt.we)
@@ -166,13 +166,13 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
             c1 = False
             notes |= NOTE_L_HIGH
         o.aux[i, 0], o.aux[i, 1] = heights[0], heights[1]
-        o.feet_rot[i] = fr
+        copy3(o.feet_rot[i], fr)
         wr, cop, cor = o.wrench[i], o.cop[i], o.corners[i]
-        wr[:, :] = 0.0
-        cop[:] = 0.0
-        cor[:] = 0.0
-        o.act1[i, :] = 0
-        o.act2[i, :] = 0
+        fill2(wr, 0.0)
+        fill1(cop, 0.0)
+        fill1(cor, 0.0)
+        fill1(o.act1[i], 0)
+        fill1(o.act2[i], 0)
         o.pattern[i, 0], o.pattern[i, 1] = -1, -1
         code, solve_s = OK, 0.0
         if not (c0 or c1):
@@ -215,7 +215,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
                 loaded = (True, loaded[1]) if ft == 0 else (loaded[0], True)
             if not (loaded[0] or loaded[1]):  # every flagged foot unloaded: flight
                 code = FLIGHT
-                wr[:, :] = 0.0
+                fill2(wr, 0.0)
                 c0, c1 = False, False
             else:
                 flag, t = qp2(pt.cq2, q2, h, cor, o.act2[i], o.pattern[i], wr, cop, loaded[0],
@@ -250,7 +250,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
             for j in range(nc):
                 s.kal_x[j] += kg * (cor[j] - s.kal_x[j])
             s.sc[SC_KAL_P] = (1.0 - kg) * pm
-        o.smoothed[i] = s.kal_x
+        copy1(o.smoothed[i], s.kal_x)
         o.found[i] = 1
         o.code[i] = code
         o.flag[i] = 0 if code == FLIGHT else notes
