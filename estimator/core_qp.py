@@ -60,21 +60,30 @@ def _normal_equations(cf, q1, c, rows, nv, rhs):
     """``P = 2 (C'C + w I)``, ``q = -lf C' rhs`` into ``q1.p`` (nv, nv) and ``q1.q``.
 
     P is symmetric: each entry below the diagonal is the one above it (the same
-    products summed in the same order), so only the upper triangle is summed."""
-    p = q1.p
+    products summed in the same order), so only the upper triangle is summed. The
+    sums run row by row of C (each entry still adds its products in row order, so
+    the result is the same to the bit): the inner loop reads C's rows contiguously."""
+    p, q = q1.p, q1.q
     for r in range(nv):
         for col in range(r, nv):
-            acc = 0.0
-            for j in range(rows):
-                acc += c[j, r] * c[j, col]
+            p[r * nv + col] = 0.0
+        q[r] = 0.0
+    for j in range(rows):
+        cj = c[j]
+        for r in range(nv):
+            a = cj[r]
+            o = r * nv
+            for col in range(r, nv):
+                p[o + col] += a * cj[col]
+            q[r] += rhs[j] * a
+    for r in range(nv):
+        for col in range(r, nv):
+            acc = p[r * nv + col]
             if r == col:
                 acc += cf.qp1_weight
             p[r * nv + col] = 2.0 * acc
             p[col * nv + r] = 2.0 * acc
-        acc = 0.0
-        for j in range(rows):
-            acc += rhs[j] * c[j, r]
-        q1.q[r] = -cf.linear_factor * acc
+        q[r] = -cf.linear_factor * q[r]
 
 
 @njit(cache=True)
