@@ -13,11 +13,10 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-import numpy as np
 from numba import njit
 
 from .core_kernels import SC_HAS_LAST
-from .core_layout import borrow_f1, borrow_f2, borrow_i1, borrow_i2, copy1, copy2, copy3
+from .core_layout import borrow_f1, borrow_f2, borrow_i2, copy1, copy2, copy3, view_f, view_i
 
 # reason codes; ``flag`` adds detail: the field index (`FIELDS`) of a bad sample,
 # DAQP's exit flag of a failed solve, the notes (`NOTE_*` bits) of an estimate
@@ -63,25 +62,24 @@ def one_width(n_total: int, m1: int, m2: int) -> int:
 @njit(cache=True)
 def outputs(out_f, out_i, k, nc, m1, m2):
     """Field views of the flat output buffers, each field one contiguous segment
-    (``nc``: the corners of both feet)."""
-    sizes_f = (nc, nc, 12, 4, 6, 18, 12, 1, 2)
-    a = np.zeros(10, dtype=np.int64)
-    for j in range(9):
-        a[j + 1] = a[j] + k * sizes_f[j]
-    sizes_i = (2, 1, 1, 1, 2, m1, m2)
-    b = np.zeros(8, dtype=np.int64)
-    for j in range(7):
-        b[j + 1] = b[j] + k * sizes_i[j]
-    out_f, out_i = borrow_f1(out_f), borrow_i1(out_i)
+    (``nc``: the corners of both feet), made from the buffers' addresses (no
+    allocation, no reshape: this runs once per call, for single samples too)."""
+    a, b = out_f.ctypes.data, out_i.ctypes.data
+    f1, f2, f3, f4 = a, a + 8 * k * nc, a + 16 * k * nc, a + 8 * k * (2 * nc + 12)
+    f5, f6 = f4 + 8 * k * 4, f4 + 8 * k * 10
+    f7 = f6 + 8 * k * 18
+    f8 = f7 + 8 * k * 12
+    f9 = f8 + 8 * k
+    i2, i3 = b + 16 * k, b + 24 * k
+    i4, i5 = i3 + 8 * k, i3 + 16 * k
+    i6 = i5 + 16 * k
+    i7 = i6 + 8 * k * m1
     return Out(
-        out_f[a[0] : a[1]].reshape(k, nc), out_f[a[1] : a[2]].reshape(k, nc),
-        out_f[a[2] : a[3]].reshape(k, 2, 6), out_f[a[3] : a[4]].reshape(k, 4),
-        out_f[a[4] : a[5]].reshape(k, 6), out_f[a[5] : a[6]].reshape(k, 2, 3, 3),
-        out_f[a[6] : a[7]].reshape(k, 2, 2, 3), out_f[a[7] : a[8]],
-        out_f[a[8] : a[9]].reshape(k, 2),
-        out_i[b[0] : b[1]].reshape(k, 2), out_i[b[1] : b[2]],
-        out_i[b[2] : b[3]], out_i[b[3] : b[4]], out_i[b[4] : b[5]].reshape(k, 2),
-        out_i[b[5] : b[6]].reshape(k, m1), out_i[b[6] : b[7]].reshape(k, m2),
+        view_f(f1, (k, nc)), view_f(f2, (k, nc)), view_f(f3, (k, 2, 6)), view_f(f4, (k, 4)),
+        view_f(f5, (k, 6)), view_f(f6, (k, 2, 3, 3)), view_f(f7, (k, 2, 2, 3)),
+        view_f(f8, (k,)), view_f(f9, (k, 2)),
+        view_i(b, (k, 2)), view_i(i2, (k,)), view_i(i3, (k,)), view_i(i4, (k,)),
+        view_i(i5, (k, 2)), view_i(i6, (k, m1)), view_i(i7, (k, m2)),
     )  # fmt: skip
 
 
