@@ -257,8 +257,9 @@ def main(argv: list[str] | None = None) -> int:
     states, ctrls = walk_states(gym.make("SuralpWalk-v0"), len(samples) // n_sub)
     steps = StepBlocks(env.unwrapped.model, states, ctrls, n_sub, CLOCKS[args.clock])
     print(
-        f"{len(samples)} samples in blocks of {block}, each paired with {block} mj_steps "
-        f"of the SURALP model from one walking state; {args.clock} clock for the blocks"
+        f"{len(samples)} samples in blocks of {block}, each followed by {block} mj_steps "
+        f"of the SURALP model from the walk's state at the block's first sample; "
+        f"{args.clock} clock"
     )
     print(f"load average: {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} cores")
     end_us = end_state_step_us(env.unwrapped.model, env.unwrapped.data.qpos,
