@@ -11,13 +11,14 @@ import numpy as np
 from numba import njit
 
 from .core_kernels import foot_frames
+from .core_layout import copy1, copy2, fill2
 from .native import mj_jac, mj_jacSite
 
 
 @njit(cache=True)
 def effort_rows(e, dy, k, effort, g, b, w):
     """Weighted rows ``g`` (2, m, 6), ``b`` (m,) of ``effort.EffortRows.build`` (``w``:
-    the core's scratch, ``core_layout.Work``)."""
+    the core's scratch, ``core_layout.EffortWork``)."""
     nv = e.nv
     foot_frames(dy.xpos, dy.xmat, dy.site_xpos, dy.site_xmat, k, e.feet_pos, e.feet_rot)
     for i in range(2):
@@ -140,7 +141,7 @@ def _eliminate_external_force(e, dy, k, g, b, w):
     sym3_eig(gram, vec)
     s2 = e.ext_sigma * e.ext_sigma
     proj = w.proj  # U diag(1 - sqrt(mu)) U^T
-    proj[:, :] = 0.0
+    fill2(proj, 0.0)
     wv = w.w6
     for j in range(3):
         q = math.sqrt(1.0 + s2 * max(gram[j, j], 0.0))
@@ -207,7 +208,7 @@ def lu_solve(a, rhs, x):
 @njit(cache=True)
 def leg_wrenches(e, g, b, out, w):
     """(2, 6) foot-frame wrench each leg's own joint rows imply (``leg_wrenches``;
-    ``w``: the core's scratch)."""
+    ``w``: the core's scratch, ``core_layout.EffortWork``)."""
     for i in range(2):
         nl = e.leg_n[i]
         a, rhs = w.leg_a[:nl], w.leg_rhs[:nl]
@@ -218,8 +219,8 @@ def leg_wrenches(e, g, b, out, w):
             out[i] = np.nan  # numpy propagates NaN here; numba's LAPACK calls refuse it
             continue
         a2, rhs2 = w.leg_a2[:nl], w.leg_rhs2[:nl]
-        a2[:, :] = a
-        rhs2[:] = rhs
+        copy2(a2, a)
+        copy1(rhs2, rhs)
         if nl == 6 and lu_solve(a2, rhs2, out[i]):
             continue
         # more or fewer than 6 own joints, or singular: least squares, minimum norm
