@@ -8,6 +8,9 @@ main process idle while its workers share the cores). By default there are
 group (it also merges the results): 4 envs on 2 cores are 2 here + 2 in one
 worker.
 
+The worker processes themselves (start, replies, death, reaping) are
+`handles.WorkerHandle`s.
+
 A step: write the actions into shared memory and post each worker's command
 signal (`step_async`); step group 0 here, then collect each worker's reply
 (`step_wait`). Other commands (reset, attribute access, method calls) send a
@@ -26,7 +29,6 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import os
-import pickle
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -34,55 +36,18 @@ import cloudpickle
 import gymnasium as gym
 import numpy as np
 
-from suralp_env.vector.buffers import (
-    BLOB_LEN,
-    CMD,
-    CMD_DTYPE,
-    CMD_SEQ,
-    CTL_STRIDE,
-    RES_SEQ,
-    STATUS,
-    SharedBuffers,
-)
-from suralp_env.vector.channel import LoadGate, Signal
-from suralp_env.vector.errors import ErrorReport, SubEnvAttributeError, SubEnvError, worker_error
+from suralp_env.vector.buffers import CMD, CMD_DTYPE, SharedBuffers
+from suralp_env.vector.channel import LoadGate
+from suralp_env.vector.errors import ErrorReport, SubEnvAttributeError, SubEnvError
+from suralp_env.vector.handles import WorkerHandle, group_sizes, usable_cores
 from suralp_env.vector.infos import InfoEncoder, InfoSchema, SchemaRegistry, StepInfos
 from suralp_env.vector.runner import EnvGroup
-from suralp_env.vector.worker import CALL, CLOSE, ERROR, PIPE, STEP, worker_main
+from suralp_env.vector.worker import CALL, ERROR, STEP
 
 DEFAULT_SPIN_US = 2000.0
 """Spin budget of each wait [us] when every process has a core of its own."""
 
-
-def usable_cores() -> int:
-    """CPUs this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
-def group_sizes(n_envs: int, n_procs: int) -> list[int]:
-    """Envs per process, main process first: as even as possible, the main process's
-    share the smallest."""
-    base, extra = divmod(n_envs, n_procs)
-    return [base + (1 if p >= n_procs - extra else 0) for p in range(n_procs)]
-
-
-class _Worker:
-    def __init__(self, index, start, stop, proc, conn, cmd: Signal, res: Signal) -> None:
-        self.index, self.start, self.stop = index, start, stop
-        self.proc, self.conn, self.cmd, self.res = proc, conn, cmd, res
-        self.base = index * CTL_STRIDE
-
-    @property
-    def label(self) -> str:
-        envs = (
-            f"env {self.start}"
-            if self.stop - self.start == 1
-            else (f"envs {self.start}-{self.stop - 1}")
-        )
-        return f"{envs} (worker process {self.proc.pid})"
+__all__ = ["DEFAULT_SPIN_US", "EnvPool", "group_sizes", "usable_cores"]
 
 
 class EnvPool:
@@ -142,7 +107,7 @@ class EnvPool:
         self.spin_s = spin_us * 1e-6
         self.gate = LoadGate(workers + 1, cores) if load_gate else None
         self.sizes = group_sizes(n, workers + 1)
-        self.workers: list[_Worker] = []
+        self.workers: list[WorkerHandle] = []
         self.local: EnvGroup | None = None
         self.closed = False
         self._broken: SubEnvError | None = None
@@ -177,54 +142,19 @@ class EnvPool:
     def _start_workers(self, ctx, env_fns, mode: str) -> None:
         start = self.sizes[0]
         for w, size in enumerate(self.sizes[1:]):
-            stop = start + size
-            blob = cloudpickle.dumps(list(env_fns[start:stop]))
-            cmd_sem, res_sem = ctx.Semaphore(0), ctx.Semaphore(0)
-            here, there = ctx.Pipe()
-            proc = ctx.Process(
-                target=worker_main,
-                name=f"suralp_env.vector worker {w} (envs {start}-{stop - 1})",
-                args=(
-                    w,
-                    start,
-                    blob,
-                    self.bufs,
-                    cmd_sem,
-                    res_sem,
-                    there,
-                    mode,
-                    self.spin_s,
-                    self.gate,
-                    self.info_schemas,
-                ),
-                daemon=True,
-            )
-            proc.start()
-            there.close()
-            ctl = self.bufs.control
-            base = w * CTL_STRIDE
             self.workers.append(
-                _Worker(
-                    w, start, stop, proc, here,
-                    Signal(ctl, cmd_sem, base + CMD_SEQ), Signal(ctl, res_sem, base + RES_SEQ),
+                WorkerHandle.launch(
+                    ctx, w, start, list(env_fns[start : start + size]), self.bufs, mode,
+                    self.spin_s, self.gate, self.info_schemas,
                 )
             )  # fmt: skip
-            start = stop
+            start += size
 
     def _handshake(self, local_envs: list[gym.Env]) -> None:
         obs_space, act_space = local_envs[0].observation_space, local_envs[0].action_space
         spaces = [(e.observation_space, e.action_space) for e in local_envs]
         for w in self.workers:
-            while not w.conn.poll(self.poll_s):
-                self._check_alive(w)
-            try:
-                kind, data = w.conn.recv()
-            except EOFError:
-                self._check_alive(w, wait_s=5.0)
-                raise
-            if kind == "error":
-                raise worker_error(data, w.proc.pid)
-            spaces += data
+            spaces += w.spaces(self.poll_s, self._checker(w))
         for i, (obs, act) in enumerate(spaces):
             if obs != obs_space:
                 raise RuntimeError(
@@ -343,32 +273,19 @@ class EnvPool:
             )  # fmt: skip
 
     # --------------------------------------------------------------- replies
-    def _reply(self, w: _Worker) -> tuple[int, Any]:
-        w.res.wait(self.spin_s, self.poll_s, lambda: self._check_alive(w), self.gate)
-        ctl = self.bufs.control
-        status, size = ctl[w.base + STATUS], ctl[w.base + BLOB_LEN]
-        if size == 0:
-            return status, None
-        if size == PIPE:
-            try:
-                data = w.conn.recv_bytes()
-            except (EOFError, OSError):
-                self._check_alive(w, wait_s=5.0)
-                raise
-            return status, pickle.loads(data)
-        return status, pickle.loads(self.bufs.blob(w.index)[:size])
+    def _reply(self, w: WorkerHandle) -> tuple[int, Any]:
+        return w.reply(self.bufs, self.spin_s, self.poll_s, self._checker(w), self.gate)
 
-    def _check_alive(self, w: _Worker, wait_s: float = 0.0) -> None:
-        w.proc.join(wait_s)
-        if w.proc.exitcode is None:
-            return
-        code = w.proc.exitcode
-        how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
-        self._broken = SubEnvError(
-            f"{w.label} died ({how}); close this vector env and make a new one", w.start,
-            w.proc.pid,
-        )  # fmt: skip
-        raise self._broken
+    def _checker(self, w: WorkerHandle) -> Callable[..., None]:
+        """``check(wait_s=0.0)``: raises (and marks the pool broken) if ``w`` died."""
+
+        def check(wait_s: float = 0.0) -> None:
+            err = w.death(wait_s)
+            if err is not None:
+                self._broken = err
+                raise err
+
+        return check
 
     def _check_usable(self) -> None:
         if self.closed:
@@ -399,19 +316,9 @@ class EnvPool:
         self.closed = True
         ctl = self.bufs.control if hasattr(self, "bufs") else None
         for w in self.workers:
-            if w.proc.exitcode is None and ctl is not None:
-                ctl[w.base + CMD] = CLOSE
-                w.cmd.post()
+            w.ask_to_close(ctl)
         for w in self.workers:
-            w.proc.join(timeout_s)
-            if w.proc.exitcode is None:
-                w.proc.terminate()
-                w.proc.join(2.0)
-            if w.proc.exitcode is None:
-                w.proc.kill()
-                w.proc.join()
-            w.conn.close()
-            w.proc.close()
+            w.reap(timeout_s)
         if self.local is not None:
             self.local.close()
 
