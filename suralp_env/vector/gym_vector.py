@@ -114,11 +114,21 @@ class SharedMemoryVectorEnv(VectorEnv):
     def step(self, actions):
         """Step every env (actions: (num_envs, *single action shape)); returns
         (observations, rewards float64, terminations, truncations, infos)."""
-        self._pool.step_async(actions)
-        got = self._pool.step_wait()
-        rows = self._pool.bufs.info_rows
+        pool = self._pool
+        pool.step_async(actions)
+        got = pool.step_local()
+        rows = pool.bufs.info_rows
+        part = None
+        try:  # the merged info built while the workers step: only their values are left
+            local = got.common_schema(got.local_stop)
+            if local is not None:
+                part = (local, local.merge_start(rows, got.objects, got.local_stop))
+        finally:
+            pool.collect(got)
         schema = got.common_schema()
-        if schema is not None:  # the usual step: every info in its row, one schema
+        if schema is not None and part is not None and part[0] is schema:  # the usual step
+            infos = schema.merge_finish(part[1], got.objects, got.local_stop)
+        elif schema is not None:  # every info in its row, one schema
             infos = schema.merged(rows, got.objects)
         else:  # env by env, as SyncVectorEnv merges them
             infos: dict[str, Any] = {}
@@ -129,7 +139,7 @@ class SharedMemoryVectorEnv(VectorEnv):
                     infos = add(infos, {"final_obs": p[0], "final_info": p[1]}, j)
                     p = p[2]
                 infos = add(infos, p, j)
-        b = self._pool.bufs
+        b = pool.bufs
         return self._obs(), b.rewards.copy(), b.terminated.copy(), b.truncated.copy(), infos
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:

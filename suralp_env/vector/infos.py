@@ -214,27 +214,56 @@ class InfoSchema:
         """Gymnasium's vector info of ``len(rows)`` envs whose infos all have this schema
         (``rows``: (n_envs, row bytes) uint8; ``objects``: each env's object values),
         as ``_add_info`` env by env makes it."""
+        return self.merge_start(rows, objects, rows.shape[0])[0]
+
+    def merge_start(self, rows: np.ndarray, objects: list[tuple], stop: int) -> tuple:
+        """`merged` in two parts: builds the vector info (every array, view and mask of
+        it, so the Python objects a merge makes) with the values of envs ``0 .. stop -
+        1`` in it; `merge_finish` fills in the other envs' values once they are in
+        ``rows`` (``objects`` then holds theirs too). So the main process can build
+        the info while its workers still step. Returns the state `merge_finish` takes."""
         n = rows.shape[0]
         if self._merged is None or self._merged[0] is not rows:
             self._merged = (rows, self._merge_views(rows))
         groups, arrays = self._merged[1]
-        blocks = [v.T.copy() for v in groups]  # (scalars, n_envs) per dtype
+        blocks = [np.empty((v.shape[1], n), dtype=v.dtype) for v in groups]  # (scalars, n)
+        fresh = {p: np.empty(a.shape, dtype=a.dtype) for p, a in arrays.items()}
         masks = np.ones((len(self.keys), n), dtype=np.bool_)
+        columns = []
         out: dict[str, Any] = {}
         for j, (key, mkey, (kind, g, e)) in enumerate(
             zip(self.keys, self.mask_keys, self.place, strict=True)
         ):
             if kind == "arr":
-                out[key] = arrays[j].copy()
+                out[key] = fresh[j]
             elif kind == "obj":
                 column = np.full(n, fill_value=None, dtype=object)
-                for i in range(n):
-                    column[i] = objects[i][e]
+                columns.append((column, e))
                 out[key] = column
             else:
                 out[key] = blocks[g][e]
             out[mkey] = masks[j]
-        return out
+        state = (out, blocks, fresh, columns, n)
+        self._fill(state, objects, 0, stop)
+        return state
+
+    def merge_finish(self, state: tuple, objects: list[tuple], stop: int) -> dict[str, Any]:
+        """The vector info of `merge_start` (``state``) with envs ``stop ..``'s values."""
+        self._fill(state, objects, stop, state[4])
+        return state[0]
+
+    def _fill(self, state: tuple, objects: list[tuple], lo: int, hi: int) -> None:
+        if lo >= hi:
+            return
+        _, blocks, fresh, columns, _ = state
+        groups, arrays = self._merged[1]
+        for block, view in zip(blocks, groups, strict=True):
+            block[:, lo:hi] = view[lo:hi].T
+        for p, a in fresh.items():
+            a[lo:hi] = arrays[p][lo:hi]
+        for column, e in columns:
+            for i in range(lo, hi):
+                column[i] = objects[i][e]
 
     def _merge_views(self, rows: np.ndarray):
         n = rows.shape[0]
@@ -275,12 +304,13 @@ class StepInfos:
         self.payloads: list[Any] = [None] * n_envs
         self.local_stop = local_stop
 
-    def common_schema(self) -> InfoSchema | None:
-        """The schema every env's info has, if they all have the same one."""
+    def common_schema(self, stop: int | None = None) -> InfoSchema | None:
+        """The schema every env's info (of envs ``0 .. stop - 1``; default all) has, if
+        they all have the same one."""
         first = self.schemas[0]
         if first is None:
             return None
-        for s in self.schemas:
+        for s in self.schemas[:stop]:
             if s is not first:
                 return None
         return first

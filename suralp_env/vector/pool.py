@@ -180,6 +180,14 @@ class EnvPool:
     def step_wait(self) -> StepInfos:
         """Step group 0 here, then collect the workers; returns every env's step info
         (`StepInfos`). Raises `SubEnvError` (after every reply is in) if any env raised."""
+        out = self.step_local()
+        self.collect(out)
+        return out
+
+    def step_local(self) -> StepInfos:
+        """`step_wait`'s first part: step group 0 here; returns the step's `StepInfos`
+        with group 0's infos in it. The caller may work on them while the workers
+        still step, and must then call `collect`."""
         char = self._pending
         if not char:
             raise RuntimeError("step_wait called without step_async")
@@ -192,6 +200,15 @@ class EnvPool:
             else:
                 new, objects, rest = self.local.encode_infos(payloads)
                 self._take(out, 0, self.local.stop, new, objects, rest)
+        except BaseException as e:
+            self._interrupted("step", e)
+            raise
+        return out
+
+    def collect(self, out: StepInfos) -> None:
+        """`step_wait`'s second part: wait for every worker's reply and record its envs'
+        infos in ``out``; raises `SubEnvError` if any env of the step raised."""
+        try:
             for w in self.workers:
                 status, payload = self._reply(w)
                 if status == ERROR:
@@ -202,7 +219,6 @@ class EnvPool:
             self._interrupted("step", e)
             raise
         self._raise_errors()
-        return out
 
     def _take(self, out: StepInfos, start: int, stop: int, new, objects, rest) -> None:
         """Record envs ``start..stop - 1``'s infos in ``out``: each env's schema (by the

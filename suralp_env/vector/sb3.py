@@ -4,7 +4,8 @@ Same results as SB3's `DummyVecEnv` for the same seeds: float32 rewards, ``done`
 flags, the reset inside the step that ends an episode, ``terminal_observation``
 and ``TimeLimit.truncated`` in the infos, the resets' infos in ``reset_infos``,
 seeds and options used at the next `reset` only. `step_async` starts the
-workers; `step_wait` steps env 0 here and collects them. Needs
+workers; `step_wait` steps env 0 here, decodes its info while the workers
+still step, and collects them. Needs
 stable-baselines3 (the ``training`` extra).
 """
 
@@ -61,15 +62,29 @@ class SharedMemoryVecEnv(VecEnv):
         self._pool.step_async(actions)
 
     def step_wait(self):
-        got = self._pool.step_wait()
-        rows = self._pool.bufs.info_rows
+        pool = self._pool
+        got = pool.step_local()
+        rows = pool.bufs.info_rows
+        decoded: list[dict[str, Any] | None] = []
+        try:  # this process's envs' infos decoded while the workers step
+            for i in range(got.local_stop):
+                schema = got.schemas[i]
+                if schema is None:
+                    decoded.append(None)
+                    continue
+                objects = got.objects[i]  # deep-copied, as DummyVecEnv's deep copy
+                if not all(type(o) in _ATOMS for o in objects):
+                    objects = copy.deepcopy(objects)
+                decoded.append(schema.decode(rows, i, objects))
+        finally:
+            pool.collect(got)
         infos: list[dict[str, Any]] = []
         for i, schema in enumerate(got.schemas):
+            if i < got.local_stop and decoded[i] is not None:
+                infos.append(decoded[i])
+                continue
             if schema is not None:  # no episode ended: the info from its row (fresh objects)
-                objects = got.objects[i]
-                if i < got.local_stop and not all(type(o) in _ATOMS for o in objects):
-                    objects = copy.deepcopy(objects)  # as DummyVecEnv's deep copy
-                infos.append(schema.decode(rows, i, objects))
+                infos.append(schema.decode(rows, i, got.objects[i]))
                 continue
             payload = got.payloads[i]
             if i < got.local_stop:  # a worker's payloads were unpickled: copies already
@@ -78,7 +93,7 @@ class SharedMemoryVecEnv(VecEnv):
             infos.append(info)
             if reset_info is not None:
                 self.reset_infos[i] = reset_info
-        b = self._pool.bufs
+        b = pool.bufs
         return b.obs_copy(), b.rewards.copy(), b.terminated.copy(), infos
 
     def close(self) -> None:

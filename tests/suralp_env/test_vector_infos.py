@@ -82,6 +82,25 @@ def test_merged_and_decoded_infos_equal_add_info_and_the_originals():
     assert len(enc.learnt) == 1
 
 
+def test_a_merge_in_two_parts_equals_add_info_whatever_the_rows_held_before():
+    """`merge_start` with envs 0..stop-1's infos in their rows, the others' rows still
+    holding an earlier step's infos and written only after it (as a worker's arrive while
+    the main process builds the merge), then `merge_finish`: `_add_info`'s merge."""
+    for stop in range(4):
+        rows, ids, enc = _encoders(3)
+        for i in range(3):
+            enc.encode(i, _info(5 + i))  # the previous step's
+        infos = [_info(1 + 10 * i) for i in range(3)]
+        objects: list = [None] * 3
+        for i in range(stop):
+            objects[i] = enc.encode(i, infos[i])
+        schema = enc.learnt[int(ids[0])]
+        state = schema.merge_start(rows, objects, stop)
+        for i in range(stop, 3):
+            objects[i] = enc.encode(i, infos[i])
+        assert_identical(schema.merge_finish(state, objects, stop), _gym_merge(infos), stop)
+
+
 def test_an_info_that_changes_is_rewritten_under_a_new_schema():
     rows, ids, enc = _encoders(1)
     base = {"a": 1.0, "b": np.zeros(3)}
