@@ -2,7 +2,7 @@
 vector envs and the cost of step info.
 
     python -m suralp_env.tools.bench [--steps 3000] [--blocks 30] [--clock wall|cpu]
-    python -m suralp_env.tools.bench --vector [--vector-steps 300] [--vector-repeats 3]
+    python -m suralp_env.tools.bench --vector [--vector-steps 300] [--vector-repeats 9]
     python -m suralp_env.tools.bench --info
     python -m suralp_env.tools.bench --ipc
 
@@ -19,8 +19,16 @@ the cores).
 ``--vector``: env steps/s of 1, 2 and 4 copies of the bare and the estimated env
 under Gymnasium's sync/async vector envs, SB3's DummyVecEnv/SubprocVecEnv and
 `suralp_env.vector` through both APIs (gym-shm, sb3-shm), as ratios to one env
-alone (`suralp_env.tools.vector_bench`; ``--vector-modes`` picks some, and adds
-``gym-shm-spin``/``gym-shm-block``: spinning whatever the load, never spinning).
+through ``gym-sync`` timed in the same round: every vector env is built once and
+``--vector-repeats`` paired rounds interleave them, and each cell's median ratio
+over the rounds is printed with its range, then the verdict on issue 16's target
+(2 envs >= 1.7x; `suralp_env.tools.vector_rounds`). ``--vector-modes`` picks some
+and adds variants (`suralp_env.tools.vector_bench.EXTRA_MODES`: ``-spin``,
+``-block``, ``-pickle``, and ``independent``, the ceiling).
+``--vector-trace``: where a 2-env `suralp_env.vector` step spends its wall time in
+each process, through both APIs, over ``--vector-steps`` steps
+(`suralp_env.tools.vector_trace`: the main process's work before and after its env
+step, its wait, the worker's wake-up, step and idle time).
 ``--info``: the pickled size and pickle round trip of one step's info at each
 ``info_level``. ``--ipc``: round trips of a pipe, a semaphore, a spin on shared
 memory and `suralp_env.vector`'s signal between two processes, and what moving
@@ -58,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what is timed")
     ap.add_argument("--vector", action="store_true", help="the vector-env table instead")
     ap.add_argument("--vector-steps", type=positive_int, default=300, help="vector steps a cell")
-    ap.add_argument("--vector-repeats", type=positive_int, default=3, help="rounds, best kept")
+    ap.add_argument("--vector-repeats", type=positive_int, default=9, help="paired rounds")
     ap.add_argument(
         "--vector-modes",
         type=modes_list,
@@ -71,13 +79,19 @@ def main(argv: list[str] | None = None) -> int:
         default=(1, 2, 4),
         help="comma-separated env counts of --vector (default: 1,2,4)",
     )
+    ap.add_argument(
+        "--vector-trace",
+        action="store_true",
+        help="where a 2-env suralp_env.vector step spends its time, in both processes",
+    )
     ap.add_argument("--info", action="store_true", help="the step-info cost table instead")
     ap.add_argument("--ipc", action="store_true", help="the inter-process round-trip table")
     args = ap.parse_args(argv)
     import suralp_env  # noqa: F401
 
-    if args.vector or args.info or args.ipc:
-        from suralp_env.tools.vector_bench import MODES, info_table, step_info, vector_table
+    if args.vector or args.info or args.ipc or args.vector_trace:
+        from suralp_env.tools.vector_bench import MODES, info_table, step_info
+        from suralp_env.tools.vector_rounds import vector_table
 
         if args.info:
             info_table()
@@ -87,6 +101,11 @@ def main(argv: list[str] | None = None) -> int:
             estimated = step_info("wrappers:SuralpWalkEstimatedForces-v0")
             ipc_table(estimated)
             info_paths_table({"bare": step_info("SuralpWalk-v0"), "estimated": estimated})
+        if args.vector_trace:
+            from suralp_env.tools.vector_bench import ENV_IDS
+            from suralp_env.tools.vector_trace import trace_table
+
+            trace_table(ENV_IDS, steps=args.vector_steps)
         if args.vector:
             vector_table(
                 counts=args.vector_counts,

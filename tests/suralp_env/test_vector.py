@@ -91,22 +91,46 @@ def test_group_sizes_give_the_main_process_the_smallest_share():
 
 
 @pytest.mark.slow
-def test_vector_bench_times_the_shared_memory_rows():
-    from suralp_env.tools.vector_bench import vector_table
+def test_vector_bench_pairs_every_cell_with_the_baseline_in_each_round():
+    from suralp_env.tools.vector_rounds import paired_rounds, vector_table
 
     lines: list[str] = []
     modes = ("gym-sync", "gym-shm", "sb3-shm", "gym-shm-block", "sb3-shm-pickle", "independent")
-    out = vector_table({"bare": "SuralpWalk-v0"}, (1, 2), modes, steps=5, repeats=1,
+    out = vector_table({"bare": "SuralpWalk-v0"}, (1, 2), modes, steps=5, repeats=2,
                        log=lines.append)  # fmt: skip
     assert set(out) == {("bare", m, n) for m in modes for n in (1, 2)}
-    assert min(out.values()) > 0
+    assert out[("bare", "gym-sync", 1)] == 1.0 and min(out.values()) > 0
+    assert sum(x.startswith("round ") for x in lines) == 2  # one line a round
     rows = [x for x in lines if x.startswith("| bare | gym-shm |")]
-    assert len(rows) == 3  # the rate table, the main-process CPU table, its own work
-    assert rows[0].count("x)") == 2  # a ratio to one sync env in every cell
+    assert len(rows) == 3  # the ratio table, the main-process CPU table, its own work
+    assert rows[0].count("x (") == 2  # a median ratio and its range in every cell
     own = [x for x in lines if x.startswith("| bare | ")][-4:]  # the own-work table
     assert [x.split(" | ")[1] for x in own] == ["gym-shm", "sb3-shm", "gym-shm-block",
                                                 "sb3-shm-pickle"]  # fmt: skip
-    assert all(float(c) > 0 for x in own for c in x.strip(" |").split(" | ")[2:])
+    verdict = [x for x in lines if x.startswith("- bare ")]
+    assert len(verdict) == 5 and all("/2 rounds >= 1.7x" in x for x in verdict)
+    # the ratio of a round is the rate over that round's baseline
+    got = paired_rounds("SuralpWalk-v0", [("gym-shm", 1)], steps=3, rounds=2)
+    base, cell = got[("base", 1)], got[("gym-shm", 1)]
+    assert np.allclose(cell["ratio"], np.divide(cell["rate"], base["rate"]))
+    assert base["ratio"] == [1.0, 1.0] and len(cell["own"]) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("api", ["gym", "sb3"])
+def test_vector_trace_lines_up_both_processes_steps_through_resets(api):
+    """Causality, whatever the timings: the main process's env step lies inside its vector
+    step, and the worker's env step ends before the main process's wait for it does;
+    through episode ends (8-step episodes: resets in both processes)."""
+    from suralp_env.tools.vector_trace import trace
+
+    d = trace("SuralpWalk-v0", api, steps=40, skip=2, env_kwargs={"max_episode_steps": 8})
+    assert all(len(v) in (39, 40) for v in d.values())
+    assert (d["main: before its env step"] >= 0).all() and (d["main: after the wait"] >= 0).all()
+    assert (d["main: its env step"] > 0).all() and (d["worker: its env step"] > 0).all()
+    assert (d["worker: env step end to main's wait end"] >= 0).all()
+    inside = d["main: before its env step"] + d["main: its env step"] + d["main: after the wait"]
+    assert (inside <= d["vector step"]).all()
 
 
 def test_shm_bench_modes_map_to_their_options():
