@@ -128,12 +128,16 @@ def info_transfer_us(info: dict, n: int = 5000) -> dict[str, float]:
 def info_paths_us(info: dict, n_envs: int = 2, n: int = 2000, rounds: int = 5) -> dict:
     """Per vector step of ``n_envs`` envs whose step infos are all ``info`` (env 0 in
     the main process, the others in workers), the CPU time [us] of moving and merging
-    them: {(api, path): (main process, each worker)}, api "gym" (the merged
-    Gymnasium info) or "sb3" (a list of dicts, deep copies as DummyVecEnv's), path
-    "pickle" (pickled in the worker; unpickled, then merged by ``_add_info`` or deep
-    copied, in the main process) or "rows" (written into the info rows by each
-    process, then merged in one pass or decoded). Median of ``rounds`` interleaved
-    runs of ``n``, each process's part timed on its own in this process."""
+    them: {(api, path): (main process, each worker, the main process's part after the
+    workers' replies)}, api "gym" (the merged Gymnasium info) or "sb3" (a list of
+    dicts, deep copies as DummyVecEnv's), path "pickle" (pickled in the worker;
+    unpickled, then merged by ``_add_info`` or deep copied, in the main process, all
+    after the replies), "rows-after" (written into the info rows by each process,
+    then merged in one pass or decoded after the replies: the code before the split
+    merge) or "rows" (the same, but the merge built and env 0's info decoded before
+    the replies, `InfoSchema.merge_start`: only the workers' values after them).
+    Median of ``rounds`` interleaved runs of ``n``, each process's part (and the
+    main process's part after the replies) timed on its own in this process."""
     import copy
 
     from gymnasium.vector import SyncVectorEnv
@@ -166,25 +170,47 @@ def info_paths_us(info: dict, n_envs: int = 2, n: int = 2000, rounds: int = 5) -
     def sb3_pickle_main():
         [copy.deepcopy(info)] + [pickle.loads(blob) for _ in others]
 
-    def gym_rows_main():
-        enc.encode(0, info)
+    def reply_loads():
         if reply is not None:
             pickle.loads(reply_blob)
+
+    def gym_after_reply():
+        reply_loads()
         schema.merged(rows, objects)
 
-    def sb3_rows_main():
-        enc.encode(0, info)
-        if reply is not None:
-            pickle.loads(reply_blob)
+    def sb3_after_reply():
+        reply_loads()
         [schema.decode(rows, i, objects[i]) for i in range(n_envs)]
 
-    parts = {
-        ("gym", "pickle"): (gym_pickle_main, lambda: pickle.dumps(info, protocol=5)),
-        ("sb3", "pickle"): (sb3_pickle_main, lambda: pickle.dumps(info, protocol=5)),
-        ("gym", "rows"): (gym_rows_main, rows_worker),
-        ("sb3", "rows"): (sb3_rows_main, rows_worker),
+    state = schema.merge_start(rows, objects, 1)
+
+    def gym_split_before():
+        enc.encode(0, info)
+        return schema.merge_start(rows, objects, 1)
+
+    def gym_split_after():
+        reply_loads()
+        schema.merge_finish(state, objects, 1)
+
+    def sb3_split_after():
+        reply_loads()
+        [schema.decode(rows, i, objects[i]) for i in others]
+
+    def both(*fns):
+        return lambda: [f() for f in fns]
+
+    send = lambda: pickle.dumps(info, protocol=5)  # noqa: E731
+    enc0 = lambda: enc.encode(0, info)  # noqa: E731
+    decode0 = lambda: schema.decode(rows, 0, objects[0])  # noqa: E731
+    parts = {  # (main process, worker, main process after the replies)
+        ("gym", "pickle"): (gym_pickle_main, send, gym_pickle_main),
+        ("sb3", "pickle"): (sb3_pickle_main, send, sb3_pickle_main),
+        ("gym", "rows-after"): (both(enc0, gym_after_reply), rows_worker, gym_after_reply),
+        ("sb3", "rows-after"): (both(enc0, sb3_after_reply), rows_worker, sb3_after_reply),
+        ("gym", "rows"): (both(gym_split_before, gym_split_after), rows_worker, gym_split_after),
+        ("sb3", "rows"): (both(enc0, decode0, sb3_split_after), rows_worker, sb3_split_after),
     }
-    times: dict = {(k, side): [] for k in parts for side in (0, 1)}
+    times: dict = {(k, side): [] for k in parts for side in (0, 1, 2)}
     for _ in range(rounds):
         for k, fns in parts.items():
             for side, fn in enumerate(fns):
@@ -192,17 +218,17 @@ def info_paths_us(info: dict, n_envs: int = 2, n: int = 2000, rounds: int = 5) -
                 for _ in range(n):
                     fn()
                 times[(k, side)].append(1e6 * (time.thread_time() - c0) / n)
-    return {k: (float(np.median(times[(k, 0)])), float(np.median(times[(k, 1)]))) for k in parts}
+    return {k: tuple(float(np.median(times[(k, side)])) for side in (0, 1, 2)) for k in parts}
 
 
 def info_paths_table(infos: dict[str, dict], n_envs: int = 2, log=print) -> None:
     """Prints `info_paths_us` of each labelled info as a Markdown table."""
     log(f"\nCPU time of a vector step's infos, {n_envs} envs (env 0 in the main process) [us]:\n")
-    log("| env | API | path | main process | each worker |")
-    log("|---|---|---|---|---|")
+    log("| env | API | path | main process | of it after the replies | each worker |")
+    log("|---|---|---|---|---|---|")
     for label, info in infos.items():
-        for (api, path), (main, worker) in info_paths_us(info, n_envs).items():
-            log(f"| {label} | {api} | {path} | {main:.1f} | {worker:.1f} |")
+        for (api, path), (main, worker, after) in info_paths_us(info, n_envs).items():
+            log(f"| {label} | {api} | {path} | {main:.1f} | {after:.1f} | {worker:.1f} |")
 
 
 def ipc_table(info: dict, rounds: int = 3, log=print) -> None:

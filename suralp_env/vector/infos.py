@@ -214,14 +214,17 @@ class InfoSchema:
         """Gymnasium's vector info of ``len(rows)`` envs whose infos all have this schema
         (``rows``: (n_envs, row bytes) uint8; ``objects``: each env's object values),
         as ``_add_info`` env by env makes it."""
-        return self.merge_start(rows, objects, rows.shape[0])[0]
+        n = rows.shape[0]
+        return self.merge_finish(self.merge_start(rows, objects, n), objects, n)
 
     def merge_start(self, rows: np.ndarray, objects: list[tuple], stop: int) -> tuple:
         """`merged` in two parts: builds the vector info (every array, view and mask of
-        it, so the Python objects a merge makes) with the values of envs ``0 .. stop -
-        1`` in it; `merge_finish` fills in the other envs' values once they are in
-        ``rows`` (``objects`` then holds theirs too). So the main process can build
-        the info while its workers still step. Returns the state `merge_finish` takes."""
+        it, so the Python objects a merge makes) with the object values of envs ``0 ..
+        stop - 1`` in it; `merge_finish` copies every env's numeric values in (one copy
+        per dtype block and per array key) and the other envs' object values, once
+        every row is written (``objects`` then holds theirs too). So the main process
+        can build the info while its workers still step. Returns the state
+        `merge_finish` takes."""
         n = rows.shape[0]
         if self._merged is None or self._merged[0] is not rows:
             self._merged = (rows, self._merge_views(rows))
@@ -243,27 +246,24 @@ class InfoSchema:
             else:
                 out[key] = blocks[g][e]
             out[mkey] = masks[j]
-        state = (out, blocks, fresh, columns, n)
-        self._fill(state, objects, 0, stop)
-        return state
+        for column, e in columns:
+            for i in range(stop):
+                column[i] = objects[i][e]
+        return (out, blocks, fresh, columns, n)
 
     def merge_finish(self, state: tuple, objects: list[tuple], stop: int) -> dict[str, Any]:
-        """The vector info of `merge_start` (``state``) with envs ``stop ..``'s values."""
-        self._fill(state, objects, stop, state[4])
-        return state[0]
-
-    def _fill(self, state: tuple, objects: list[tuple], lo: int, hi: int) -> None:
-        if lo >= hi:
-            return
-        _, blocks, fresh, columns, _ = state
+        """The vector info of `merge_start` (``state``) with every env's numeric values
+        and envs ``stop ..``'s object values."""
+        out, blocks, fresh, columns, n = state
         groups, arrays = self._merged[1]
         for block, view in zip(blocks, groups, strict=True):
-            block[:, lo:hi] = view[lo:hi].T
+            block[...] = view.T
         for p, a in fresh.items():
-            a[lo:hi] = arrays[p][lo:hi]
+            a[...] = arrays[p]
         for column, e in columns:
-            for i in range(lo, hi):
+            for i in range(stop, n):
                 column[i] = objects[i][e]
+        return out
 
     def _merge_views(self, rows: np.ndarray):
         n = rows.shape[0]

@@ -146,5 +146,6 @@ def test_info_paths_time_both_paths_of_both_apis():
     from suralp_env.tools.vector_bench import step_info
 
     got = info_paths_us(step_info("SuralpWalk-v0"), n_envs=3, n=20, rounds=1)
-    assert set(got) == {(api, path) for api in ("gym", "sb3") for path in ("pickle", "rows")}
-    assert all(main > 0 and worker > 0 for main, worker in got.values())
+    paths = ("pickle", "rows-after", "rows")
+    assert set(got) == {(api, path) for api in ("gym", "sb3") for path in paths}
+    assert all(main > 0 and worker > 0 and after > 0 for main, worker, after in got.values())
