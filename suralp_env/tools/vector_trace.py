@@ -169,7 +169,7 @@ def trace_table(env_ids: dict[str, str], apis=("gym", "sb3"), steps: int = 2000,
         step, slow = np.median(d["vector step"]), np.median(d["slower env step"])
         serial = np.median(d["main: after the wait"] + d["main: before its env step"])
         log(f"- {label} {api}: a vector step {step:.0f} us = the slower env step {slow:.0f} + "
-            f"{step - slow:.0f} (main's work before its step and after the wait {serial:.0f}; "
+            f"{step - slow:.0f} (main's time before its step and after the wait {serial:.0f}; "
             f"worker's step {np.median(d['worker: its env step']):.0f} vs main's "
             f"{np.median(d['main: its env step']):.0f})")  # fmt: skip
     return out
