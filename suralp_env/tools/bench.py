@@ -68,6 +68,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--vector-steps", type=positive_int, default=300, help="vector steps a cell")
     ap.add_argument("--vector-repeats", type=positive_int, default=9, help="paired rounds")
     ap.add_argument(
+        "--vector-keep-envs",
+        action="store_true",
+        help="build each vector env once for all rounds (default: anew each round)",
+    )
+    ap.add_argument(
         "--vector-modes",
         type=modes_list,
         default=None,
@@ -112,6 +117,7 @@ def main(argv: list[str] | None = None) -> int:
                 modes=tuple(args.vector_modes or MODES),
                 steps=args.vector_steps,
                 repeats=args.vector_repeats,
+                rebuild=not args.vector_keep_envs,
             )
         return 0
     import gymnasium as gym

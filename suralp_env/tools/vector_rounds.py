@@ -3,11 +3,12 @@
 
 On this project's machine (a 2-core VM) two runs of the same cell, minutes apart,
 differ by up to 0.4x in their ratio to one env, and a best-of-rounds figure per
-cell hides how far a ratio holds. So every vectorisation of an env is built once
-and kept alive, and the rounds are interleaved: in each round every cell times
-one block of ``steps`` vector steps (after a few untimed ones, so that a worker
-that blocked in between is awake), in an order that rotates from round to round,
-and the baseline (one env through `gymnasium.vector.SyncVectorEnv`) is timed at
+cell hides how far a ratio holds. So the rounds are interleaved and paired: at
+the start of each round every vectorisation of the env is built anew (new worker
+processes, new env memory; or once for all rounds, ``rebuild=False``), and every
+cell times one block of ``steps`` vector steps (after a few untimed ones, so that
+a worker that blocked in between is awake), in an order that rotates from round
+to round, and the baseline (one env through `gymnasium.vector.SyncVectorEnv`) is timed at
 the start and at the end of the round. A cell's ratio *in that round* is its
 steps/s over the geometric mean of the two baseline blocks around it; the table
 gives each cell's median ratio over the rounds with its range, and the verdict
@@ -179,17 +180,40 @@ def _cell(mode: str, env_id: str, n: int):
     return _IndependentCell(env_id, n) if mode == "independent" else _VectorCell(mode, env_id, n)
 
 
-def paired_rounds(env_id: str, cells: list[tuple[str, int]], steps: int, rounds: int, log=None):
+def paired_rounds(
+    env_id: str, cells: list[tuple[str, int]], steps: int, rounds: int, log=None,
+    rebuild: bool = True,
+):  # fmt: skip
     """Times every (mode, n) of ``cells`` against one `SyncVectorEnv` env in ``rounds``
     interleaved rounds (see the module doc). Returns {(mode, n): {"ratio": [per round],
-    "rate": [...], "cpu": [...], "own": [...]}} with the baseline under ("base", 1)."""
-    live = {("base", 1): _cell("gym-sync", env_id, 1)}
+    "rate": [...], "cpu": [...], "own": [...]}} with the baseline under ("base", 1).
+
+    ``rebuild``: every vector env (the baseline too) is built anew for each round, so
+    that the rounds sample new worker processes and new env memory (a process's env
+    may step at its own pace for its whole life); else each is built once."""
+    keys = [("base", 1), *cells]
+
+    def build() -> dict:
+        made: dict = {}
+        try:
+            for mode, n in keys:
+                made[(mode, n)] = _cell("gym-sync" if mode == "base" else mode, env_id, n)
+        except BaseException:
+            for cell in made.values():
+                cell.close()
+            raise
+        return made
+
+    live = build()
     try:
-        for mode, n in cells:
-            live[(mode, n)] = _cell(mode, env_id, n)
         out = {k: {"ratio": [], "rate": [], "cpu": [], "own": []} for k in live}
         order = list(cells)
         for r in range(rounds):
+            if rebuild and r > 0:
+                for cell in live.values():
+                    cell.close()
+                live = {}
+                live = build()
             b0 = live[("base", 1)].block(steps)
             timed = {}
             k = r % len(order) if order else 0
@@ -229,10 +253,12 @@ def vector_table(
     steps: int = 300,
     repeats: int = 9,
     log=print,
+    rebuild: bool = True,
 ) -> dict[tuple[str, str, int], float]:
     """Median ratio to one sync env of every (env label, mode, count) over ``repeats``
     paired rounds (`paired_rounds`); prints the rounds, a Markdown table of the median
-    ratios with their ranges, the CPU tables and the verdict on `TARGET` (via ``log``)."""
+    ratios with their ranges, the CPU tables and the verdict on `TARGET` (via ``log``);
+    ``rebuild`` as `paired_rounds`."""
     env_ids = vb.ENV_IDS if env_ids is None else env_ids
     modes = tuple(dict.fromkeys(modes))
     cells = [(m, n) for m in modes for n in counts if (m, n) != ("gym-sync", 1)]
@@ -240,8 +266,10 @@ def vector_table(
     load = [os.getloadavg()[0]]
     t0 = time.strftime("%H:%M", time.gmtime())
     for label, env_id in env_ids.items():
-        log(f"{label} ({env_id}): {repeats} paired rounds of {steps} vector steps a cell")
-        got[label] = paired_rounds(env_id, cells, steps, repeats, log=log)
+        built = "every vector env built anew each round" if rebuild else "built once"
+        log(f"{label} ({env_id}): {repeats} paired rounds of {steps} vector steps a cell, "
+            f"{built}")  # fmt: skip
+        got[label] = paired_rounds(env_id, cells, steps, repeats, log=log, rebuild=rebuild)
         load.append(os.getloadavg()[0])
     t1 = time.strftime("%H:%M", time.gmtime())
     log(

@@ -110,7 +110,7 @@ def test_vector_bench_pairs_every_cell_with_the_baseline_in_each_round():
     verdict = [x for x in lines if x.startswith("- bare ")]
     assert len(verdict) == 5 and all("/2 rounds >= 1.7x" in x for x in verdict)
     # the ratio of a round is the rate over that round's baseline
-    got = paired_rounds("SuralpWalk-v0", [("gym-shm", 1)], steps=3, rounds=2)
+    got = paired_rounds("SuralpWalk-v0", [("gym-shm", 1)], steps=3, rounds=2, rebuild=False)
     base, cell = got[("base", 1)], got[("gym-shm", 1)]
     assert np.allclose(cell["ratio"], np.divide(cell["rate"], base["rate"]))
     assert base["ratio"] == [1.0, 1.0] and len(cell["own"]) == 2
