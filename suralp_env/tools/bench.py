@@ -3,6 +3,7 @@ vector envs and the cost of step info.
 
     python -m suralp_env.tools.bench [--steps 3000] [--blocks 30] [--clock wall|cpu]
     python -m suralp_env.tools.bench --vector [--vector-steps 300] [--vector-repeats 9]
+    python -m suralp_env.tools.bench --vector-trace [--vector-steps 1000]
     python -m suralp_env.tools.bench --info
     python -m suralp_env.tools.bench --ipc
 
@@ -19,8 +20,9 @@ the cores).
 ``--vector``: env steps/s of 1, 2 and 4 copies of the bare and the estimated env
 under Gymnasium's sync/async vector envs, SB3's DummyVecEnv/SubprocVecEnv and
 `suralp_env.vector` through both APIs (gym-shm, sb3-shm), as ratios to one env
-through ``gym-sync`` timed in the same round: every vector env is built once and
-``--vector-repeats`` paired rounds interleave them, and each cell's median ratio
+through ``gym-sync`` timed in the same round: ``--vector-repeats`` paired rounds
+interleave the cells (each vector env built anew for each round, or once with
+``--vector-keep-envs``), and each cell's median ratio
 over the rounds is printed with its range, then the verdict on issue 16's target
 (2 envs >= 1.7x; `suralp_env.tools.vector_rounds`). ``--vector-modes`` picks some
 and adds variants (`suralp_env.tools.vector_bench.EXTRA_MODES`: ``-spin``,
@@ -32,8 +34,9 @@ step, its wait, the worker's wake-up, step and idle time).
 ``--info``: the pickled size and pickle round trip of one step's info at each
 ``info_level``. ``--ipc``: round trips of a pipe, a semaphore, a spin on shared
 memory and `suralp_env.vector`'s signal between two processes, and what moving
-one step's info costs through a shared buffer or a pipe
-(`suralp_env.tools.ipc_bench`).
+one step's info costs through a shared buffer or a pipe, and each process's CPU
+time for a 2-env step's infos on each path, with the main process's part after the
+workers' replies (`suralp_env.tools.ipc_bench`).
 """
 
 from __future__ import annotations
