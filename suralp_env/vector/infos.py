@@ -215,25 +215,54 @@ class InfoSchema:
         (``rows``: (n_envs, row bytes) uint8; ``objects``: each env's object values),
         as ``_add_info`` env by env makes it."""
         n = rows.shape[0]
+        return self.merge_finish(self.merge_start(rows, objects, n), objects, n)
+
+    def merge_start(self, rows: np.ndarray, objects: list[tuple], stop: int) -> tuple:
+        """`merged` in two parts: builds the vector info (every array, view and mask of
+        it, so the Python objects a merge makes) with the object values of envs ``0 ..
+        stop - 1`` in it; `merge_finish` copies every env's numeric values in (one copy
+        per dtype block and per array key) and the other envs' object values, once
+        every row is written (``objects`` then holds theirs too). So the main process
+        can build the info while its workers still step. Returns the state
+        `merge_finish` takes."""
+        n = rows.shape[0]
         if self._merged is None or self._merged[0] is not rows:
             self._merged = (rows, self._merge_views(rows))
         groups, arrays = self._merged[1]
-        blocks = [v.T.copy() for v in groups]  # (scalars, n_envs) per dtype
+        blocks = [np.empty((v.shape[1], n), dtype=v.dtype) for v in groups]  # (scalars, n)
+        fresh = {p: np.empty(a.shape, dtype=a.dtype) for p, a in arrays.items()}
         masks = np.ones((len(self.keys), n), dtype=np.bool_)
+        columns = []
         out: dict[str, Any] = {}
         for j, (key, mkey, (kind, g, e)) in enumerate(
             zip(self.keys, self.mask_keys, self.place, strict=True)
         ):
             if kind == "arr":
-                out[key] = arrays[j].copy()
+                out[key] = fresh[j]
             elif kind == "obj":
                 column = np.full(n, fill_value=None, dtype=object)
-                for i in range(n):
-                    column[i] = objects[i][e]
+                columns.append((column, e))
                 out[key] = column
             else:
                 out[key] = blocks[g][e]
             out[mkey] = masks[j]
+        for column, e in columns:
+            for i in range(stop):
+                column[i] = objects[i][e]
+        return (out, blocks, fresh, columns, n)
+
+    def merge_finish(self, state: tuple, objects: list[tuple], stop: int) -> dict[str, Any]:
+        """The vector info of `merge_start` (``state``) with every env's numeric values
+        and envs ``stop ..``'s object values."""
+        out, blocks, fresh, columns, n = state
+        groups, arrays = self._merged[1]
+        for block, view in zip(blocks, groups, strict=True):
+            block[...] = view.T
+        for p, a in fresh.items():
+            a[...] = arrays[p]
+        for column, e in columns:
+            for i in range(stop, n):
+                column[i] = objects[i][e]
         return out
 
     def _merge_views(self, rows: np.ndarray):
@@ -275,12 +304,13 @@ class StepInfos:
         self.payloads: list[Any] = [None] * n_envs
         self.local_stop = local_stop
 
-    def common_schema(self) -> InfoSchema | None:
-        """The schema every env's info has, if they all have the same one."""
+    def common_schema(self, stop: int | None = None) -> InfoSchema | None:
+        """The schema every env's info (of envs ``0 .. stop - 1``; default all) has, if
+        they all have the same one."""
         first = self.schemas[0]
         if first is None:
             return None
-        for s in self.schemas:
+        for s in self.schemas[:stop]:
             if s is not first:
                 return None
         return first
