@@ -110,7 +110,7 @@ class CompiledCore:
 
     def __getstate__(self) -> dict:
         s = self.__dict__.copy()
-        for k in ("_groups", "_table", "_ftab"):
+        for k in ("_groups", "_table"):
             s.pop(k, None)
         return s
 
@@ -174,8 +174,7 @@ class CompiledCore:
             if (dt <= 0).any():
                 raise ValueError(f"dt_s must be > 0 s, got {dt[dt <= 0][0]}")
         out_f, out_i = np.empty(k * self._wf), np.empty(k * self._wi, dtype=np.int64)
-        failures = _run(self._table, self._ftab, acc, gyr, jp, jv, eff, ori, con, dt, flags,
-                        out_f, out_i, self.m1, self.m2)  # fmt: skip
+        failures = _run(self._table, acc, gyr, jp, jv, eff, ori, con, dt, flags, out_f, out_i)
         batch = EstimateBatch(self, out_f, out_i, k, (time.perf_counter() - t0) * 1e6, failures)
         if batch.failures and warn:
             for i in np.flatnonzero(np.isin(batch.code, _WARNED)).tolist():
@@ -195,9 +194,9 @@ class CompiledCore:
         acc = sample.accelerometer
         has = (jv is not None) | (eff is not None) << 1 | (ori is not None) << 2
         out = np.empty(self._w1)  # the float outputs, then the ints (int64 words)
-        fast = _run1(self._table, self._ftab, acc, sample.gyro, jp, jp if jv is None else jv,
+        fast = _run1(self._table, acc, sample.gyro, jp, jp if jv is None else jv,
                      jp if eff is None else eff, acc if ori is None else ori, sample.contact,
-                     sample.dt_s, has, out, self.m1, self.m2)  # fmt: skip
+                     sample.dt_s, has, out)  # fmt: skip
         if fast >= 0:  # found, no notes: "ok" or "flight"
             return CoreEstimate.make(self, out, True, _FAST_REASONS[fast],
                                      (time.perf_counter() - t0) * 1e6)  # fmt: skip

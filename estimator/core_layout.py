@@ -4,7 +4,7 @@ Passing ~140 arrays to a numba function costs ~20 us per call in argument unboxi
 alone (measured here), more than the whole compiled sample. So every array the core
 keeps (parameters, filter state, the ``MjData`` buffers of the reference objects) is
 described once in a *table*: an (N, 5) int64 array of rows ``[address, kind, s0, s1,
-s2]`` (scalars: ``s0`` holds an int, or the index of a float in ``ftab``). Compiled code
+s2]`` (scalars: ``s0`` holds an int, or a float's bits). Compiled code
 rebuilds the named tuples below from the table, field by field in declaration order
 (`unpack`); each row's kind is checked, so a packing mistake raises instead of
 reading the wrong memory. The Python objects owning the arrays must stay alive as long
@@ -21,7 +21,7 @@ from numba.extending import intrinsic
 
 Cfg = namedtuple("Cfg", [
     "dyn_mode", "contact_est", "orient_src", "has_dyn", "has_effort", "n_r", "n_l", "qp2_exact",
-    "project", "fast_path", "paper_cop_sign", "mass", "kp", "ki", "g_norm", "gate",
+    "project", "fast_path", "paper_cop_sign", "m1", "m2", "mass", "kp", "ki", "g_norm", "gate",
     "linear_factor", "qp1_weight", "share_weight", "min_force", "kal_q", "kal_r",
     "max_flag_h", "gravity", "limits",
 ])  # fmt: skip
@@ -113,9 +113,9 @@ _KINDS = {
 }  # fmt: skip
 
 
-def pack(groups: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """The (table, ftab) of ``groups`` (one instance of each of `GROUPS`, in order)."""
-    rows, floats = [], []
+def pack(groups: tuple) -> np.ndarray:
+    """The table of ``groups`` (one instance of each of `GROUPS`, in order)."""
+    rows = []
     for group, cls in zip(groups, GROUPS, strict=True):
         if type(group) is not cls:
             raise TypeError(f"expected a {cls.__name__}, got {type(group).__name__}")
@@ -129,9 +129,9 @@ def pack(groups: tuple) -> tuple[np.ndarray, np.ndarray]:
             elif isinstance(v, (bool, int, np.integer)):
                 rows.append([0, K_INT, int(v), 0, 0])
             else:
-                rows.append([0, K_FLOAT, len(floats), 0, 0])
-                floats.append(float(v))
-    return np.array(rows, dtype=np.int64), np.array(floats + [0.0], dtype=np.float64)
+                bits = int(np.array(float(v)).view(np.int64))  # read back as float64
+                rows.append([0, K_FLOAT, bits, 0, 0])
+    return np.array(rows, dtype=np.int64)
 
 
 def _ptr_intrinsic(dtype):
@@ -223,123 +223,162 @@ def borrow_f2(a):
 
 
 @njit(cache=True)
-def borrow_i1(a):
-    """`borrow_f1` of a 1-d int64 array."""
-    return carray(_iptr(a.ctypes.data), a.shape)
-
-
-@njit(cache=True)
 def borrow_i2(a):
     """`borrow_f1` of a 2-d int64 array."""
     return carray(_iptr(a.ctypes.data), a.shape)
 
 
-@njit(cache=True)
-def _row(t, c, kind):
-    j = c[0]
+# each group's first row in the table (the fields' order of `GROUPS`): `unpack` reads
+# every row at an index known when it is compiled
+_R_CFG = 0
+_R_KIN = _R_CFG + len(Cfg._fields)
+_R_DYN = _R_KIN + len(Kin._fields)
+_R_DYNSTATE = _R_DYN + len(Dyn._fields)
+_R_EFFORT = _R_DYNSTATE + len(DynState._fields)
+_R_CONTACT = _R_EFFORT + len(Effort._fields)
+_R_QP1 = _R_CONTACT + len(Contact._fields)
+_R_QP2 = _R_QP1 + len(QP1._fields)
+_R_HULL = _R_QP2 + len(QP2._fields)
+_R_STATE = _R_HULL + len(Hull._fields)
+_R_WORK = _R_STATE + len(State._fields)
+N_ROWS = _R_WORK + len(Work._fields)  # rows of a table
+CFG_M1 = _R_CFG + Cfg._fields.index("m1")  # (read by ``core_step.run1``)
+
+
+@njit(cache=True, inline="always")
+def _row(t, j, kind):
     if t[j, 1] != kind:
         raise ValueError("compiled core: parameter table out of step with its layout")
-    c[0] = j + 1
     return j
 
 
-@njit(cache=True)
-def _i(t, f, c):
-    return t[_row(t, c, K_INT), 2]
+@njit(cache=True, inline="always")
+def _i(t, f, j):
+    return t[_row(t, j, K_INT), 2]
 
 
-@njit(cache=True)
-def _f(t, f, c):
-    return f[t[_row(t, c, K_FLOAT), 2]]
+@njit(cache=True, inline="always")
+def _f(t, f, j):
+    return f[_row(t, j, K_FLOAT), 2]
 
 
-@njit(cache=True)
-def _f1(t, f, c):
-    j = _row(t, c, K_F1)
+@njit(cache=True, inline="always")
+def _f1(t, f, j):
+    _row(t, j, K_F1)
     return carray(_fptr(t[j, 0]), (t[j, 2],))
 
 
-@njit(cache=True)
-def _f2(t, f, c):
-    j = _row(t, c, K_F2)
+@njit(cache=True, inline="always")
+def _f2(t, f, j):
+    _row(t, j, K_F2)
     return carray(_fptr(t[j, 0]), (t[j, 2], t[j, 3]))
 
 
-@njit(cache=True)
-def _f3(t, f, c):
-    j = _row(t, c, K_F3)
+@njit(cache=True, inline="always")
+def _f3(t, f, j):
+    _row(t, j, K_F3)
     return carray(_fptr(t[j, 0]), (t[j, 2], t[j, 3], t[j, 4]))
 
 
-@njit(cache=True)
-def _i1(t, f, c):
-    j = _row(t, c, K_I1)
+@njit(cache=True, inline="always")
+def _i1(t, f, j):
+    _row(t, j, K_I1)
     return carray(_iptr(t[j, 0]), (t[j, 2],))
 
 
-@njit(cache=True)
-def _i2(t, f, c):
-    j = _row(t, c, K_I2)
+@njit(cache=True, inline="always")
+def _i2(t, f, j):
+    _row(t, j, K_I2)
     return carray(_iptr(t[j, 0]), (t[j, 2], t[j, 3]))
 
 
-@njit(cache=True)
-def _j1(t, f, c):
-    j = _row(t, c, K_J1)
+@njit(cache=True, inline="always")
+def _j1(t, f, j):
+    _row(t, j, K_J1)
     return carray(_jptr(t[j, 0]), (t[j, 2],))
 
 
-@njit(cache=True)
-def _j2(t, f, c):
-    j = _row(t, c, K_J2)
+@njit(cache=True, inline="always")
+def _j2(t, f, j):
+    _row(t, j, K_J2)
     return carray(_jptr(t[j, 0]), (t[j, 2], t[j, 3]))
 
 
 @njit(cache=True)
-def unpack(t, f):
-    """The groups of `GROUPS` rebuilt from a table (compiled code only)."""
-    c = np.zeros(1, dtype=np.int64)
-    cf = Cfg(_i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c),
-             _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c), _i(t, f, c),
-             _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c),
-             _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c), _f(t, f, c),
-             _f1(t, f, c), _f1(t, f, c))  # fmt: skip
-    k = Kin(_i(t, f, c), _i(t, f, c), _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
-            _f2(t, f, c), _f2(t, f, c), _i(t, f, c), _i1(t, f, c), _i(t, f, c), _i(t, f, c),
-            _f1(t, f, c), _i1(t, f, c), _i1(t, f, c), _f2(t, f, c), _f3(t, f, c),
-            _i(t, f, c))  # fmt: skip
-    dy = Dyn(_i(t, f, c), _i(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
-             _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
-             _f2(t, f, c), _f2(t, f, c), _i(t, f, c), _i(t, f, c), _i1(t, f, c),
-             _i1(t, f, c), _f2(t, f, c), _f1(t, f, c), _f(t, f, c), _f(t, f, c),
-             _f2(t, f, c), _f2(t, f, c), _f1(t, f, c), _i(t, f, c), _f1(t, f, c))  # fmt: skip
-    dst = DynState(_f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c))
-    e = Effort(_i(t, f, c), _f1(t, f, c), _i1(t, f, c), _f3(t, f, c), _f1(t, f, c),
-               _i1(t, f, c), _i1(t, f, c), _f1(t, f, c), _i2(t, f, c), _i1(t, f, c),
-               _f2(t, f, c), _f3(t, f, c), _f2(t, f, c), _f2(t, f, c),
-               _f(t, f, c))  # fmt: skip
-    con = Contact(_f3(t, f, c), _i1(t, f, c), _f1(t, f, c), _i1(t, f, c), _i1(t, f, c),
-                  _f2(t, f, c), _i1(t, f, c))  # fmt: skip
-    q1 = QP1(_i1(t, f, c), _i2(t, f, c), _i1(t, f, c), _f2(t, f, c), _f2(t, f, c),
-             _f2(t, f, c), _j2(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
-             _f1(t, f, c), _j1(t, f, c), _f2(t, f, c), _f2(t, f, c), _i1(t, f, c))  # fmt: skip
-    q2 = QP2(_i1(t, f, c), _i1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
-             _f2(t, f, c), _j2(t, f, c), _f2(t, f, c), _f2(t, f, c), _f2(t, f, c),
-             _i1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
-             _f1(t, f, c), _f1(t, f, c), _j1(t, f, c), _i1(t, f, c))  # fmt: skip
-    h = Hull(_i1(t, f, c), _f3(t, f, c), _f2(t, f, c), _f3(t, f, c))
-    s = State(_f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f2(t, f, c),
-              _f1(t, f, c), _i1(t, f, c), _f1(t, f, c), _f3(t, f, c), _i1(t, f, c),
-              _i1(t, f, c), _i1(t, f, c))  # fmt: skip
-    w = Work(_f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f2(t, f, c),
-             _f3(t, f, c), _f2(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
-             _i1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c), _f1(t, f, c),
-             _f1(t, f, c), _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f1(t, f, c),
-             _f1(t, f, c), _f2(t, f, c), _f2(t, f, c), _f1(t, f, c), _f1(t, f, c),
-             _f2(t, f, c), _f1(t, f, c), _f1(t, f, c), _f2(t, f, c), _f2(t, f, c),
-             _f2(t, f, c), _f2(t, f, c), _f1(t, f, c), _f1(t, f, c))  # fmt: skip
-    if c[0] != t.shape[0]:
-        raise ValueError("compiled core: parameter table longer than its layout")
+def unpack(t):
+    """The groups of `GROUPS` rebuilt from a table (compiled code only), each row read
+    at its literal index and its kind checked (cheap: no counter, no allocation)."""
+    t = borrow_i2(t)  # (no reference counting of the table in the accessors)
+    if t.shape[0] != N_ROWS:
+        raise ValueError("compiled core: parameter table out of step with its layout")
+    f = carray(_fptr(t.ctypes.data), t.shape)  # the float rows' values (bits in s0)
+    cf = Cfg(_i(t, f, _R_CFG + 0), _i(t, f, _R_CFG + 1), _i(t, f, _R_CFG + 2),
+             _i(t, f, _R_CFG + 3), _i(t, f, _R_CFG + 4), _i(t, f, _R_CFG + 5),
+             _i(t, f, _R_CFG + 6), _i(t, f, _R_CFG + 7), _i(t, f, _R_CFG + 8),
+             _i(t, f, _R_CFG + 9), _i(t, f, _R_CFG + 10), _i(t, f, _R_CFG + 11),
+             _i(t, f, _R_CFG + 12), _f(t, f, _R_CFG + 13), _f(t, f, _R_CFG + 14),
+             _f(t, f, _R_CFG + 15), _f(t, f, _R_CFG + 16), _f(t, f, _R_CFG + 17),
+             _f(t, f, _R_CFG + 18), _f(t, f, _R_CFG + 19), _f(t, f, _R_CFG + 20),
+             _f(t, f, _R_CFG + 21), _f(t, f, _R_CFG + 22), _f(t, f, _R_CFG + 23),
+             _f(t, f, _R_CFG + 24), _f1(t, f, _R_CFG + 25), _f1(t, f, _R_CFG + 26))  # fmt: skip
+    k = Kin(_i(t, f, _R_KIN + 0), _i(t, f, _R_KIN + 1), _f1(t, f, _R_KIN + 2),
+            _f2(t, f, _R_KIN + 3), _f2(t, f, _R_KIN + 4), _f2(t, f, _R_KIN + 5),
+            _f2(t, f, _R_KIN + 6), _f2(t, f, _R_KIN + 7), _i(t, f, _R_KIN + 8),
+            _i1(t, f, _R_KIN + 9), _i(t, f, _R_KIN + 10), _i(t, f, _R_KIN + 11),
+            _f1(t, f, _R_KIN + 12), _i1(t, f, _R_KIN + 13), _i1(t, f, _R_KIN + 14),
+            _f2(t, f, _R_KIN + 15), _f3(t, f, _R_KIN + 16), _i(t, f, _R_KIN + 17))  # fmt: skip
+    dy = Dyn(_i(t, f, _R_DYN + 0), _i(t, f, _R_DYN + 1), _f1(t, f, _R_DYN + 2),
+             _f1(t, f, _R_DYN + 3), _f1(t, f, _R_DYN + 4), _f1(t, f, _R_DYN + 5),
+             _f2(t, f, _R_DYN + 6), _f2(t, f, _R_DYN + 7), _f2(t, f, _R_DYN + 8),
+             _f2(t, f, _R_DYN + 9), _f2(t, f, _R_DYN + 10), _f2(t, f, _R_DYN + 11),
+             _i(t, f, _R_DYN + 12), _i(t, f, _R_DYN + 13), _i1(t, f, _R_DYN + 14),
+             _i1(t, f, _R_DYN + 15), _f2(t, f, _R_DYN + 16), _f1(t, f, _R_DYN + 17),
+             _f(t, f, _R_DYN + 18), _f(t, f, _R_DYN + 19), _f2(t, f, _R_DYN + 20),
+             _f2(t, f, _R_DYN + 21), _f1(t, f, _R_DYN + 22), _i(t, f, _R_DYN + 23),
+             _f1(t, f, _R_DYN + 24))  # fmt: skip
+    dst = DynState(_f1(t, f, _R_DYNSTATE + 0), _f1(t, f, _R_DYNSTATE + 1),
+                   _f1(t, f, _R_DYNSTATE + 2), _f1(t, f, _R_DYNSTATE + 3),
+                   _f1(t, f, _R_DYNSTATE + 4))  # fmt: skip
+    e = Effort(_i(t, f, _R_EFFORT + 0), _f1(t, f, _R_EFFORT + 1), _i1(t, f, _R_EFFORT + 2),
+               _f3(t, f, _R_EFFORT + 3), _f1(t, f, _R_EFFORT + 4), _i1(t, f, _R_EFFORT + 5),
+               _i1(t, f, _R_EFFORT + 6), _f1(t, f, _R_EFFORT + 7), _i2(t, f, _R_EFFORT + 8),
+               _i1(t, f, _R_EFFORT + 9), _f2(t, f, _R_EFFORT + 10), _f3(t, f, _R_EFFORT + 11),
+               _f2(t, f, _R_EFFORT + 12), _f2(t, f, _R_EFFORT + 13), _f(t, f,
+               _R_EFFORT + 14))  # fmt: skip
+    con = Contact(_f3(t, f, _R_CONTACT + 0), _i1(t, f, _R_CONTACT + 1), _f1(t, f, _R_CONTACT + 2),
+                  _i1(t, f, _R_CONTACT + 3), _i1(t, f, _R_CONTACT + 4), _f2(t, f, _R_CONTACT + 5),
+                  _i1(t, f, _R_CONTACT + 6))  # fmt: skip
+    q1 = QP1(_i1(t, f, _R_QP1 + 0), _i2(t, f, _R_QP1 + 1), _i1(t, f, _R_QP1 + 2),
+             _f2(t, f, _R_QP1 + 3), _f2(t, f, _R_QP1 + 4), _f2(t, f, _R_QP1 + 5),
+             _j2(t, f, _R_QP1 + 6), _f1(t, f, _R_QP1 + 7), _f1(t, f, _R_QP1 + 8),
+             _f1(t, f, _R_QP1 + 9), _f1(t, f, _R_QP1 + 10), _j1(t, f, _R_QP1 + 11),
+             _f2(t, f, _R_QP1 + 12), _f2(t, f, _R_QP1 + 13), _i1(t, f, _R_QP1 + 14))  # fmt: skip
+    q2 = QP2(_i1(t, f, _R_QP2 + 0), _i1(t, f, _R_QP2 + 1), _f2(t, f, _R_QP2 + 2),
+             _f2(t, f, _R_QP2 + 3), _f2(t, f, _R_QP2 + 4), _f2(t, f, _R_QP2 + 5),
+             _j2(t, f, _R_QP2 + 6), _f2(t, f, _R_QP2 + 7), _f2(t, f, _R_QP2 + 8),
+             _f2(t, f, _R_QP2 + 9), _i1(t, f, _R_QP2 + 10), _f1(t, f, _R_QP2 + 11),
+             _f1(t, f, _R_QP2 + 12), _f1(t, f, _R_QP2 + 13), _f1(t, f, _R_QP2 + 14),
+             _f1(t, f, _R_QP2 + 15), _f1(t, f, _R_QP2 + 16), _j1(t, f, _R_QP2 + 17),
+             _i1(t, f, _R_QP2 + 18))  # fmt: skip
+    h = Hull(_i1(t, f, _R_HULL + 0), _f3(t, f, _R_HULL + 1), _f2(t, f, _R_HULL + 2),
+             _f3(t, f, _R_HULL + 3))  # fmt: skip
+    s = State(_f1(t, f, _R_STATE + 0), _f1(t, f, _R_STATE + 1), _f1(t, f, _R_STATE + 2),
+              _f1(t, f, _R_STATE + 3), _f2(t, f, _R_STATE + 4), _f1(t, f, _R_STATE + 5),
+              _i1(t, f, _R_STATE + 6), _f1(t, f, _R_STATE + 7), _f3(t, f, _R_STATE + 8),
+              _i1(t, f, _R_STATE + 9), _i1(t, f, _R_STATE + 10), _i1(t, f,
+              _R_STATE + 11))  # fmt: skip
+    w = Work(_f1(t, f, _R_WORK + 0), _f1(t, f, _R_WORK + 1), _f1(t, f, _R_WORK + 2),
+             _f1(t, f, _R_WORK + 3), _f2(t, f, _R_WORK + 4), _f3(t, f, _R_WORK + 5),
+             _f2(t, f, _R_WORK + 6), _f1(t, f, _R_WORK + 7), _f1(t, f, _R_WORK + 8),
+             _f1(t, f, _R_WORK + 9), _i1(t, f, _R_WORK + 10), _f1(t, f, _R_WORK + 11),
+             _f1(t, f, _R_WORK + 12), _f1(t, f, _R_WORK + 13), _f1(t, f, _R_WORK + 14),
+             _f1(t, f, _R_WORK + 15), _f1(t, f, _R_WORK + 16), _f2(t, f, _R_WORK + 17),
+             _f2(t, f, _R_WORK + 18), _f1(t, f, _R_WORK + 19), _f1(t, f, _R_WORK + 20),
+             _f2(t, f, _R_WORK + 21), _f2(t, f, _R_WORK + 22), _f1(t, f, _R_WORK + 23),
+             _f1(t, f, _R_WORK + 24), _f2(t, f, _R_WORK + 25), _f1(t, f, _R_WORK + 26),
+             _f1(t, f, _R_WORK + 27), _f2(t, f, _R_WORK + 28), _f2(t, f, _R_WORK + 29),
+             _f2(t, f, _R_WORK + 30), _f2(t, f, _R_WORK + 31), _f1(t, f, _R_WORK + 32),
+             _f1(t, f, _R_WORK + 33))  # fmt: skip
     return cf, k, dy, dst, e, con, q1, q2, h, s, w
 
 

@@ -109,7 +109,7 @@ def build_constants(core) -> None:
         {"filter": 0, "known": 1, "auto": 2}[cfg.orientation_source],
         int(est.dynamics is not None), int(est.effort_rows is not None), *core.counts,
         int(cfg.qp2_mode == "exact"), int(cfg.project_cop_into_hull),
-        int(cfg.qp2_fast_path), int(cfg.paper_cop_sign), float(est.robot.mass),
+        int(cfg.qp2_fast_path), int(cfg.paper_cop_sign), m1, m2, float(est.robot.mass),
         est.orientation.kp, est.orientation.ki, est.orientation.gravity_norm,
         est.orientation.accel_gate, q1.linear_factor, q1.weight, cfg.ds_com_share_weight,
         cfg.min_force_n, est.kalman.q, est.kalman.r, core.max_flag_h,
@@ -235,7 +235,7 @@ def bind(core) -> None:
         L.QP1(*core._qp1), L.QP2(*core._qp2), core._hull, st["state"], st["work"],
     )  # fmt: skip
     core._groups = groups  # keeps every array of the table alive
-    core._table, core._ftab = L.pack(groups)
+    core._table = L.pack(groups)
     core._flags = np.zeros(3, dtype=np.int64)
     core._wf, core._wi = out_widths(core.n_total, core.m1, core.m2)
     core._w1 = one_width(core.n_total, core.m1, core.m2)  # `core_step.run1`'s buffer

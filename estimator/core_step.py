@@ -61,23 +61,23 @@ from .core_kernels import (
     mahony,
     root_quat,
 )
-from .core_layout import copy1, copy3, fill1, fill2, parts, unpack, view_f, view_i
+from .core_layout import CFG_M1, copy1, copy3, fill1, fill2, parts, unpack, view_f, view_i
 from .core_qp import qp1_centroidal, qp1_effort, qp1_unconstrained, qp2
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
 
 @njit(cache=True)
-def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags,
-        out_f, out_i, m1, m2):  # fmt: skip
+def run(t, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags, out_f,
+        out_i):  # fmt: skip
     """Estimate every sample of the batch (leading axis: samples) into the flat output
     buffers (`outputs`); the core's parameters and state come from the table ``t``.
     Returns the number of samples not found (held)."""
-    cf, k, dy, dst, e, con, q1, q2, h, s, w = unpack(t, ftab)
+    cf, k, dy, dst, e, con, q1, q2, h, s, w = unpack(t)
     pt = parts(cf, k, dy, e, q1, w)  # what the kernels below read
     n_s = dt.shape[0]
     inp = inputs(accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags)
     nc = cf.n_r + cf.n_l  # corners of both feet, the right foot's first
-    o = outputs(out_f, out_i, n_s, nc, m1, m2)
+    o = outputs(out_f, out_i, n_s, nc, cf.m1, cf.m2)
     quat, root_q, rot9, id_target = w.quat, w.root_q, w.rot9, w.id_target
     fp, fr, leg = w.fp, w.fr, w.leg
     lfz, loaded_fz, cflag, heights = w.lfz, w.loaded_fz, w.cflag, w.heights
@@ -264,8 +264,7 @@ def run(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt,
 
 
 @njit(cache=True)
-def run1(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt_s, has, out,
-         m1, m2):  # fmt: skip
+def run1(t, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt_s, has, out):
     """`run` on one sample given as 1-D arrays (the `Sample` fields), contact (2,) bool,
     ``dt_s`` a float and ``has`` the bits of the optional fields (1: joint_vel, 2:
     joint_effort, 4: orientation): the single-sample entry point. ``out`` is one
@@ -280,7 +279,7 @@ def run1(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt
         return -2
     if (has >> 2) & 1 and orient.size != 4:
         return -2
-    wi = 7 + m1 + m2  # ``out_widths``' ints
+    wi = 7 + t[CFG_M1, 2] + t[CFG_M1 + 1, 2]  # ``out_widths``' ints (m1, m2: `Cfg`)
     wf = out.size - wi - ONE_SCRATCH
     a = out.ctypes.data
     out_f, out_i = view_f(a, (wf,)), view_i(a + 8 * wf, (wi,))
@@ -296,10 +295,10 @@ def run1(t, ftab, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt
         np.ascontiguousarray(joint_pos))  # fmt: skip
     jv, ef, ori = np.ascontiguousarray(joint_vel), np.ascontiguousarray(effort), (
         np.ascontiguousarray(orient))  # fmt: skip
-    run(t, ftab, view_f(ac.ctypes.data, (1, 3)), view_f(gy.ctypes.data, (1, 3)),
+    run(t, view_f(ac.ctypes.data, (1, 3)), view_f(gy.ctypes.data, (1, 3)),
         view_f(jp.ctypes.data, (1, nj)), view_f(jv.ctypes.data, (1, nj)),
         view_f(ef.ctypes.data, (1, nj)), view_f(ori.ctypes.data, (1, ori.size)), con, dt,
-        flags, out_f, out_i, m1, m2)  # fmt: skip
+        flags, out_f, out_i)  # fmt: skip
     _alive(ac, gy, jp, jv, ef, ori)
     # int outputs of one sample: contact (2), found, code, flag, ...
     code = out_i[3]

@@ -240,3 +240,27 @@ def test_qp1_without_daqp_agrees_with_daqp_to_1e9_newton(paper_walk):
             np.testing.assert_allclose(a.force_in_foot, b.force_in_foot, rtol=0, atol=1e-9)
             np.testing.assert_allclose(a.moment_in_foot, b.moment_in_foot, rtol=0, atol=1e-9)
     assert served > 2000
+
+
+def test_a_table_out_of_step_with_its_layout_raises(biped_robot):
+    """The compiled core reads its parameter table at fixed row indices
+    (`core_layout.unpack`): a row of another kind, or a table of another length, raises
+    before anything is read through it, and the right table runs again."""
+    from estimator.core_layout import K_F1, K_INT
+
+    est = ContactForceEstimator(biped_robot, EstimatorConfig.preset("paper"))
+    z = np.zeros(12)
+    s = Sample(accelerometer=[0, 0, 9.81], gyro=np.zeros(3), joint_pos=z, contact=[True, True],
+               dt_s=1e-3)  # fmt: skip
+    first = est.update(s).corner_forces.copy()
+    core = est.core
+    good = core._table
+    bad = good.copy()
+    bad[int(np.flatnonzero(good[:, 1] == K_INT)[-1]), 1] = K_F1
+    for table in (bad, good[:-1].copy()):
+        core._table = table
+        with pytest.raises(ValueError, match="parameter table out of step with its layout"):
+            est.update(s)
+    core._table = good
+    est.reset()
+    assert np.array_equal(est.update(s).corner_forces, first)
