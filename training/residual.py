@@ -201,6 +201,7 @@ class PolicyController:
         self.policy = policy
         self.normalize = normalize
         self.params = {"base": dict(base_params), "residual_scale": residual_scale}
+        self.last_residual: np.ndarray | None = None  # (4,) of the last call, task units
 
     def reset(self) -> None:
         """The base controller is stateless; the policy has no memory."""
