@@ -1,0 +1,135 @@
+"""The hindsight oracle (`training.oracle`, `training.tools.rl_oracle`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from training.experiment import ARM, PRESETS, make_arm_env, run_episode
+from training.oracle import (
+    ResidualSequence,
+    cem_rescue,
+    rollout,
+    snapshot_at_push,
+    survival_under_noise,
+)
+from training.tools import rl_oracle
+
+B = {"attitude_kp": 0.02, "kp": 0.5, "kd_s": 0.4}
+# short walks with one 700 N push at 0.3-0.4 s: (b) falls on some seeds, not on others
+HARD = dataclasses.replace(
+    PRESETS["quick"],
+    task_overrides=(
+        ("max_episode_steps", 150),
+        ("push_window_s", (0.3, 0.4)),
+        ("push_force_range_n", (700.0, 700.0)),
+    ),
+)
+SEQ = ResidualSequence(segments=4, segment_s=0.2)
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return make_arm_env(ARM["imu-ankle"], HARD, B)
+
+
+def _seed(env, ctrl, fell: bool) -> tuple[int, dict]:
+    for seed in range(1_000_000, 1_000_020):
+        rec = run_episode(env, ctrl, seed)
+        if rec["fell"] == fell:
+            return seed, rec
+    raise AssertionError(f"no seed with fell={fell} in 20")
+
+
+@pytest.mark.parametrize("fell", [True, False])
+def test_a_zero_residual_from_the_snapshot_replays_the_uninterrupted_episode(arm, fell):
+    """The snapshot holds everything that decides the episode (MuJoCo state, filters,
+    random streams): with no residual it ends exactly as the episode run straight through."""
+    env, ctrl = arm
+    seed, rec = _seed(env, ctrl, fell)
+    snap = snapshot_at_push(env, ctrl, seed)
+    assert snap is not None and snap.push_start_s == rec["push_start_s"]
+    end_fell, end_t = rollout(snap, ctrl, np.zeros(SEQ.shape), SEQ)
+    assert end_fell == fell
+    if fell:
+        assert end_t == pytest.approx(rec["fall_time_s"], abs=1e-9)
+    # twice from the same snapshot: the same end (the snapshot is not consumed)
+    assert rollout(snap, ctrl, np.zeros(SEQ.shape), SEQ) == (end_fell, end_t)
+
+
+def test_a_residual_changes_the_walk_only_from_the_push_on(arm):
+    env, ctrl = arm
+    seed, _ = _seed(env, ctrl, True)
+    snap = snapshot_at_push(env, ctrl, seed)
+    # a full-scale residual for the whole sequence moves the end of a falling walk
+    ends = {rollout(snap, ctrl, np.full(SEQ.shape, s), SEQ) for s in (-1.0, 0.0, 1.0)}
+    assert len(ends) > 1
+
+
+def test_the_search_reports_what_a_re_roll_confirms(arm):
+    """Whatever the search claims (a rescue, or the latest fall it found) holds when the
+    returned residual is rolled out again, independently of the search."""
+    env, ctrl = arm
+    seed, rec = _seed(env, ctrl, True)
+    snap = snapshot_at_push(env, ctrl, seed)
+    found = cem_rescue(
+        snap, ctrl, SEQ, np.random.default_rng(0), population=6, elites=2, iterations=2
+    )
+    assert 1 <= found["rollouts"] <= 12
+    fell, t = rollout(snap, ctrl, np.array(found["residual"]), SEQ)
+    assert fell == (not found["rescued"])
+    if fell:
+        assert t == found["fall_time_s"]
+    alive = survival_under_noise(
+        snap, ctrl, SEQ, np.array(found["residual"]), 0.0, 2, np.random.default_rng(1)
+    )
+    assert alive == (2 if found["rescued"] else 0)  # no noise: the same outcome twice
+
+
+def test_bad_residuals_and_search_settings_are_refused(arm):
+    env, ctrl = arm
+    seed, _ = _seed(env, ctrl, True)
+    snap = snapshot_at_push(env, ctrl, seed)
+    with pytest.raises(ValueError, match="shape"):
+        rollout(snap, ctrl, np.zeros((3, 4)), SEQ)
+    with pytest.raises(ValueError, match="finite"):
+        rollout(snap, ctrl, np.full(SEQ.shape, np.nan), SEQ)
+    with pytest.raises(ValueError, match="elites"):
+        cem_rescue(snap, ctrl, SEQ, np.random.default_rng(0), population=2, elites=3)
+    with pytest.raises(ValueError, match="segments"):
+        ResidualSequence(segments=0)
+
+
+def test_summary_counts_rescues_and_robust_rescues():
+    rows = [
+        {"fell": True, "search": {"rescued": True, "rollouts": 3, "robust_alive": 5}},
+        {"fell": True, "search": {"rescued": True, "rollouts": 4, "robust_alive": 4}},
+        {"fell": True, "search": {"rescued": False, "rollouts": 9}},
+        {"fell": False, "harm": {"0.1": 1}},
+        {"fell": False, "harm": {"0.1": 0}},
+    ]
+    s = rl_oracle.summarise(rows, robust_draws=10, harm_draws=2)
+    assert s["imu-ankle"]["falls"] == 3
+    assert s["oracle"]["falls"] == 1  # both rescues count
+    assert s["robust-oracle"]["falls"] == 2  # 4 of 10 noisy re-rolls is not half
+    assert s["oracle"]["vs_imu_ankle"]["diff_points"] == pytest.approx(-40.0)
+    assert s["rollouts"] == 16
+    assert s["harm"]["0.1"]["falls"] == 1 and s["harm"]["0.1"]["draws"] == 4
+
+
+def test_the_tool_writes_its_document(tmp_path, capsys):
+    out = tmp_path / "oracle.json"
+    code = rl_oracle.main(
+        ["--preset", "quick", "--seeds", "select", "--episodes", "2", "--workers", "1",
+         "--harm-episodes", "1", "--harm-draws", "1", "--harm-std", "0.5", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    doc = json.loads(out.read_text())
+    assert doc["seeds"] == [1_000_000, 1_000_001] and len(doc["episodes"]) == 2
+    assert sum("harm" in r for r in doc["episodes"]) <= 1
+    assert "| imu-ankle |" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        rl_oracle.main(["--elites", "30", "--population", "4"])

@@ -1,0 +1,165 @@
+"""A hindsight oracle on the residual task: could *any* residual have saved (b)'s falls?
+
+The privileged probes (`training.probes`) ask whether a simple rule that knows
+the state beats controller (b). The oracle asks a wider question with more
+knowledge: for one episode on which (b) falls, is there a residual *sequence*
+(the residual policies' action, added to (b)'s and clipped, from the push's
+onset on) with which the robot does not fall? It searches with the simulator
+itself: the whole env (MuJoCo state, wrappers, the attitude filter, every named
+random stream) is pickled at the push's onset and every candidate sequence is
+rolled out from that snapshot, so the oracle knows the push and the sensor noise
+to come. What it finds bounds what any residual policy could do through the task's
+action on that episode; how *fragile* its rescues are (re-rolled with small
+noise added) says whether a policy that must react could learn them.
+
+Candidate sequences (`ResidualSequence`): piecewise constant in ``segments`` windows of
+``segment_s`` seconds from the push's onset, zero afterwards; shape
+(segments, 4) in the task's action units. The search is the cross-entropy method
+(`cem_rescue`): Gaussian candidates around a mean, refitted to the ones that fell
+latest, stopped at the first candidate that does not fall.
+
+The base controller must be stateless between calls (as (b) is: `training.controllers
+.ImuAnkleStabiliser`): a rollout calls it on the snapshot's observations without
+restoring any controller state.
+"""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+Controller = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class ResidualSequence:
+    """How candidate residuals are shaped: ``segments`` windows of ``segment_s`` from the push."""
+
+    segments: int = 10
+    segment_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.segments < 1:
+            raise ValueError(f"segments must be >= 1, got {self.segments}")
+        if not self.segment_s > 0:
+            raise ValueError(f"segment_s must be positive, got {self.segment_s}")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(segments, 4): one task action per window."""
+        return (self.segments, 4)
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """An episode frozen at its push's onset: the pickled env and its last observation."""
+
+    blob: bytes
+    push_start_s: float
+    seed: int
+
+
+def snapshot_at_push(env: gym.Env, controller: Controller, seed: int) -> Snapshot | None:
+    """Run ``controller`` from ``reset(seed)`` to the first step at or after the push's onset.
+
+    Returns None if the episode has no push or ends before it.
+    """
+    obs, info = env.reset(seed=seed)
+    if not info["pushes"]:
+        return None
+    push = float(info["pushes"][0][0])
+    inner = env.unwrapped
+    while inner.time_s + 1e-9 < push:
+        obs, _, terminated, truncated, _ = env.step(controller(obs))
+        if terminated or truncated:
+            return None
+    return Snapshot(pickle.dumps((env, obs)), push, seed)
+
+
+def rollout(
+    snap: Snapshot, controller: Controller, residual: np.ndarray, seq: ResidualSequence
+) -> tuple[bool, float]:
+    """(fell, end time [s]) of the snapshot's episode with ``residual`` (seq.shape) on top.
+
+    The task receives clip(controller(obs) + residual[window], -1, 1) while a window
+    lasts and controller(obs) afterwards, to the episode's end.
+    """
+    r = np.asarray(residual, dtype=np.float64)
+    if r.shape != seq.shape or not np.isfinite(r).all():
+        raise ValueError(f"residual must be a finite array of shape {seq.shape}, got {r.shape}")
+    env, obs = pickle.loads(snap.blob)
+    inner = env.unwrapped
+    try:
+        while True:
+            a = np.asarray(controller(obs), dtype=np.float64)
+            w = int((inner.time_s - snap.push_start_s) / seq.segment_s + 1e-9)
+            if 0 <= w < seq.segments:
+                a = np.clip(a + r[w], -1.0, 1.0)
+            obs, _, terminated, truncated, info = env.step(a.astype(np.float32))
+            if terminated or truncated:
+                fell = bool(info.get("fell")) or bool(info.get("diverged"))
+                return fell, float(inner.time_s)
+    finally:
+        env.close()
+
+
+def cem_rescue(
+    snap: Snapshot,
+    controller: Controller,
+    seq: ResidualSequence,
+    rng: np.random.Generator,
+    *,
+    population: int = 24,
+    elites: int = 6,
+    iterations: int = 8,
+    std0: float = 0.5,
+    std_floor: float = 0.05,
+) -> dict:
+    """Cross-entropy search for a residual sequence that avoids the fall (module doc).
+
+    Returns ``rescued``, ``rollouts`` (how many were run), ``residual`` (the first
+    survivor, or the latest-falling candidate), ``fall_time_s`` (None if rescued).
+    """
+    if not 0 < elites <= population:
+        raise ValueError(f"need 0 < elites <= population, got {elites}, {population}")
+    if iterations < 1 or not std0 > 0 or std_floor < 0:
+        raise ValueError("need iterations >= 1, std0 > 0 and std_floor >= 0")
+    mean = np.zeros(seq.shape)
+    std = np.full(seq.shape, std0)
+    best_t, best_r, n = -np.inf, np.zeros(seq.shape), 0
+    for _ in range(iterations):
+        cand = np.clip(mean + std * rng.standard_normal((population, *seq.shape)), -1.0, 1.0)
+        times = np.empty(population)
+        for i, r in enumerate(cand):
+            fell, t = rollout(snap, controller, r, seq)
+            n += 1
+            if not fell:
+                return {"rescued": True, "rollouts": n, "residual": r.tolist(), "fall_time_s": None}
+            times[i] = t
+            if t > best_t:
+                best_t, best_r = t, r
+        top = cand[np.argsort(times)[-elites:]]
+        mean, std = top.mean(axis=0), top.std(axis=0) + std_floor
+    return {"rescued": False, "rollouts": n, "residual": best_r.tolist(), "fall_time_s": best_t}
+
+
+def survival_under_noise(
+    snap: Snapshot,
+    controller: Controller,
+    seq: ResidualSequence,
+    centre: np.ndarray,
+    std: float,
+    draws: int,
+    rng: np.random.Generator,
+) -> int:
+    """How many of ``draws`` rollouts with clip(centre + N(0, std^2), -1, 1) do not fall."""
+    c = np.asarray(centre, dtype=np.float64).reshape(seq.shape)
+    alive = 0
+    for _ in range(draws):
+        r = np.clip(c + std * rng.standard_normal(seq.shape), -1.0, 1.0)
+        alive += not rollout(snap, controller, r, seq)[0]
+    return alive
