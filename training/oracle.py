@@ -163,3 +163,34 @@ def survival_under_noise(
         r = np.clip(c + std * rng.standard_normal(seq.shape), -1.0, 1.0)
         alive += not rollout(snap, controller, r, seq)[0]
     return alive
+
+
+ACTION_DIMS = ("step-x", "step-y", "ankle-pitch", "ankle-roll")
+"""The task action's components, in order (`training.actions.FootstepAnkleTask`)."""
+
+
+def ablations(
+    snap: Snapshot, controller: Controller, seq: ResidualSequence, residual: np.ndarray
+) -> dict[str, bool]:
+    """Which parts of a rescuing residual still rescue: does the walk survive with
+
+    - ``only-<dim>``: that action component kept, the others zeroed;
+    - ``drop-<dim>``: that component zeroed;
+    - ``only-windows-<a>-<b>``: windows a..b-1 kept (a third of the sequence), the rest zeroed.
+
+    A recovery with a structure (a step toward the push, an ankle torque against it)
+    needs its parts; a walk that any perturbation saves survives most ablations.
+    """
+    r = np.asarray(residual, dtype=np.float64).reshape(seq.shape)
+    out = {}
+    for i, name in enumerate(ACTION_DIMS):
+        keep = np.zeros(4)
+        keep[i] = 1.0
+        out[f"only-{name}"] = not rollout(snap, controller, r * keep, seq)[0]
+        out[f"drop-{name}"] = not rollout(snap, controller, r * (1.0 - keep), seq)[0]
+    edges = np.unique(np.linspace(0, seq.segments, 4).round().astype(int))
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        w = np.zeros(seq.shape)
+        w[a:b] = 1.0
+        out[f"only-windows-{a}-{b}"] = not rollout(snap, controller, r * w, seq)[0]
+    return out

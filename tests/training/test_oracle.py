@@ -11,6 +11,7 @@ import pytest
 from training.experiment import ARM, PRESETS, make_arm_env, run_episode
 from training.oracle import (
     ResidualSequence,
+    ablations,
     cem_rescue,
     rollout,
     snapshot_at_push,
@@ -105,8 +106,25 @@ def test_bad_residuals_and_search_settings_are_refused(arm):
 
 def test_summary_counts_rescues_and_robust_rescues():
     rows = [
-        {"fell": True, "search": {"rescued": True, "rollouts": 3, "robust_alive": 5}},
-        {"fell": True, "search": {"rescued": True, "rollouts": 4, "robust_alive": 4}},
+        {
+            "fell": True,
+            "search": {
+                "rescued": True,
+                "rollouts": 3,
+                "robust_alive": 5,
+                "push_frame_mean": [0.5, -0.5, 0.1, 0.0],
+                "ablations": {"only-step-x": True, "drop-step-x": False},
+            },
+        },
+        {
+            "fell": True,
+            "search": {
+                "rescued": True,
+                "rollouts": 4,
+                "robust_alive": 4,
+                "push_frame_mean": [-0.5, -0.5, 0.1, 0.0],
+            },
+        },
         {"fell": True, "search": {"rescued": False, "rollouts": 9}},
         {"fell": False, "harm": {"0.1": 1}},
         {"fell": False, "harm": {"0.1": 0}},
@@ -118,6 +136,33 @@ def test_summary_counts_rescues_and_robust_rescues():
     assert s["oracle"]["vs_imu_ankle"]["diff_points"] == pytest.approx(-40.0)
     assert s["rollouts"] == 16
     assert s["harm"]["0.1"]["falls"] == 1 and s["harm"]["0.1"]["draws"] == 4
+    # only the robust rescue enters the ablation counts and the push-frame statistics
+    assert s["ablations"] == {"rescues": 1, "only-step-x": 1, "drop-step-x": 0}
+    assert s["push_frame"]["rescues"] == 1 and s["push_frame"]["mean"][0] == 0.5
+
+
+def test_push_frame_turns_components_along_the_push():
+    r = [[0.2, 0.3, 0.1, 0.1], [0.2, 0.3, 0.1, 0.1]]
+    assert rl_oracle.push_frame_mean(r, [100.0, 0.0, 0.0]) == pytest.approx([0.2, 0.3, 0.1, -0.1])
+    assert rl_oracle.push_frame_mean(r, [-100.0, -5.0, 0.0]) == pytest.approx(
+        [-0.2, -0.3, -0.1, 0.1]
+    )
+
+
+def test_ablations_zero_exactly_the_parts_they_name(arm):
+    """A residual on one component only: keeping that component is the whole residual's
+    walk, dropping it is the unmodified walk (the episode run straight through)."""
+    env, ctrl = arm
+    seed, rec = _seed(env, ctrl, True)
+    snap = snapshot_at_push(env, ctrl, seed)
+    r = np.zeros(SEQ.shape)
+    r[:, 1] = 0.8  # footstep y only
+    whole = not rollout(snap, ctrl, r, SEQ)[0]
+    abl = ablations(snap, ctrl, SEQ, r)
+    assert abl["only-step-y"] == whole
+    assert abl["drop-step-y"] is False  # = the straight run, which falls
+    assert abl["only-step-x"] is False and abl["drop-step-x"] == whole
+    assert set(abl) >= {"only-windows-0-1", "only-windows-3-4"}
 
 
 def test_the_tool_writes_its_document(tmp_path, capsys):

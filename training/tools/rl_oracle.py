@@ -37,7 +37,13 @@ from training.experiment import (
     make_arm_env,
     run_episode,
 )
-from training.oracle import ResidualSequence, cem_rescue, snapshot_at_push, survival_under_noise
+from training.oracle import (
+    ResidualSequence,
+    ablations,
+    cem_rescue,
+    snapshot_at_push,
+    survival_under_noise,
+)
 from training.rl_train import base_params
 from training.stats import paired, wilson
 from training.tools._cli import fail, parser
@@ -72,6 +78,9 @@ def episode_job(job: dict) -> dict:
                 found["robust_alive"] = survival_under_noise(
                     snap, ctrl, seq, found["residual"], job["robust_std"], job["robust_draws"], rng
                 )
+                if job["ablate"]:
+                    found["ablations"] = ablations(snap, ctrl, seq, np.array(found["residual"]))
+                found["push_frame_mean"] = push_frame_mean(found["residual"], row["push_force_n"])
             row["search"] = found
     elif job["harm"] and snap is not None:
         row["harm"] = {
@@ -81,6 +90,15 @@ def episode_job(job: dict) -> dict:
         }
     row["wall_s"] = time.time() - t0
     return row
+
+
+def push_frame_mean(residual: list, push_force_n: list) -> list[float]:
+    """The residual's mean over its first two windows in the push's frame: + is a footstep
+    along the push (x, y), and an ankle offset the way (b) answers a lean along the push
+    (+pitch for +x, -roll for +y: `training.controllers`)."""
+    sx = 1.0 if push_force_n[0] >= 0 else -1.0
+    sy = 1.0 if push_force_n[1] >= 0 else -1.0
+    return (np.asarray(residual)[:2].mean(axis=0) * np.array([sx, sy, sx, -sy])).tolist()
 
 
 def summarise(rows: list[dict], robust_draws: int, harm_draws: int) -> dict:
@@ -117,6 +135,14 @@ def summarise(rows: list[dict], robust_draws: int, harm_draws: int) -> dict:
         }  # fmt: skip
         for std, v in sorted(harm.items(), key=lambda kv: float(kv[0]))
     }
+    robust_rows = [s for s in search if s.get("rescued") and 2 * s["robust_alive"] >= robust_draws]
+    abl = [s["ablations"] for s in robust_rows if "ablations" in s]
+    if abl:
+        out["ablations"] = {"rescues": len(abl), **{k: int(sum(a[k] for a in abl)) for k in abl[0]}}
+    if robust_rows:
+        m = np.array([s["push_frame_mean"] for s in robust_rows])
+        out["push_frame"] = {"rescues": len(m), "mean": m.mean(axis=0).tolist(),
+                             "positive_share": (m > 0).mean(axis=0).tolist()}  # fmt: skip
     return out
 
 
@@ -144,6 +170,12 @@ def markdown(summary: dict) -> str:
                 f"| {std} | {h['episodes']} | {h['draws']} | {h['falls']} | "
                 f"{100 * h['fall_rate']:.1f} [{100 * h['ci95'][0]:.1f}, {100 * h['ci95'][1]:.1f}] |"
             )
+    if "ablations" in summary:
+        a = dict(summary["ablations"])
+        n = a.pop("rescues")
+        lines += ["", f"Robust rescues that survive each ablation (of {n}):", ""]
+        lines += ["| ablation | rescues |", "|---|---|"]
+        lines += [f"| {k} | {v}/{n} |" for k, v in a.items()]
     return "\n".join(lines)
 
 
@@ -167,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="non-falling episodes that get random residuals (0: none)")  # fmt: skip
     ap.add_argument("--harm-std", default="0.05,0.1,0.2,0.5")
     ap.add_argument("--harm-draws", type=positive_int, default=6)
+    ap.add_argument("--ablate", action="store_true",
+                    help="re-roll each rescue with parts of it zeroed")  # fmt: skip
     ap.add_argument("--out", type=Path, help="write the document (JSON) here")
     args = ap.parse_args(argv)
     try:
@@ -185,7 +219,8 @@ def main(argv: list[str] | None = None) -> int:
               "cem": {"population": args.population, "elites": args.elites,
                       "iterations": args.iterations, "std0": args.std0},
               "robust_std": args.robust_std, "robust_draws": args.robust_draws,
-              "harm_std": harm_std, "harm_draws": args.harm_draws}  # fmt: skip
+              "harm_std": harm_std, "harm_draws": args.harm_draws,
+              "ablate": args.ablate}  # fmt: skip
     # the harm draws go to the first --harm-episodes seeds (b) survives: decided as rows come
     # back would make the set depend on timing, so the first 2 x --harm-episodes seeds are asked
     # and the rows past the quota dropped
