@@ -11,6 +11,9 @@ pieces (``plan``, ``reference``, `suralp_env.leg_ik`, ``robot``):
   foot's ankle weight follows its planned contact through a low-pass filter.
 
 The action is low-passed (``y += alpha (a - y)`` every control step) before use.
+``plan_lead_s`` (0 unless `training.timing.StepTimingTask` sets it) runs the gait's
+clock ahead of the env's (behind if negative): the joint targets follow the
+reference at plan time, the residual carrying its difference from the env's own.
 Joint targets come from the analytic leg IK, and are passed to the wrapped env as
 its ``residual`` action; the env must therefore be built with a residual scale
 large enough for them (`RESIDUAL_SCALE_RAD`, see `training.envs`).
@@ -188,6 +191,7 @@ class FootstepAnkleTask(gym.Wrapper):
         self._from = np.zeros((2, 2))  # shift at the start of the current swing
         self._ankle_w = np.ones(2)
         self._was_swing = -1
+        self.plan_lead_s = 0.0  # how far the gait's clock runs ahead of the env's [s]
 
     # ---------------------------------------------------------------- episode
     def _plan_index(self) -> int:
@@ -259,8 +263,16 @@ class FootstepAnkleTask(gym.Wrapper):
         a = np.clip(a, -1.0, 1.0)
         self._filtered += self.alpha * (a - self._filtered)
         inner = self._inner
-        k = min(self._plan_index() + inner.n_substeps // 2, len(inner.plan) - 1)
-        residual = self.joint_offsets(k) / inner.action_scale_rad
+        end = len(inner.plan) - 1
+        k_now = min(self._plan_index() + inner.n_substeps // 2, end)
+        k = k_now
+        if self.plan_lead_s != 0.0:  # re-timed: the reference at plan time, not env time
+            k = min(inner.plan.index(inner.time_s + self.plan_lead_s) + inner.n_substeps // 2, end)
+        offsets = self.joint_offsets(k)
+        if k != k_now:
+            target = inner.reference.servo_target
+            offsets = offsets + (target[k] - target[k_now])
+        residual = offsets / inner.action_scale_rad
         obs, _, terminated, truncated, info = self.env.step(
             np.clip(residual, -1.0, 1.0).astype(np.float32)
         )

@@ -14,7 +14,9 @@ noise added) says whether a policy that must react could learn them.
 
 Candidate sequences (`ResidualSequence`): piecewise constant in ``segments`` windows of
 ``segment_s`` seconds from the push's onset, zero afterwards; shape
-(segments, 4) in the task's action units. The search is the cross-entropy method
+(segments, 4) in the task's action units, or (segments, 5) in a
+`training.timing.StepTimingTask` env (the fifth component the gait clock's rate, whose
+base value is 0). The search is the cross-entropy method
 (`cem_rescue`): Gaussian candidates around a mean, refitted to the ones that fell
 latest, stopped at the first candidate that does not fall.
 
@@ -41,8 +43,13 @@ class ResidualSequence:
 
     segments: int = 10
     segment_s: float = 0.2
+    dims: int = 4
 
     def __post_init__(self) -> None:
+        if self.dims not in (4, 5):
+            raise ValueError(
+                f"dims must be 4 (the task's action) or 5 (with timing), got {self.dims}"
+            )
         if self.segments < 1:
             raise ValueError(f"segments must be >= 1, got {self.segments}")
         if not self.segment_s > 0:
@@ -50,8 +57,8 @@ class ResidualSequence:
 
     @property
     def shape(self) -> tuple[int, int]:
-        """(segments, 4): one task action per window."""
-        return (self.segments, 4)
+        """(segments, dims): one action per window."""
+        return (self.segments, self.dims)
 
 
 @dataclass(frozen=True)
@@ -61,6 +68,15 @@ class Snapshot:
     blob: bytes
     push_start_s: float
     seed: int
+
+
+def _act(controller: Controller, obs: np.ndarray, dims: int) -> np.ndarray:
+    """The controller's action, zero-padded to ``dims`` (a 4-dim controller leaves the
+    clock rate of a `training.timing.StepTimingTask` at 0)."""
+    a = np.zeros(dims)
+    base = np.asarray(controller(obs), dtype=np.float64)
+    a[: base.size] = base
+    return a
 
 
 def snapshot_at_push(env: gym.Env, controller: Controller, seed: int) -> Snapshot | None:
@@ -73,8 +89,9 @@ def snapshot_at_push(env: gym.Env, controller: Controller, seed: int) -> Snapsho
         return None
     push = float(info["pushes"][0][0])
     inner = env.unwrapped
+    dims = env.action_space.shape[0]
     while inner.time_s + 1e-9 < push:
-        obs, _, terminated, truncated, _ = env.step(controller(obs))
+        obs, _, terminated, truncated, _ = env.step(_act(controller, obs, dims))
         if terminated or truncated:
             return None
     return Snapshot(pickle.dumps((env, obs)), push, seed)
@@ -95,7 +112,7 @@ def rollout(
     inner = env.unwrapped
     try:
         while True:
-            a = np.asarray(controller(obs), dtype=np.float64)
+            a = _act(controller, obs, seq.dims)
             w = int((inner.time_s - snap.push_start_s) / seq.segment_s + 1e-9)
             if 0 <= w < seq.segments:
                 a = np.clip(a + r[w], -1.0, 1.0)
@@ -165,8 +182,9 @@ def survival_under_noise(
     return alive
 
 
-ACTION_DIMS = ("step-x", "step-y", "ankle-pitch", "ankle-roll")
-"""The task action's components, in order (`training.actions.FootstepAnkleTask`)."""
+ACTION_DIMS = ("step-x", "step-y", "ankle-pitch", "ankle-roll", "clock-rate")
+"""The action's components, in order (`training.actions.FootstepAnkleTask`, then
+`training.timing.StepTimingTask`'s clock rate)."""
 
 
 def ablations(
@@ -183,8 +201,8 @@ def ablations(
     """
     r = np.asarray(residual, dtype=np.float64).reshape(seq.shape)
     out = {}
-    for i, name in enumerate(ACTION_DIMS):
-        keep = np.zeros(4)
+    for i, name in enumerate(ACTION_DIMS[: seq.dims]):
+        keep = np.zeros(seq.dims)
         keep[i] = 1.0
         out[f"only-{name}"] = not rollout(snap, controller, r * keep, seq)[0]
         out[f"drop-{name}"] = not rollout(snap, controller, r * (1.0 - keep), seq)[0]

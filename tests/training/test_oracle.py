@@ -61,6 +61,27 @@ def test_a_zero_residual_from_the_snapshot_replays_the_uninterrupted_episode(arm
     assert rollout(snap, ctrl, np.zeros(SEQ.shape), SEQ) == (end_fell, end_t)
 
 
+def test_with_step_timing_a_zero_residual_still_replays_the_episode(arm):
+    """In a `StepTimingTask` env the sequences have a fifth component (the clock rate);
+    (b) acts with its four and a zero residual leaves the walk as (b) walked it."""
+    from training.timing import StepTimingTask
+
+    env, ctrl = make_arm_env(ARM["imu-ankle"], HARD, B)
+    timed = StepTimingTask(env)
+    seed, rec = _seed(env, ctrl, True)
+    seq5 = ResidualSequence(segments=4, segment_s=0.2, dims=5)
+
+    def ctrl5(obs):  # (b) on the task's observation (the lead appended last)
+        return ctrl(obs[:-1])
+
+    snap = snapshot_at_push(timed, ctrl5, seed)
+    fell, t = rollout(snap, ctrl5, np.zeros(seq5.shape), seq5)
+    assert fell and t == pytest.approx(rec["fall_time_s"], abs=1e-9)
+    late = np.zeros(seq5.shape)
+    late[:, 4] = -1.0  # the clock held back 0.2 s: a different walk
+    assert rollout(snap, ctrl5, late, seq5) != (fell, t)
+
+
 def test_a_residual_changes_the_walk_only_from_the_push_on(arm):
     env, ctrl = arm
     seed, _ = _seed(env, ctrl, True)

@@ -3,7 +3,9 @@
     python -m training.tools.rl_oracle --seeds test --episodes 200 --workers 2 \
         --out docs/results/rl/oracle.json
 
-Controller (b) runs every episode. On each one it falls on, the cross-entropy
+Controller (b) runs every episode. ``--action timing`` searches the task's action with
+step timing added (`training.timing.StepTimingTask`: a fifth component, the gait
+clock's rate). On each one it falls on, the cross-entropy
 search looks for a residual sequence (piecewise constant after the push's onset)
 with which the robot does not fall, rolling every candidate out from a snapshot
 at the onset (so it knows the push and the sensor noise to come); each rescue
@@ -46,21 +48,29 @@ from training.oracle import (
 )
 from training.rl_train import base_params
 from training.stats import paired, wilson
+from training.timing import StepTimingTask
 from training.tools._cli import fail, parser
 
 _ENV: dict = {}
 
 
-def _arm(preset: str):
-    if preset not in _ENV:
-        _ENV[preset] = make_arm_env(ARM["imu-ankle"], PRESETS[preset], base_params())
-    return _ENV[preset]
+ACTIONS = ("footstep-ankle", "timing")
+"""The action families searched: the residual policies' own, or it with step timing."""
+
+
+def _arm(preset: str, action: str):
+    if (preset, action) not in _ENV:
+        env, ctrl = make_arm_env(ARM["imu-ankle"], PRESETS[preset], base_params())
+        if action == "timing":
+            env = StepTimingTask(env)
+        _ENV[preset, action] = env, ctrl
+    return _ENV[preset, action]
 
 
 def episode_job(job: dict) -> dict:
     """Worker: (b) on one seed; the search if it fell, the harm draws if asked and it did not."""
-    env, ctrl = _arm(job["preset"])
-    seq = ResidualSequence(job["segments"], job["segment_s"])
+    env, ctrl = _arm(job["preset"], job["action"])
+    seq = ResidualSequence(job["segments"], job["segment_s"], 5 if job["action"] == "timing" else 4)
     seed = job["seed"]
     rng = np.random.default_rng([seed, 7])
     t0 = time.time()
@@ -95,10 +105,11 @@ def episode_job(job: dict) -> dict:
 def push_frame_mean(residual: list, push_force_n: list) -> list[float]:
     """The residual's mean over its first two windows in the push's frame: + is a footstep
     along the push (x, y), and an ankle offset the way (b) answers a lean along the push
-    (+pitch for +x, -roll for +y: `training.controllers`)."""
+    (+pitch for +x, -roll for +y: `training.controllers`); a clock rate as it is."""
     sx = 1.0 if push_force_n[0] >= 0 else -1.0
     sy = 1.0 if push_force_n[1] >= 0 else -1.0
-    return (np.asarray(residual)[:2].mean(axis=0) * np.array([sx, sy, sx, -sy])).tolist()
+    r = np.asarray(residual)[:2].mean(axis=0)
+    return (r * np.array([sx, sy, sx, -sy, 1.0])[: r.size]).tolist()
 
 
 def summarise(rows: list[dict], robust_draws: int, harm_draws: int) -> dict:
@@ -187,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=positive_int, default=200)
     ap.add_argument("--workers", type=positive_int, default=2)
     ap.add_argument("--preset", choices=sorted(PRESETS), default="full")
+    ap.add_argument("--action", choices=ACTIONS, default="footstep-ankle",
+                    help="the action searched (timing: with StepTimingTask's clock)")  # fmt: skip
     ap.add_argument("--segments", type=positive_int, default=10)
     ap.add_argument("--segment-s", type=float, default=0.2)
     ap.add_argument("--population", type=positive_int, default=24)
@@ -215,7 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     first = TEST_SEED if args.seeds == "test" else SELECT_SEED
     seeds = list(range(first, first + args.episodes))
     t0 = time.time()
-    common = {"preset": args.preset, "segments": args.segments, "segment_s": args.segment_s,
+    common = {"preset": args.preset, "action": args.action,
+              "segments": args.segments, "segment_s": args.segment_s,
               "cem": {"population": args.population, "elites": args.elites,
                       "iterations": args.iterations, "std0": args.std0},
               "robust_std": args.robust_std, "robust_draws": args.robust_draws,
