@@ -79,6 +79,21 @@ def _act(controller: Controller, obs: np.ndarray, dims: int) -> np.ndarray:
     return a
 
 
+class PaddedController:
+    """A controller whose actions are zero-padded to ``dims`` (see `_act`); ``reset`` passes on."""
+
+    def __init__(self, controller: Controller, dims: int) -> None:
+        self.base, self.dims = controller, int(dims)
+        self.params = getattr(controller, "params", {})
+
+    def reset(self) -> None:
+        """Reset the wrapped controller."""
+        self.base.reset()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return _act(self.base, obs, self.dims).astype(np.float32)
+
+
 def snapshot_at_push(env: gym.Env, controller: Controller, seed: int) -> Snapshot | None:
     """Run ``controller`` from ``reset(seed)`` to the first step at or after the push's onset.
 

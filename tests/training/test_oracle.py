@@ -199,3 +199,18 @@ def test_the_tool_writes_its_document(tmp_path, capsys):
     assert "| imu-ankle |" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         rl_oracle.main(["--elites", "30", "--population", "4"])
+
+
+def test_the_tool_searches_step_timing_with_b_on_the_plan_clock(tmp_path):
+    out = tmp_path / "timing.json"
+    args = ["--preset", "quick", "--seeds", "select", "--episodes", "2", "--workers", "1",
+            "--harm-episodes", "0", "--action", "timing", "--out", str(out)]  # fmt: skip
+    assert rl_oracle.main(args) == 0
+    doc = json.loads(out.read_text())
+    assert doc["action"] == "timing"
+    # (b) with the clock rate left at 0 walks as in the task: the same outcomes
+    plain = tmp_path / "plain.json"
+    assert rl_oracle.main(args[:-4] + ["--out", str(plain)]) == 0
+    a = [r["fell"] for r in doc["episodes"]]
+    b = [r["fell"] for r in json.loads(plain.read_text())["episodes"]]
+    assert a == b

@@ -40,6 +40,7 @@ from training.experiment import (
     run_episode,
 )
 from training.oracle import (
+    PaddedController,
     ResidualSequence,
     ablations,
     cem_rescue,
@@ -61,8 +62,8 @@ ACTIONS = ("footstep-ankle", "timing")
 def _arm(preset: str, action: str):
     if (preset, action) not in _ENV:
         env, ctrl = make_arm_env(ARM["imu-ankle"], PRESETS[preset], base_params())
-        if action == "timing":
-            env = StepTimingTask(env)
+        if action == "timing":  # (b) acts on the task's slices and leaves the clock alone
+            env, ctrl = StepTimingTask(env), PaddedController(ctrl, 5)
         _ENV[preset, action] = env, ctrl
     return _ENV[preset, action]
 
