@@ -19,7 +19,11 @@ Rules (``e`` = the true capture-point error against the plan, world x, y [m];
 - ``"step-velocity"``: footstep shift = ``k e_v`` (the position part is already
   carried by a position-controlled leg: its foot lands relative to the trunk);
 - ``"ankle-cp"``: (b)'s ankle offsets plus ``k (e_x, -e_y)`` rad per m (pitch
-  moves +x, roll +y down: the signs of `training.controllers.CopFeedbackStabiliser`).
+  moves +x, roll +y down: the signs of `training.controllers.CopFeedbackStabiliser`);
+- ``"timing-side"`` (in a `training.timing.StepTimingTask` env): (b)'s action with the
+  gait clock's rate ``u = k s e_y / 0.05 m``, ``s`` = +1 while the left foot swings (it
+  is on the +y side), -1 while the right one does, 0 in double support: k > 0 hurries
+  the step when the error points toward the swinging foot, k < 0 delays it.
 
 Every action is clipped to the task's range, as a policy's would be.
 """
@@ -32,7 +36,7 @@ import numpy as np
 from training.controllers import ImuAnkleStabiliser, _task
 from training.residual import privileged_features
 
-PROBES = ("step-cp", "step-velocity", "ankle-cp")
+PROBES = ("step-cp", "step-velocity", "ankle-cp", "timing-side")
 """Names of the probe rules (module docstring)."""
 
 
@@ -56,6 +60,13 @@ class StateProbe(ImuAnkleStabiliser):
         if not np.isfinite(gain):
             raise ValueError(f"gain must be finite, got {gain}")
         task = _task(env)
+        self._timed = env.action_space.shape == (5,)
+        if (rule == "timing-side") != self._timed:
+            raise ValueError(
+                f"rule {rule!r} needs {'a' if rule == 'timing-side' else 'no'} "
+                "training.timing.StepTimingTask env (a 5-dim action)"
+            )
+        self._task = task
         self._env = env
         self.footstep_scale_m = task.footstep_scale_m
         self.rule = rule
@@ -76,6 +87,15 @@ class StateProbe(ImuAnkleStabiliser):
         e, e_v = self.capture_error()
         self._after_step = True
         k = self.params["gain"]
+        if self._timed:  # (b) on the task's observation, the plan lead appended last
+            a = np.zeros(5, dtype=np.float32)
+            a[:4] = self.action(self.tilt_offsets(obs[:-1]))
+            inner = self._task.unwrapped
+            k_plan = inner.plan.index(inner.time_s + self._task.plan_lead_s)
+            swing = int(self._task._swing_foot[k_plan])
+            side = 0.0 if swing < 0 else (1.0 if swing == 1 else -1.0)
+            a[4] = np.clip(k * side * e[1] / 0.05, -1.0, 1.0)
+            return a
         offsets = self.tilt_offsets(obs)
         if self.rule == "ankle-cp":
             offsets = offsets + k * np.array([e[0], -e[1]])

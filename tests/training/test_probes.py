@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -82,3 +83,38 @@ def test_the_tool_pairs_every_probe_with_b(tmp_path, capsys):
     assert zero["fell"] == rows[("imu-ankle", 0.0)]["fell"]
     assert zero["vs_imu_ankle"]["a_only"] == zero["vs_imu_ankle"]["b_only"] == 0
     assert "| step-velocity | 0.5 |" in capsys.readouterr().out
+
+
+def test_the_timing_probe_hurries_the_step_toward_a_push_on_the_swing_side():
+    """A +y push while the left foot (on the +y side) swings moves the true capture point
+    toward +y: with k > 0 the probe runs the gait clock fast, with k < 0 slow; a 4-dim
+    task env refuses the rule."""
+    from training.timing import StepTimingTask
+
+    calm = dataclasses.replace(
+        PRESETS["quick"], task_overrides=(("max_episode_steps", 250), ("pushes_per_episode", 0))
+    )
+    env, _ = make_arm_env(ARM["imu-ankle"], calm, B)
+    timed = StepTimingTask(env)
+    rates = {}
+    for k in (1.0, -1.0):
+        probe = StateProbe(timed, "timing-side", k, kp=B["kp"], kd_s=B["kd_s"])
+        obs, _ = timed.reset(seed=1_000_003)
+        probe.reset()
+        inner = timed.unwrapped
+        task = probe._task
+        # walk on the plan's clock to the middle of the first left swing (RS: 1.4-2.1 s)
+        while inner.time_s < 1.6:
+            a = probe(obs)
+            a[4] = 0.0
+            obs, _, term, trunc, _ = timed.step(a)
+            assert not (term or trunc)
+        assert task._swing_foot[inner.plan.index(inner.time_s)] == 1
+        inner.data.qvel[1] += 0.3  # a shove along +y: the trunk's velocity, world frame
+        obs, *_ = timed.step(np.append(probe(obs)[:4], 0.0).astype(np.float32))
+        rates[k] = probe(obs)[4]
+    assert rates[1.0] > 0.2 and rates[-1.0] < -0.2
+    with pytest.raises(ValueError, match="StepTimingTask"):
+        StateProbe(env, "timing-side", 1.0)
+    with pytest.raises(ValueError, match="StepTimingTask"):
+        StateProbe(timed, "step-cp", 1.0)

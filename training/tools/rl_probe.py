@@ -25,6 +25,7 @@ from training.experiment import ARM, PRESETS, SELECT_SEED, git_commit, make_arm_
 from training.probes import PROBES, StateProbe
 from training.rl_train import base_params
 from training.stats import paired, wilson
+from training.timing import StepTimingTask
 from training.tools._cli import fail, parser
 
 
@@ -34,6 +35,8 @@ def _falls(job: tuple) -> tuple[str, float, list[bool], float]:
     t0 = time.time()
     params = base_params()
     env, ctrl = make_arm_env(ARM["imu-ankle"], PRESETS[preset], params)
+    if rule == "timing-side":
+        env = StepTimingTask(env)
     if rule is not None:
         ctrl = StateProbe(env, rule, gain, kp=params["kp"], kd_s=params["kd_s"])
     falls = [run_episode(env, ctrl, s)["fell"] for s in seeds]
