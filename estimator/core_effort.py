@@ -49,15 +49,12 @@ def effort_rows(e, dy, k, effort, g, b, w):
             nl = e.leg_n[i]
             a = w.leg_a[:nl]
             for r in range(nl):
-                a[r] = g[i, e.leg_dofs[i, r]]
+                copy1(a[r], g[i, e.leg_dofs[i, r]])
             r0 = e.prior_r0[i]
             if not _finite2(a):
                 g[i, r0 : r0 + kk] = np.nan
                 continue
-            vt = np.linalg.svd(a)[2]
-            for r in range(kk):
-                for c in range(6):
-                    g[i, r0 + r, c] = e.prior_scale[i] * vt[6 - kk + r, c]
+            _prior_rows(a, kk, e.prior_scale[i], g[i, r0 : r0 + kk])
     if e.ext_sigma > 0:
         _eliminate_external_force(e, dy, k, g, b, w)
 
@@ -213,7 +210,7 @@ def leg_wrenches(e, g, b, out, w):
         nl = e.leg_n[i]
         a, rhs = w.leg_a[:nl], w.leg_rhs[:nl]
         for r in range(nl):
-            a[r] = g[i, e.leg_dofs[i, r]]
+            copy1(a[r], g[i, e.leg_dofs[i, r]])
             rhs[r] = b[e.leg_dofs[i, r]]
         if not _finite2(a) or not _finite1(rhs):
             out[i] = np.nan  # numpy propagates NaN here; numba's LAPACK calls refuse it
@@ -224,4 +221,21 @@ def leg_wrenches(e, g, b, out, w):
         if nl == 6 and lu_solve(a2, rhs2, out[i]):
             continue
         # more or fewer than 6 own joints, or singular: least squares, minimum norm
-        out[i] = np.linalg.lstsq(a, rhs, rcond=1e-9)[0]
+        _lstsq(a, rhs, out[i])
+
+
+# LAPACK's results are fresh arrays: these two need numba's runtime (NRT), which the
+# rest of the core, compiled without it (``core_step``), does not use
+@njit(cache=True, _nrt=True)
+def _prior_rows(a, kk, scale, rows):
+    """``rows`` (kk, 6): the last ``kk`` right singular vectors of ``a`` times ``scale``."""
+    vt = np.linalg.svd(a)[2]
+    for r in range(kk):
+        for c in range(6):
+            rows[r, c] = scale * vt[6 - kk + r, c]
+
+
+@njit(cache=True, _nrt=True)
+def _lstsq(a, rhs, out):
+    """``out`` = the minimum-norm least-squares solution of ``a x = rhs``."""
+    out[:] = np.linalg.lstsq(a, rhs, rcond=1e-9)[0]

@@ -49,17 +49,22 @@ def out_widths(n_total: int, m1: int, m2: int) -> tuple[int, int]:
 
 # the single-sample entry point (``core_step.run1``) gets one float64 buffer: the
 # sample's float outputs (``wf``), its int outputs (``wi`` int64 words), then its
-# scratch: the (1, 2) contact flags and (3,) flags as int64, the (1,) time step
-ONE_SCRATCH = 2 + 3 + 1
-
-
-def one_width(n_total: int, m1: int, m2: int) -> int:
-    """Length of ``run1``'s float64 buffer (`out_widths` plus `ONE_SCRATCH`)."""
-    wf, wi = out_widths(n_total, m1, m2)
-    return wf + wi + ONE_SCRATCH
-
-
+# scratch (`one_scratch`): the (1, 2) contact flags and (3,) flags as int64, the (1,)
+# time step, and the sample's arrays copied in (accelerometer, gyro, orientation (4),
+# joint_pos, joint_vel, joint_effort)
 @njit(cache=True)
+def one_scratch(nj: int) -> int:
+    """Words of ``run1``'s scratch for ``nj`` joints."""
+    return 2 + 3 + 1 + 3 + 3 + 4 + 3 * nj
+
+
+def one_width(n_total: int, m1: int, m2: int, nj: int) -> int:
+    """Length of ``run1``'s float64 buffer (`out_widths` plus `one_scratch`)."""
+    wf, wi = out_widths(n_total, m1, m2)
+    return wf + wi + one_scratch(nj)
+
+
+@njit(cache=True, _nrt=True)
 def outputs(out_f, out_i, k, nc, m1, m2):
     """Field views of the flat output buffers, each field one contiguous segment
     (``nc``: the corners of both feet), made from the buffers' addresses (no
@@ -138,16 +143,16 @@ def problem(inp, lim, flag, aux, i):
 @njit(cache=True)
 def hold(s, o, i, code):
     """Row ``i`` of the outputs: the last estimate, ``found=False``, reason ``code``."""
-    o.corners[i] = s.corners
-    o.smoothed[i] = s.smoothed
-    o.wrench[i] = s.wrench
-    o.cop[i] = s.cop
-    o.contact[i] = s.contact
-    o.target[i] = s.target
-    o.feet_rot[i] = s.feet_rot
-    o.act1[i] = s.act1
-    o.act2[i] = s.act2
-    o.pattern[i] = s.pattern
+    copy1(o.corners[i], s.corners)
+    copy1(o.smoothed[i], s.smoothed)
+    copy2(o.wrench[i], s.wrench)
+    copy1(o.cop[i], s.cop)
+    copy1(o.contact[i], s.contact)
+    copy1(o.target[i], s.target)
+    copy3(o.feet_rot[i], s.feet_rot)
+    copy1(o.act1[i], s.act1)
+    copy1(o.act2[i], s.act2)
+    copy1(o.pattern[i], s.pattern)
     o.found[i] = 0
     o.code[i] = code
     o.solve_s[i] = 0.0
@@ -182,7 +187,7 @@ def keep(s, o, i):
     s.sc[SC_HAS_LAST] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)
 def inputs(accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags):
     """The batch's input arrays, borrowed, as an `Inp`."""
     return Inp(borrow_f2(accel), borrow_f2(gyro), borrow_f2(joint_pos), borrow_f2(joint_vel),

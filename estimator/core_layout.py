@@ -196,19 +196,19 @@ def fill2(a, value):
             a[r, c] = value
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)
 def view_f(addr, shape):
     """A float64 array of ``shape`` at address ``addr`` (owning nothing, as `borrow_f1`)."""
     return carray(_fptr(addr), shape)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)
 def view_i(addr, shape):
     """An int64 array of ``shape`` at address ``addr`` (owning nothing)."""
     return carray(_iptr(addr), shape)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)
 def borrow_f1(a):
     """``a`` as an array that does not own its memory (no reference count: no atomic
     increments and decrements each time compiled code passes it on); the caller keeps
@@ -216,13 +216,13 @@ def borrow_f1(a):
     return carray(_fptr(a.ctypes.data), a.shape)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)
 def borrow_f2(a):
     """`borrow_f1` of a 2-d float array."""
     return carray(_fptr(a.ctypes.data), a.shape)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)
 def borrow_i2(a):
     """`borrow_f1` of a 2-d int64 array."""
     return carray(_iptr(a.ctypes.data), a.shape)
@@ -243,6 +243,7 @@ _R_STATE = _R_HULL + len(Hull._fields)
 _R_WORK = _R_STATE + len(State._fields)
 N_ROWS = _R_WORK + len(Work._fields)  # rows of a table
 CFG_M1 = _R_CFG + Cfg._fields.index("m1")  # (read by ``core_step.run1``)
+KIN_NJ = _R_KIN + Kin._fields.index("joint_qposadr")  # its length: the joints
 
 
 @njit(cache=True, inline="always")
@@ -304,7 +305,7 @@ def _j2(t, f, j):
     return carray(_jptr(t[j, 0]), (t[j, 2], t[j, 3]))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)
 def unpack(t):
     """The groups of `GROUPS` rebuilt from a table (compiled code only), each row read
     at its literal index and its kind checked (cheap: no counter, no allocation)."""

@@ -238,7 +238,8 @@ def bind(core) -> None:
     core._table = L.pack(groups)
     core._flags = np.zeros(3, dtype=np.int64)
     core._wf, core._wi = out_widths(core.n_total, core.m1, core.m2)
-    core._w1 = one_width(core.n_total, core.m1, core.m2)  # `core_step.run1`'s buffer
+    # `core_step.run1`'s buffer
+    core._w1 = one_width(core.n_total, core.m1, core.m2, core.est.n_joints)
     core._seg1 = segments(1, core.n_total, core.m1, core.m2)
     f = core._seg1[0]
     core._views1 = [slice(f[j], f[j + 1]) for j in range(len(f) - 1)]
@@ -253,8 +254,8 @@ def out_widths(n_total: int, m1: int, m2: int) -> tuple[int, int]:
     return widths(n_total, m1, m2)
 
 
-def one_width(n_total: int, m1: int, m2: int) -> int:
+def one_width(n_total: int, m1: int, m2: int, nj: int) -> int:
     """``core_io.one_width`` (imported on first use, as `out_widths`)."""
     from .core_io import one_width as width
 
-    return width(n_total, m1, m2)
+    return width(n_total, m1, m2, nj)

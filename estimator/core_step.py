@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from .core_contact import contact_flags, lowest_point_heights
@@ -38,7 +37,6 @@ from .core_io import (  # noqa: F401  (the codes and layout, re-exported)
     NOTE_R_HIGH,
     NOTE_R_UNLOADED,
     OK,
-    ONE_SCRATCH,
     QP1_FAILED,
     QP2_FAILED,
     WARNED,
@@ -47,6 +45,7 @@ from .core_io import (  # noqa: F401  (the codes and layout, re-exported)
     hold,
     inputs,
     keep,
+    one_scratch,
     out_widths,
     outputs,
     problem,
@@ -61,12 +60,12 @@ from .core_kernels import (
     mahony,
     root_quat,
 )
-from .core_layout import CFG_M1, copy1, copy3, fill1, fill2, parts, unpack, view_f, view_i
+from .core_layout import CFG_M1, KIN_NJ, copy1, copy3, fill1, fill2, parts, unpack, view_f, view_i
 from .core_qp import qp1_centroidal, qp1_effort, qp1_unconstrained, qp2
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def run(t, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags, out_f,
         out_i):  # fmt: skip
     """Estimate every sample of the batch (leading axis: samples) into the flat output
@@ -263,49 +262,43 @@ def run(t, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt, flags
     return failures
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def run1(t, accel, gyro, joint_pos, joint_vel, effort, orient, contact, dt_s, has, out):
     """`run` on one sample given as 1-D arrays (the `Sample` fields), contact (2,) bool,
     ``dt_s`` a float and ``has`` the bits of the optional fields (1: joint_vel, 2:
     joint_effort, 4: orientation): the single-sample entry point. ``out`` is one
     float64 buffer (``core_io.one_width``): the float outputs, the int outputs (int64
-    words), then the (1, ...) inputs `run` takes that are not views of the sample
-    (nothing is allocated here). Returns the reason code if the estimate is found
-    with no notes (OK or FLIGHT), -1 for any other outcome (the caller reads the
-    outputs), -2 if an optional array's length differs from ``joint_pos``'s (nothing
-    was run)."""
-    nj = joint_pos.size
-    if joint_vel.size != nj or effort.size != nj or accel.size != 3 or gyro.size != 3:
+    words), then the (1, ...) inputs `run` takes, the sample's arrays copied in
+    (strided or not: nothing is allocated here). Returns the reason code if the
+    estimate is found with no notes (OK or FLIGHT), -1 for any other outcome (the
+    caller reads the outputs), -2 if an array's length differs from what the core
+    reads (nothing was run)."""
+    nj = t[KIN_NJ, 2]
+    if (joint_pos.size != nj or joint_vel.size != nj or effort.size != nj
+            or accel.size != 3 or gyro.size != 3):  # fmt: skip
         return -2
     if (has >> 2) & 1 and orient.size != 4:
         return -2
     wi = 7 + t[CFG_M1, 2] + t[CFG_M1 + 1, 2]  # ``out_widths``' ints (m1, m2: `Cfg`)
-    wf = out.size - wi - ONE_SCRATCH
+    wf = out.size - wi - one_scratch(nj)
     a = out.ctypes.data
     out_f, out_i = view_f(a, (wf,)), view_i(a + 8 * wf, (wi,))
-    con = view_i(a + 8 * (wf + wi), (1, 2))
-    flags = view_i(a + 8 * (wf + wi + 2), (3,))
-    dt = view_f(a + 8 * (wf + wi + 5), (1,))
+    b = a + 8 * (wf + wi)
+    con, flags, dt = view_i(b, (1, 2)), view_i(b + 16, (3,)), view_f(b + 40, (1,))
     con[0, 0], con[0, 1] = contact[0], contact[1]
     dt[0] = dt_s
     flags[0], flags[1], flags[2] = has & 1, (has >> 1) & 1, (has >> 2) & 1
-    # the sample's arrays as (1, n) views (contiguous copies only of strided ones,
-    # kept alive past `run` by the `_alive` call)
-    ac, gy, jp = np.ascontiguousarray(accel), np.ascontiguousarray(gyro), (
-        np.ascontiguousarray(joint_pos))  # fmt: skip
-    jv, ef, ori = np.ascontiguousarray(joint_vel), np.ascontiguousarray(effort), (
-        np.ascontiguousarray(orient))  # fmt: skip
-    run(t, view_f(ac.ctypes.data, (1, 3)), view_f(gy.ctypes.data, (1, 3)),
-        view_f(jp.ctypes.data, (1, nj)), view_f(jv.ctypes.data, (1, nj)),
-        view_f(ef.ctypes.data, (1, nj)), view_f(ori.ctypes.data, (1, ori.size)), con, dt,
-        flags, out_f, out_i)  # fmt: skip
-    _alive(ac, gy, jp, jv, ef, ori)
+    b += 48  # the sample's arrays as (1, n) rows
+    ac, gy, ori = view_f(b, (1, 3)), view_f(b + 24, (1, 3)), view_f(b + 48, (1, orient.size))
+    jp, jv = view_f(b + 80, (1, nj)), view_f(b + 80 + 8 * nj, (1, nj))
+    ef = view_f(b + 80 + 16 * nj, (1, nj))
+    for j in range(3):
+        ac[0, j], gy[0, j] = accel[j], gyro[j]
+    for j in range(orient.size):
+        ori[0, j] = orient[j]
+    for j in range(nj):
+        jp[0, j], jv[0, j], ef[0, j] = joint_pos[j], joint_vel[j], effort[j]
+    run(t, ac, gy, jp, jv, ef, ori, con, dt, flags, out_f, out_i)
     # int outputs of one sample: contact (2), found, code, flag, ...
     code = out_i[3]
     return code if code <= FLIGHT and out_i[4] == 0 else -1  # (OK = 0, FLIGHT = 1)
-
-
-@njit(cache=True)
-def _alive(*arrays):
-    """Nothing: a use of ``arrays`` after the call that reads them through views."""
-    return len(arrays)
