@@ -35,7 +35,7 @@ from . import native
 from .batch import CoreEstimate, EstimateBatch, reason_text, segments
 from .core_inputs import check_lengths
 from .core_inputs import rows as _rows
-from .errors import ConfigError, EstimatorWarning, ShapeError
+from .errors import ConfigError, EstimatorWarning, MissingInputError, ShapeError
 from .sample import Estimate
 
 
@@ -183,23 +183,45 @@ class CompiledCore:
         return batch
 
     def update(self, sample) -> Estimate:
-        """One (validated) `Sample` through the compiled core (`core_step.run1`); the
-        `Estimate` the reference gives (a `CoreEstimate`: its arrays views of one fresh
-        buffer, each made when first read)."""
-        t0 = time.perf_counter()
-        if self._table is None:
+        """``ContactForceEstimator.update`` of one `Sample` through the compiled core
+        (`core_step.run1`), in one Python frame: its input errors (ShapeError,
+        MissingInputError), the `Estimate` the reference gives (a `CoreEstimate`: its
+        arrays views of one fresh buffer, each made when first read) and the
+        estimator's `last`."""
+        t0 = _clock()
+        table = self._table
+        if table is None:
             self._bind()
-        jp, jv, eff, ori = sample.joint_pos, sample.joint_vel, sample.joint_effort, (
-            sample.orientation)  # fmt: skip
-        acc = sample.accelerometer
+            table = self._table
+        jp = sample.joint_pos
+        if jp.shape != self._jp_shape:
+            raise ShapeError("joint_pos", self._jp_shape, jp.shape)
+        jv, eff, ori, acc = sample.joint_vel, sample.joint_effort, sample.orientation, (
+            sample.accelerometer)  # fmt: skip
         has = (jv is not None) | (eff is not None) << 1 | (ori is not None) << 2
-        out = np.empty(self._w1)  # the float outputs, then the ints (int64 words)
-        fast = _run1(self._table, acc, sample.gyro, jp, jp if jv is None else jv,
+        out = _empty(self._w1)  # the float outputs, then the ints (int64 words), scratch
+        fast = _run1(table, acc, sample.gyro, jp, jp if jv is None else jv,
                      jp if eff is None else eff, acc if ori is None else ori, sample.contact,
                      sample.dt_s, has, out)  # fmt: skip
-        if fast >= 0:  # found, no notes: "ok" or "flight"
-            return CoreEstimate.make(self, out, True, _FAST_REASONS[fast],
-                                     (time.perf_counter() - t0) * 1e6)  # fmt: skip
+        if fast >= 0:  # found, no notes: "ok" or "flight" (`CoreEstimate.make`, inline)
+            e = _new(CoreEstimate)
+            e.__dict__ = {"_core": self, "_out_f": out, "found": True,
+                          "reason": _FAST_REASONS[fast],
+                          "update_time_us": (_clock() - t0) * 1e6}  # fmt: skip
+            est = self.est
+            est._last, est._last_batch = e, None  # (the `last` setter's work)
+            return e
+        return self._update_rest(sample, out, fast, t0)
+
+    def _update_rest(self, sample, out: np.ndarray, fast: int, t0: float) -> Estimate:
+        """`update` for any outcome but a plain "ok" or "flight": the input errors the
+        compiled code reported (in the reference's order: its effort check comes first,
+        and nothing moved the filter state), the reason, its warning."""
+        from .pipeline import _NO_EFFORT  # (pipeline imports this module)
+
+        est = self.est
+        if sample.joint_effort is None and est.config.dynamics == "effort-aware":
+            raise MissingInputError(_NO_EFFORT)
         if fast == -2:
             check_lengths(sample)
         out_i = out[self._wf :].view(np.int64)
@@ -209,12 +231,16 @@ class CompiledCore:
         reason = reason_text(self, code, flag, out[f[8]], out[f[8] + 1])
         if code in _WARNED:
             warnings.warn(f"estimator: {reason}; holding the previous estimate",
-                          EstimatorWarning, stacklevel=3)  # fmt: skip
-        return CoreEstimate.make(self, out, out_i[i[1]].item() == 1, reason,
-                                 (time.perf_counter() - t0) * 1e6)  # fmt: skip
+                          EstimatorWarning, stacklevel=4)  # fmt: skip
+        found = out_i[i[1]].item() == 1
+        e = CoreEstimate.make(self, out, found, reason, (_clock() - t0) * 1e6)
+        if found:
+            est._last, est._last_batch = e, None
+        return e
 
 
 _FAST_REASONS = ("ok", "flight")  # by `core_step.run1` code
+_clock, _empty, _new = time.perf_counter, np.empty, object.__new__
 _WARNED = (5, 6, 10)  # ``core_step.WARNED``: the failures the reference warns of
 
 

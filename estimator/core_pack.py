@@ -241,6 +241,7 @@ def bind(core) -> None:
     # `core_step.run1`'s buffer
     core._w1 = one_width(core.n_total, core.m1, core.m2, core.est.n_joints)
     core._seg1 = segments(1, core.n_total, core.m1, core.m2)
+    core._jp_shape = (core.est.n_joints,)  # a `Sample`'s joint_pos shape
     f = core._seg1[0]
     core._views1 = [slice(f[j], f[j + 1]) for j in range(len(f) - 1)]
     core._segs: dict[int, tuple] = {}

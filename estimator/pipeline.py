@@ -225,16 +225,14 @@ class ContactForceEstimator(RebindsViews):
             MissingInputError: ``dynamics='effort-aware'`` and no ``joint_effort`` in the
                 sample (a caller's mistake, not a sensor glitch: a glitch is NaN).
         """
+        core = self.core
+        if core is not None:  # the same checks and stages, compiled (and the checks above)
+            return core.update(sample)
         nj = self.n_joints
         if sample.joint_pos.shape != (nj,):
             raise ShapeError("joint_pos", (nj,), sample.joint_pos.shape)
         if sample.joint_effort is None and self.config.dynamics == "effort-aware":
             raise MissingInputError(_NO_EFFORT)
-        if self.core is not None:  # the same checks and stages, compiled
-            est = self.core.update(sample)
-            if est.found:  # (the `last` setter's work)
-                self._last, self._last_batch = est, None
-            return est
         t0 = time.perf_counter()
         bad = sample.problem(self._limits)
         if bad is not None:
