@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from compiled_pairs import (
     PRESETS,
+    assert_same,
     pair,
     run_batches,
     run_both,
@@ -24,7 +25,14 @@ from compiled_pairs import (
 )
 from estimator_biped import joint_state, load_model, sensor
 
-from estimator import ConfigError, ContactForceEstimator, EstimatorConfig, MissingInputError, Sample
+from estimator import (
+    ConfigError,
+    ContactForceEstimator,
+    EstimatorConfig,
+    MissingInputError,
+    Sample,
+    ShapeError,
+)
 from estimator.sample import _ARRAY_FIELDS, InputLimits
 from wrappers.suralp import suralp_robot
 
@@ -264,3 +272,47 @@ def test_a_table_out_of_step_with_its_layout_raises(biped_robot):
     core._table = good
     est.reset()
     assert np.array_equal(est.update(s).corner_forces, first)
+
+
+def test_a_sample_without_efforts_raises_and_moves_nothing(paper_walk):
+    """``effort-aware``, `update` of a `Sample` without ``joint_effort``: MissingInputError
+    on both paths, for a sample holding NaN too (the effort check comes first, as in the
+    reference), and the compiled core's state is untouched: its walk goes on bit for bit
+    as that of an estimator that never saw the bad samples."""
+    robot = suralp_robot(paper_walk.env)
+    samples = walk_samples(paper_walk)[:60]
+    bare = walk_samples(paper_walk, efforts=False)[30]
+    bad = (bare, dataclasses.replace(bare, gyro=np.array([np.nan, 0.0, 0.0])))
+    ref, com = pair(robot, "effort-aware")
+    clean = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware", core="compiled"))
+    for i, s in enumerate(samples):
+        if i == 30:
+            for est in (ref, com):
+                for b in bad:
+                    with pytest.raises(MissingInputError, match="needs joint_effort"):
+                        est.update(b)
+        a, e, c = ref.update(s), com.update(s), clean.update(s)
+        assert_same(a, e, f"sample {i}")
+        assert e.corner_forces_smoothed.tobytes() == c.corner_forces_smoothed.tobytes(), i
+    assert com.last.corner_forces.tobytes() == clean.last.corner_forces.tobytes()
+
+
+def test_arrays_changed_after_the_sample_was_built_raise_shape_errors(paper_walk):
+    """A `Sample` whose arrays were replaced after it checked them: the compiled core
+    reads no wrong length (ShapeError naming the field) and its state does not move."""
+    robot = suralp_robot(paper_walk.env)
+    samples = walk_samples(paper_walk)[:20]
+    com = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware", core="compiled"))
+    clean = ContactForceEstimator(robot, EstimatorConfig.preset("effort-aware", core="compiled"))
+    for s in samples[:10]:
+        com.update(s)
+        clean.update(s)
+    changes = (("gyro", np.zeros(4)), ("joint_vel", np.zeros(11)),
+               ("joint_effort", np.zeros(13)), ("joint_pos", np.zeros((1, 12))))  # fmt: skip
+    for name, value in changes:
+        s = dataclasses.replace(samples[10])
+        setattr(s, name, value)
+        with pytest.raises(ShapeError, match=name):
+            com.update(s)
+    for s in samples[10:]:
+        assert com.update(s).corner_forces.tobytes() == clean.update(s).corner_forces.tobytes()
