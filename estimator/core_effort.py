@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from .core_kernels import foot_frames
-from .core_layout import copy1, copy2, fill2
+from .core_views import copy1, copy2, fill2
 from .native import mj_jac, mj_jacSite
 
 

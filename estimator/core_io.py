@@ -16,7 +16,7 @@ from collections import namedtuple
 from numba import njit
 
 from .core_kernels import SC_HAS_LAST
-from .core_layout import borrow_f1, borrow_f2, borrow_i2, copy1, copy2, copy3, view_f, view_i
+from .core_views import borrow_f1, borrow_f2, borrow_i2, copy1, copy2, copy3, view_f, view_i
 
 # reason codes; ``flag`` adds detail: the field index (`FIELDS`) of a bad sample,
 # DAQP's exit flag of a failed solve, the notes (`NOTE_*` bits) of an estimate

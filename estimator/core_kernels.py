@@ -20,7 +20,7 @@ import math
 
 from numba import njit
 
-from .core_layout import copy1
+from .core_views import copy1
 from .native import (
     mj_comPos,
     mj_comVel,

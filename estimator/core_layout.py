@@ -16,8 +16,9 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import carray, njit, types
-from numba.extending import intrinsic
+from numba import carray, njit
+
+from .core_views import _fptr, _iptr, _jptr, borrow_i2
 
 Cfg = namedtuple("Cfg", [
     "dyn_mode", "contact_est", "orient_src", "has_dyn", "has_effort", "n_r", "n_l", "qp2_exact",
@@ -132,100 +133,6 @@ def pack(groups: tuple) -> np.ndarray:
                 bits = int(np.array(float(v)).view(np.int64))  # read back as float64
                 rows.append([0, K_FLOAT, bits, 0, 0])
     return np.array(rows, dtype=np.int64)
-
-
-def _ptr_intrinsic(dtype):
-    @intrinsic
-    def ptr(typingctx, addr):
-        sig = types.CPointer(dtype)(types.intp)
-
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
-
-        return sig, codegen
-
-    return ptr
-
-
-_fptr = _ptr_intrinsic(types.float64)
-_iptr = _ptr_intrinsic(types.int64)
-_jptr = _ptr_intrinsic(types.int32)
-
-
-# copies and fills of the small arrays as plain loops: numba's slice assignment
-# (``a[:] = b``) checks shapes, broadcasts and guards overlap, ~1 KB of machine code
-# per site, and the sample's code is larger than the instruction cache
-
-
-@njit(cache=True)
-def copy1(dst, src):
-    """``dst[:] = src`` for 1-d arrays of one length."""
-    for j in range(dst.shape[0]):
-        dst[j] = src[j]
-
-
-@njit(cache=True)
-def copy2(dst, src):
-    """``dst[:, :] = src`` for 2-d arrays of one shape."""
-    for r in range(dst.shape[0]):
-        for c in range(dst.shape[1]):
-            dst[r, c] = src[r, c]
-
-
-@njit(cache=True)
-def copy3(dst, src):
-    """``dst[:, :, :] = src`` for 3-d arrays of one shape."""
-    for r in range(dst.shape[0]):
-        for c in range(dst.shape[1]):
-            for j in range(dst.shape[2]):
-                dst[r, c, j] = src[r, c, j]
-
-
-@njit(cache=True)
-def fill1(a, value):
-    """``a[:] = value`` for a 1-d array."""
-    for j in range(a.shape[0]):
-        a[j] = value
-
-
-@njit(cache=True)
-def fill2(a, value):
-    """``a[:, :] = value`` for a 2-d array."""
-    for r in range(a.shape[0]):
-        for c in range(a.shape[1]):
-            a[r, c] = value
-
-
-@njit(cache=True, _nrt=True)
-def view_f(addr, shape):
-    """A float64 array of ``shape`` at address ``addr`` (owning nothing, as `borrow_f1`)."""
-    return carray(_fptr(addr), shape)
-
-
-@njit(cache=True, _nrt=True)
-def view_i(addr, shape):
-    """An int64 array of ``shape`` at address ``addr`` (owning nothing)."""
-    return carray(_iptr(addr), shape)
-
-
-@njit(cache=True, _nrt=True)
-def borrow_f1(a):
-    """``a`` as an array that does not own its memory (no reference count: no atomic
-    increments and decrements each time compiled code passes it on); the caller keeps
-    ``a`` alive while the view is used."""
-    return carray(_fptr(a.ctypes.data), a.shape)
-
-
-@njit(cache=True, _nrt=True)
-def borrow_f2(a):
-    """`borrow_f1` of a 2-d float array."""
-    return carray(_fptr(a.ctypes.data), a.shape)
-
-
-@njit(cache=True, _nrt=True)
-def borrow_i2(a):
-    """`borrow_f1` of a 2-d int64 array."""
-    return carray(_iptr(a.ctypes.data), a.shape)
 
 
 # each group's first row in the table (the fields' order of `GROUPS`): `unpack` reads

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .core_layout import copy1, fill1, fill2
+from .core_views import copy1, fill1, fill2
 from .native import daqp_solve
 
 EQ = 5  # DAQP's sense of an equality row

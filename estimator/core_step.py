@@ -11,6 +11,18 @@ equality right-hand sides are computed, in ``core_qp.py``.
 Reason codes written per sample and the per-call inputs and outputs: ``core_io.py``
 (its names are importable from here). Nothing is allocated in the sample loop: the
 scratch is the table's ``Work`` group (``core_layout.py``).
+
+The two entry points, `run` and `run1`, are compiled without numba's runtime (NRT,
+``_nrt=False``), and every kernel they call inherits that (numba compiles a callee
+with its caller's NRT flag unless the callee sets its own). With NRT each array
+argument was wrapped in a fresh reference-counted record when unboxed (a ``malloc``
+and ``free`` per array per call), and every pass of an array between compiled
+functions called ``NRT_incref``/``NRT_decref`` (~600 calls a sample, most on borrowed
+views, atomic on the rest); without it neither is emitted. What needs NRT says so
+itself: the view makers (``core_views``, ``numba.carray``), `unpack`, the batch views
+of ``core_io`` and the LAPACK fallbacks of ``core_effort``. Code compiled without NRT
+cannot allocate: a slice assignment from an array (its overlap guard copies) or a
+new array fails to compile, so the kernels copy with loops (``core_views.copy1``..).
 """
 
 from __future__ import annotations
@@ -60,8 +72,9 @@ from .core_kernels import (
     mahony,
     root_quat,
 )
-from .core_layout import CFG_M1, KIN_NJ, copy1, copy3, fill1, fill2, parts, unpack, view_f, view_i
+from .core_layout import CFG_M1, KIN_NJ, parts, unpack
 from .core_qp import qp1_centroidal, qp1_effort, qp1_unconstrained, qp2
+from .core_views import copy1, copy3, fill1, fill2, view_f, view_i
 from .native import daqp_solve, mju_quat2Mat, mju_rotVecQuat
 
 

@@ -42,8 +42,8 @@ def available() -> bool:
 
 
 _CORE_MODULES = (
-    "native", "core_layout", "core_kernels", "core_effort", "core_contact", "core_qp", "core_io",
-    "core_step",
+    "native", "core_views", "core_layout", "core_kernels", "core_effort", "core_contact", "core_qp",
+    "core_io", "core_step",
 )  # fmt: skip
 
 
