@@ -185,6 +185,10 @@ class FootstepAnkleTask(gym.Wrapper):
                 progress[a:b] = (np.arange(a, b) - a + 1) / (b - a)
         return foot, progress
 
+    def swing_foot(self, k: int) -> int:
+        """The foot swinging at plan sample ``k``: 0 right, 1 left, -1 in double support."""
+        return int(self._swing_foot[k])
+
     def _reset_state(self) -> None:
         self._filtered = np.zeros(4)
         self._held = np.zeros((2, 2))  # each foot's landing shift held in stance (x, y)

@@ -8,9 +8,11 @@ onset on) with which the robot does not fall? It searches with the simulator
 itself: the whole env (MuJoCo state, wrappers, the attitude filter, every named
 random stream) is pickled at the push's onset and every candidate sequence is
 rolled out from that snapshot, so the oracle knows the push and the sensor noise
-to come. What it finds bounds what any residual policy could do through the task's
-action on that episode; how *fragile* its rescues are (re-rolled with small
-noise added) says whether a policy that must react could learn them.
+to come. A rescue it finds shows what hindsight reaches through the task's action
+within its class of sequences (a search that finds none does not prove there is
+none); how *fragile* its rescues are (re-rolled with small noise added) and whether
+they have a direction (`ablations`: negated, reversed) say whether a policy that
+must react could learn them.
 
 Candidate sequences (`ResidualSequence`): piecewise constant in ``segments`` windows of
 ``segment_s`` seconds from the push's onset, zero afterwards; shape
@@ -74,7 +76,9 @@ def _act(controller: Controller, obs: np.ndarray, dims: int) -> np.ndarray:
     """The controller's action, zero-padded to ``dims`` (a 4-dim controller leaves the
     clock rate of a `training.timing.StepTimingTask` at 0)."""
     a = np.zeros(dims)
-    base = np.asarray(controller(obs), dtype=np.float64)
+    base = np.asarray(controller(obs), dtype=np.float64).ravel()
+    if base.size > dims:
+        raise ValueError(f"the controller returned {base.size} components, the env takes {dims}")
     a[: base.size] = base
     return a
 
@@ -121,8 +125,11 @@ def rollout(
     lasts and controller(obs) afterwards, to the episode's end.
     """
     r = np.asarray(residual, dtype=np.float64)
-    if r.shape != seq.shape or not np.isfinite(r).all():
-        raise ValueError(f"residual must be a finite array of shape {seq.shape}, got {r.shape}")
+    if r.shape != seq.shape:
+        raise ValueError(f"residual must have shape {seq.shape}, got {r.shape}")
+    if not np.isfinite(r).all():
+        raise ValueError(f"residual must be finite, got {np.count_nonzero(~np.isfinite(r))} "
+                         "NaN/inf entries")  # fmt: skip
     env, obs = pickle.loads(snap.blob)
     inner = env.unwrapped
     try:
@@ -159,7 +166,10 @@ def cem_rescue(
     if not 0 < elites <= population:
         raise ValueError(f"need 0 < elites <= population, got {elites}, {population}")
     if iterations < 1 or not std0 > 0 or std_floor < 0:
-        raise ValueError("need iterations >= 1, std0 > 0 and std_floor >= 0")
+        raise ValueError(
+            f"need iterations >= 1, std0 > 0 and std_floor >= 0, got {iterations}, {std0}, "
+            f"{std_floor}"
+        )
     mean = np.zeros(seq.shape)
     std = np.full(seq.shape, std0)
     best_t, best_r, n = -np.inf, np.zeros(seq.shape), 0
@@ -189,6 +199,8 @@ def survival_under_noise(
     rng: np.random.Generator,
 ) -> int:
     """How many of ``draws`` rollouts with clip(centre + N(0, std^2), -1, 1) do not fall."""
+    if not std >= 0 or draws < 0:
+        raise ValueError(f"need std >= 0 and draws >= 0, got {std}, {draws}")
     c = np.asarray(centre, dtype=np.float64).reshape(seq.shape)
     alive = 0
     for _ in range(draws):
@@ -209,10 +221,14 @@ def ablations(
 
     - ``only-<dim>``: that action component kept, the others zeroed;
     - ``drop-<dim>``: that component zeroed;
-    - ``only-windows-<a>-<b>``: windows a..b-1 kept (a third of the sequence), the rest zeroed.
+    - ``only-windows-<a>-<b>``: windows a..b-1 kept (a third of the sequence), the rest
+      zeroed;
+    - ``negated``: -residual (the same perturbation, every direction reversed);
+    - ``reversed``: its windows in reverse order (the same values, another timing).
 
-    A recovery with a structure (a step toward the push, an ankle torque against it)
-    needs its parts; a walk that any perturbation saves survives most ablations.
+    A recovery with a direction fails when negated; one with a timing when reversed.
+    A walk that any perturbation saves survives both as often as the rescue itself. The
+    part-wise ablations alone cannot tell redundant levers from randomness.
     """
     r = np.asarray(residual, dtype=np.float64).reshape(seq.shape)
     out = {}
@@ -226,4 +242,6 @@ def ablations(
         w = np.zeros(seq.shape)
         w[a:b] = 1.0
         out[f"only-windows-{a}-{b}"] = not rollout(snap, controller, r * w, seq)[0]
+    out["negated"] = not rollout(snap, controller, -r, seq)[0]
+    out["reversed"] = not rollout(snap, controller, r[::-1].copy(), seq)[0]
     return out

@@ -21,9 +21,11 @@ Rules (``e`` = the true capture-point error against the plan, world x, y [m];
 - ``"ankle-cp"``: (b)'s ankle offsets plus ``k (e_x, -e_y)`` rad per m (pitch
   moves +x, roll +y down: the signs of `training.controllers.CopFeedbackStabiliser`);
 - ``"timing-side"`` (in a `training.timing.StepTimingTask` env): (b)'s action with the
-  gait clock's rate ``u = k s e_y / 0.05 m``, ``s`` = +1 while the left foot swings (it
-  is on the +y side), -1 while the right one does, 0 in double support: k > 0 hurries
-  the step when the error points toward the swinging foot, k < 0 delays it.
+  gait clock's rate ``u = k s e_y / 0.05 m``, ``s`` = +1 while the left foot swings
+  (it is on the +y side), -1 while the right one does, 0 in double support: k > 0
+  hurries the step when the error points toward the swinging foot, k < 0 delays it.
+  The error is taken against the re-timed plan (at plan time, its velocity times the
+  clock's rate), the plan the walker then follows.
 
 Every action is clipped to the task's range, as a policy's would be.
 """
@@ -37,6 +39,8 @@ from training.controllers import ImuAnkleStabiliser, _task
 from training.residual import privileged_features
 
 PROBES = ("step-cp", "step-velocity", "ankle-cp", "timing-side")
+TIMING_ERROR_SCALE_M = 0.05
+"""Capture-point error [m] that asks ``timing-side`` for a full-scale rate (gain 1)."""
 """Names of the probe rules (module docstring)."""
 
 
@@ -72,14 +76,21 @@ class StateProbe(ImuAnkleStabiliser):
         self.rule = rule
         self.params.update(gain=float(gain))
         self._after_step = False
+        self._last_rate = 0.0  # the clock-rate action of the last call (timing-side)
 
     def reset(self) -> None:
         """The next call follows a reset (no step's truth to read yet)."""
         self._after_step = False
+        self._last_rate = 0.0
 
     def capture_error(self) -> tuple[np.ndarray, np.ndarray]:
-        """(e, e_v): the true capture-point error and its velocity part, world (x, y) [m]."""
-        priv = privileged_features(self._env, self._after_step)
+        """(e, e_v): the true capture-point error and its velocity part, world (x, y) [m],
+        against the plan the walker follows (at plan time in a re-timed walk)."""
+        lead, rate = 0.0, 1.0
+        if self._timed:
+            lead = self._task.plan_lead_s
+            rate = 1.0 + self._env.get_wrapper_attr("rate_scale") * self._last_rate
+        priv = privileged_features(self._env, self._after_step, lead, rate)
         com_err, cp_err = priv[0:2], priv[2:4]
         return cp_err, cp_err - com_err
 
@@ -91,10 +102,10 @@ class StateProbe(ImuAnkleStabiliser):
             a = np.zeros(5, dtype=np.float32)
             a[:4] = self.action(self.tilt_offsets(obs[:-1]))
             inner = self._task.unwrapped
-            k_plan = inner.plan.index(inner.time_s + self._task.plan_lead_s)
-            swing = int(self._task._swing_foot[k_plan])
+            swing = self._task.swing_foot(inner.plan.index(inner.time_s + self._task.plan_lead_s))
             side = 0.0 if swing < 0 else (1.0 if swing == 1 else -1.0)
-            a[4] = np.clip(k * side * e[1] / 0.05, -1.0, 1.0)
+            a[4] = np.clip(k * side * e[1] / TIMING_ERROR_SCALE_M, -1.0, 1.0)
+            self._last_rate = float(a[4])
             return a
         offsets = self.tilt_offsets(obs)
         if self.rule == "ankle-cp":

@@ -82,20 +82,24 @@ def task_index(task_env: gym.Env) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(~force), np.flatnonzero(force)
 
 
-def privileged_features(env: gym.Env, after_step: bool) -> np.ndarray:
+def privileged_features(
+    env: gym.Env, after_step: bool, plan_lead_s: float = 0.0, clock_rate: float = 1.0
+) -> np.ndarray:
     """(8,) privileged values (`PRIVILEGED`) of a SURALP env (any wrapper) now.
 
     After a step they come from its substeps' truth (`suralp_env.substeps`, at any
     info level); at reset (``after_step`` False) or after a diverged step the CoM is
-    read from the simulator state and the push is zero.
+    read from the simulator state and the push is zero. The errors are taken against
+    the plan at ``time_s + plan_lead_s``, its velocity times ``clock_rate`` (a re-timed
+    walk, `training.timing.StepTimingTask`: the plan the walker follows).
     """
     inner = env.unwrapped
     plan = inner.plan
-    k = plan.index(inner.time_s)
+    k = plan.index(inner.time_s + plan_lead_s)
     dt = plan.params.dt_s
     omega = np.sqrt(GRAVITY_M_S2 / plan.params.com_height_m)
     lo, hi = max(k - 1, 0), min(k + 1, len(plan) - 1)
-    plan_vel = (plan.com[hi, :2] - plan.com[lo, :2]) / (max(hi - lo, 1) * dt)
+    plan_vel = clock_rate * (plan.com[hi, :2] - plan.com[lo, :2]) / (max(hi - lo, 1) * dt)
     truth = substeps(env).get("truth") if after_step else None
     if truth is None:
         com = inner.data.subtree_com[inner.physics.trunk_body, :2].copy()

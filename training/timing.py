@@ -10,7 +10,14 @@ throughout the lead stays 0 and the walk is the task's, bit for bit.
 
 Observation: the task's, with the lead (1, s) appended; the task's slices keep
 their places, so controller (b) acts in it unchanged. ``info["plan_lead_s"]`` is
-the lead after the step.
+the lead after the step. What stays on the env's clock: the task's support-phase
+one-hot, its ``q - q_plan`` (against the reference at env time: a 0.2 s lead reads
+0.3-0.4 rad there in a swing) and its reward's CoM term; a policy trained on this
+action would need them at plan time. The velocity feed-forward of the re-timed
+targets is the plan's (not scaled by the rate), and the re-timing's joint offsets
+(up to 0.38 rad at a 0.2 s lead) share the residual's 0.5 rad range with the footstep
+and ankle offsets, clipped without a report. A lead, once taken, stays until a rate
+of the other sign takes it back.
 """
 
 from __future__ import annotations

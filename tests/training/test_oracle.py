@@ -126,30 +126,19 @@ def test_bad_residuals_and_search_settings_are_refused(arm):
 
 
 def test_summary_counts_rescues_and_robust_rescues():
+    push = {"push_start_s": 2.0, "push_force_n": [0.0, 300.0, 0.0], "swing_at_push": 1}
     rows = [
-        {
-            "fell": True,
-            "search": {
-                "rescued": True,
-                "rollouts": 3,
-                "robust_alive": 5,
-                "push_frame_mean": [0.5, -0.5, 0.1, 0.0],
-                "ablations": {"only-step-x": True, "drop-step-x": False},
-            },
-        },
-        {
-            "fell": True,
-            "search": {
-                "rescued": True,
-                "rollouts": 4,
-                "robust_alive": 4,
-                "push_frame_mean": [-0.5, -0.5, 0.1, 0.0],
-            },
-        },
-        {"fell": True, "search": {"rescued": False, "rollouts": 9}},
+        {"fell": True, "fall_time_s": 4.0, **push,
+         "search": {"rescued": True, "rollouts": 3, "robust_alive": 5,
+                    "residual": [[0.0, 0.5, 0.0, 0.0]] * 3,
+                    "ablations": {"only-step-x": True, "drop-step-x": False}}},
+        {"fell": True, "fall_time_s": 3.0, **push,
+         "search": {"rescued": True, "rollouts": 4, "robust_alive": 4,
+                    "residual": [[0.0, -0.5, 0.0, 0.0]] * 3}},
+        {"fell": True, "fall_time_s": 2.5, **push, "search": {"rescued": False, "rollouts": 9}},
         {"fell": False, "harm": {"0.1": 1}},
         {"fell": False, "harm": {"0.1": 0}},
-    ]
+    ]  # fmt: skip
     s = rl_oracle.summarise(rows, robust_draws=10, harm_draws=2)
     assert s["imu-ankle"]["falls"] == 3
     assert s["oracle"]["falls"] == 1  # both rescues count
@@ -159,15 +148,25 @@ def test_summary_counts_rescues_and_robust_rescues():
     assert s["harm"]["0.1"]["falls"] == 1 and s["harm"]["0.1"]["draws"] == 4
     # only the robust rescue enters the ablation counts and the push-frame statistics
     assert s["ablations"] == {"rescues": 1, "only-step-x": 1, "drop-step-x": 0}
-    assert s["push_frame"]["rescues"] == 1 and s["push_frame"]["mean"][0] == 0.5
+    assert s["push_frame"]["rescues"] == 1
+    assert s["push_frame"]["mean"][0] == pytest.approx(0.5)  # a footstep along the +y push
+    assert s["push_frame"]["positive"][0] == 1
+    assert s["rescues_alive_under_noise"] == pytest.approx(0.9)
+    assert s["fall_after_push_s"] == {"rescued": [1.0, 2.0], "not_rescued": [0.5]}
 
 
-def test_push_frame_turns_components_along_the_push():
+def test_push_frame_projects_onto_the_push():
     r = [[0.2, 0.3, 0.1, 0.1], [0.2, 0.3, 0.1, 0.1]]
-    assert rl_oracle.push_frame_mean(r, [100.0, 0.0, 0.0]) == pytest.approx([0.2, 0.3, 0.1, -0.1])
-    assert rl_oracle.push_frame_mean(r, [-100.0, -5.0, 0.0]) == pytest.approx(
-        [-0.2, -0.3, -0.1, 0.1]
-    )
+    # along +x: the footstep's x is along, its y across (+90 deg: +y); (b) answers a
+    # lean along +x with +pitch, so pitch is "ankle along"; -roll is "ankle across"
+    assert rl_oracle.push_frame(r, [100.0, 0.0, 0.0], 0) == pytest.approx([0.2, 0.3, 0.1, -0.1])
+    # along -y: the footstep's -y is along, its +x across; (pitch, -roll) . (0, -1) = roll
+    assert rl_oracle.push_frame(r, [0.0, -100.0, 0.0], 1) == pytest.approx([-0.3, 0.2, 0.1, 0.1])
+    # the clock: + hurries a step the push points toward (left foot swinging, push +y)
+    r5 = [[0.0, 0.0, 0.0, 0.0, 0.4]] * 2
+    assert rl_oracle.push_frame(r5, [0.0, 100.0, 0.0], 1)[4] == pytest.approx(0.4)
+    assert rl_oracle.push_frame(r5, [0.0, 100.0, 0.0], 0)[4] == pytest.approx(-0.4)
+    assert rl_oracle.push_frame(r5, [0.0, 100.0, 0.0], -1)[4] == 0.0
 
 
 def test_ablations_zero_exactly_the_parts_they_name(arm):
@@ -184,6 +183,29 @@ def test_ablations_zero_exactly_the_parts_they_name(arm):
     assert abl["drop-step-y"] is False  # = the straight run, which falls
     assert abl["only-step-x"] is False and abl["drop-step-x"] == whole
     assert set(abl) >= {"only-windows-0-1", "only-windows-3-4"}
+    assert abl["negated"] == (not rollout(snap, ctrl, -r, SEQ)[0])
+    assert abl["reversed"] == whole  # constant over its windows: reversing changes nothing
+
+
+def test_a_search_on_a_falling_walk_end_to_end(arm, monkeypatch):
+    """The tool's worker on a walk (b) falls on: a search, and for a rescue its noisy
+    re-rolls and ablations; the summary of that row agrees with it."""
+    monkeypatch.setitem(rl_oracle.PRESETS, "hard", HARD)
+    env, ctrl = arm
+    seed, rec = _seed(env, ctrl, True)
+    job = {"preset": "hard", "action": "footstep-ankle", "segments": 4, "segment_s": 0.2,
+           "cem": {"population": 8, "elites": 2, "iterations": 3, "std0": 0.5},
+           "robust_std": 0.1, "robust_draws": 2, "harm_std": [0.1], "harm_draws": 1,
+           "ablate": True, "seed": seed, "harm": False}  # fmt: skip
+    row = rl_oracle.episode_job(job)
+    assert row["fell"] and row["fall_time_s"] == rec["fall_time_s"]
+    assert row["swing_at_push"] in (-1, 0, 1)
+    search = row["search"]
+    assert 1 <= search["rollouts"] <= 24
+    if search["rescued"]:
+        assert 0 <= search["robust_alive"] <= 2 and "negated" in search["ablations"]
+    s = rl_oracle.summarise([row], robust_draws=2, harm_draws=1)
+    assert s["oracle"]["falls"] == (0 if search["rescued"] else 1)
 
 
 def test_the_tool_writes_its_document(tmp_path, capsys):

@@ -109,7 +109,7 @@ def test_the_timing_probe_hurries_the_step_toward_a_push_on_the_swing_side():
             a[4] = 0.0
             obs, _, term, trunc, _ = timed.step(a)
             assert not (term or trunc)
-        assert task._swing_foot[inner.plan.index(inner.time_s)] == 1
+        assert task.swing_foot(inner.plan.index(inner.time_s)) == 1
         inner.data.qvel[1] += 0.3  # a shove along +y: the trunk's velocity, world frame
         obs, *_ = timed.step(np.append(probe(obs)[:4], 0.0).astype(np.float32))
         rates[k] = probe(obs)[4]

@@ -68,6 +68,13 @@ def _arm(preset: str, action: str):
     return _ENV[preset, action]
 
 
+def _swing_at(env, t_s: float) -> int:
+    """The foot swinging at plan time ``t_s`` (0 right, 1 left, -1 double support)."""
+    from training.controllers import _task
+
+    return _task(env).swing_foot(env.unwrapped.plan.index(t_s))
+
+
 def episode_job(job: dict) -> dict:
     """Worker: (b) on one seed; the search if it fell, the harm draws if asked and it did not."""
     env, ctrl = _arm(job["preset"], job["action"])
@@ -78,11 +85,14 @@ def episode_job(job: dict) -> dict:
     base = run_episode(env, ctrl, seed)
     row = {"seed": seed, "fell": base["fell"], "fall_time_s": base["fall_time_s"],
            "push_start_s": base["push_start_s"], "push_force_n": base["push_force_n"]}  # fmt: skip
+    snap = None
     if base["fell"] or job["harm"]:
         snap = snapshot_at_push(env, ctrl, seed)
+    if snap is not None:
+        row["swing_at_push"] = _swing_at(env, snap.push_start_s)
     if base["fell"]:
-        if snap is None:  # fell before its push: nothing a residual from the push can change
-            row["search"] = {"rescued": False, "rollouts": 0, "before_push": True}
+        if snap is None:  # no push, or a fall before it: nothing a residual from it can change
+            row["search"] = {"rescued": False, "rollouts": 0, "no_snapshot": True}
         else:
             found = cem_rescue(snap, ctrl, seq, rng, **job["cem"])
             if found["rescued"]:
@@ -91,7 +101,6 @@ def episode_job(job: dict) -> dict:
                 )
                 if job["ablate"]:
                     found["ablations"] = ablations(snap, ctrl, seq, np.array(found["residual"]))
-                found["push_frame_mean"] = push_frame_mean(found["residual"], row["push_force_n"])
             row["search"] = found
     elif job["harm"] and snap is not None:
         row["harm"] = {
@@ -103,14 +112,45 @@ def episode_job(job: dict) -> dict:
     return row
 
 
-def push_frame_mean(residual: list, push_force_n: list) -> list[float]:
-    """The residual's mean over its first two windows in the push's frame: + is a footstep
-    along the push (x, y), and an ankle offset the way (b) answers a lean along the push
-    (+pitch for +x, -roll for +y: `training.controllers`); a clock rate as it is."""
-    sx = 1.0 if push_force_n[0] >= 0 else -1.0
-    sy = 1.0 if push_force_n[1] >= 0 else -1.0
-    r = np.asarray(residual)[:2].mean(axis=0)
-    return (r * np.array([sx, sy, sx, -sy, 1.0])[: r.size]).tolist()
+def ablate_job(job: dict) -> dict:
+    """Worker: the ablations of one stored rescue (``--ablate-from``), without a new search."""
+    env, ctrl = _arm(job["preset"], job["action"])
+    seq = ResidualSequence(job["segments"], job["segment_s"], 5 if job["action"] == "timing" else 4)
+    snap = snapshot_at_push(env, ctrl, job["seed"])
+    if snap is None:
+        raise ValueError(f"seed {job['seed']}: no push to start the stored rescue from")
+    return {
+        "seed": job["seed"],
+        "swing_at_push": _swing_at(env, snap.push_start_s),
+        "ablations": ablations(snap, ctrl, seq, np.array(job["residual"])),
+    }
+
+
+def push_frame(residual: list, push_force_n: list, swing: int | None) -> list[float]:
+    """A residual's mean over its first two windows (0.4 s), turned into the push's frame.
+
+    Args:
+        residual: (windows, 4 or 5) task units.
+        push_force_n: (3,) the push, world frame [N].
+        swing: the foot swinging at the push (0 right, 1 left, -1 or None: none).
+
+    Returns:
+        [footstep along the push, footstep across it (+90 deg), ankle along (the
+        (pitch, -roll) offset (b) gives a lean: + is (b)'s answer to this push), ankle
+        across] and, with 5 components, the clock rate times s sign(f_y) (s = +1 while
+        the left foot swings, -1 the right, 0 in double support: + hurries a step
+        toward which the push points).
+    """
+    r = np.asarray(residual, dtype=np.float64)[:2].mean(axis=0)
+    f = np.asarray(push_force_n[:2], dtype=np.float64)
+    u = f / max(float(np.linalg.norm(f)), 1e-9)
+    across = np.array([-u[1], u[0]])
+    step, ankle = r[0:2], np.array([r[2], -r[3]])
+    out = [float(step @ u), float(step @ across), float(ankle @ u), float(ankle @ across)]
+    if r.size == 5:
+        side = 0.0 if swing is None or swing < 0 else (1.0 if swing == 1 else -1.0)
+        out.append(float(r[4] * side * np.sign(f[1])))
+    return out
 
 
 def summarise(rows: list[dict], robust_draws: int, harm_draws: int) -> dict:
@@ -147,14 +187,31 @@ def summarise(rows: list[dict], robust_draws: int, harm_draws: int) -> dict:
         }  # fmt: skip
         for std, v in sorted(harm.items(), key=lambda kv: float(kv[0]))
     }
-    robust_rows = [s for s in search if s.get("rescued") and 2 * s["robust_alive"] >= robust_draws]
-    abl = [s["ablations"] for s in robust_rows if "ablations" in s]
+    rescued = [r for r in rows if r.get("search", {}).get("rescued")]
+    robust_rows = [r for r in rescued if 2 * r["search"]["robust_alive"] >= robust_draws]
+    abl = [r["search"]["ablations"] for r in robust_rows if "ablations" in r["search"]]
     if abl:
         out["ablations"] = {"rescues": len(abl), **{k: int(sum(a[k] for a in abl)) for k in abl[0]}}
     if robust_rows:
-        m = np.array([s["push_frame_mean"] for s in robust_rows])
+        m = np.array([
+            push_frame(r["search"]["residual"], r["push_force_n"], r.get("swing_at_push"))
+            for r in robust_rows
+        ])  # fmt: skip
         out["push_frame"] = {"rescues": len(m), "mean": m.mean(axis=0).tolist(),
-                             "positive_share": (m > 0).mean(axis=0).tolist()}  # fmt: skip
+                             "positive": (m > 0).sum(axis=0).tolist()}  # fmt: skip
+    if rescued:  # the rescues' survival under the robustness noise, summed: walks expected saved
+        out["rescues_alive_under_noise"] = float(
+            sum(r["search"]["robust_alive"] for r in rescued) / robust_draws
+        )
+
+    def after_push(rs: list[dict]) -> list[float]:
+        return sorted(round(r["fall_time_s"] - r["push_start_s"], 3) for r in rs)
+
+    fell = [r for r in rows if r["fell"] and "no_snapshot" not in r.get("search", {})]
+    out["fall_after_push_s"] = {
+        "rescued": after_push([r for r in fell if r["search"].get("rescued")]),
+        "not_rescued": after_push([r for r in fell if not r["search"].get("rescued")]),
+    }
     return out
 
 
@@ -188,7 +245,46 @@ def markdown(summary: dict) -> str:
         lines += ["", f"Robust rescues that survive each ablation (of {n}):", ""]
         lines += ["| ablation | rescues |", "|---|---|"]
         lines += [f"| {k} | {v}/{n} |" for k, v in a.items()]
+    if "push_frame" in summary:
+        pf = summary["push_frame"]
+        names = ["step along", "step across", "ankle along", "ankle across", "clock toward"]
+        parts = [
+            f"{name} {m:+.2f} ({k}/{pf['rescues']} > 0)"
+            for name, m, k in zip(names, pf["mean"], pf["positive"], strict=False)
+        ]
+        lines += ["", "Robust rescues' first 0.4 s in the push's frame: " + ", ".join(parts)]
     return "\n".join(lines)
+
+
+def ablate_from(path: Path, workers: int, argv: list[str] | None) -> dict:
+    """A stored oracle document with every robust or fragile rescue ablated again (the
+    current `training.oracle.ablations`, negated and reversed among them), re-summarised."""
+    doc = json.loads(path.read_text())
+    rows = doc["episodes"]
+    jobs = [
+        {
+            "preset": doc["preset"],
+            "action": doc.get("action", "footstep-ankle"),
+            "segments": doc["segments"],
+            "segment_s": doc["segment_s"],
+            "seed": r["seed"],
+            "residual": r["search"]["residual"],
+        }  # fmt: skip
+        for r in rows
+        if r.get("search", {}).get("rescued")
+    ]
+    t0 = time.time()
+    with mp.get_context("fork").Pool(max(1, min(workers, len(jobs)))) as pool:
+        done = {d["seed"]: d for d in pool.imap(ablate_job, jobs, chunksize=1)}
+    for r in rows:
+        if r["seed"] in done:
+            r["swing_at_push"] = done[r["seed"]]["swing_at_push"]
+            r["search"]["ablations"] = done[r["seed"]]["ablations"]
+    doc["ablate"] = True
+    doc["summary"] = summarise(rows, doc["robust_draws"], doc["harm_draws"])
+    doc["ablated"] = {"command": command_line("training.tools.rl_oracle", argv),
+                      "commit": git_commit(), "wall_s": time.time() - t0}  # fmt: skip
+    return doc
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -215,9 +311,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--harm-draws", type=positive_int, default=6)
     ap.add_argument("--ablate", action="store_true",
                     help="re-roll each rescue with parts of it zeroed")  # fmt: skip
+    ap.add_argument("--ablate-from", type=Path, metavar="DOC",
+                    help="ablate a stored document's rescues again, no new search")  # fmt: skip
     ap.add_argument("--out", type=Path, help="write the document (JSON) here")
     args = ap.parse_args(argv)
+    if args.ablate_from is not None:
+        if args.out is None:
+            fail(ap, "--ablate-from needs --out")
+        try:
+            doc = ablate_from(args.ablate_from, args.workers, argv)
+        except (OSError, KeyError, json.JSONDecodeError) as exc:
+            fail(ap, f"--ablate-from {args.ablate_from}: not an oracle document ({exc!r})")
+        print(markdown(doc["summary"]))
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(doc, indent=1))
+        return 0
     try:
+        if args.harm_episodes < 0:
+            raise ValueError(f"--harm-episodes must be >= 0, got {args.harm_episodes}")
         harm_std = [float(s) for s in args.harm_std.split(",") if s.strip()]
         ResidualSequence(args.segments, args.segment_s)
         if not (args.std0 > 0 and args.robust_std >= 0 and all(s > 0 for s in harm_std)):
