@@ -117,12 +117,18 @@ def snapshot_at_push(env: gym.Env, controller: Controller, seed: int) -> Snapsho
 
 
 def rollout(
-    snap: Snapshot, controller: Controller, residual: np.ndarray, seq: ResidualSequence
+    snap: Snapshot,
+    controller: Controller,
+    residual: np.ndarray,
+    seq: ResidualSequence,
+    trace: list | None = None,
 ) -> tuple[bool, float]:
     """(fell, end time [s]) of the snapshot's episode with ``residual`` (seq.shape) on top.
 
     The task receives clip(controller(obs) + residual[window], -1, 1) while a window
-    lasts and controller(obs) afterwards, to the episode's end.
+    lasts and controller(obs) afterwards, to the episode's end. ``trace``, if given,
+    gets one (env time before the step [s], action sent (dims,), MuJoCo qpos after the
+    step) tuple per control step.
     """
     r = np.asarray(residual, dtype=np.float64)
     if r.shape != seq.shape:
@@ -138,7 +144,10 @@ def rollout(
             w = int((inner.time_s - snap.push_start_s) / seq.segment_s + 1e-9)
             if 0 <= w < seq.segments:
                 a = np.clip(a + r[w], -1.0, 1.0)
+            t_s = float(inner.time_s)
             obs, _, terminated, truncated, info = env.step(a.astype(np.float32))
+            if trace is not None:
+                trace.append((t_s, a.copy(), inner.data.qpos.copy()))
             if terminated or truncated:
                 fell = bool(info.get("fell")) or bool(info.get("diverged"))
                 return fell, float(inner.time_s)

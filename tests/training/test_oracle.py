@@ -57,6 +57,8 @@ def test_a_zero_residual_from_the_snapshot_replays_the_uninterrupted_episode(arm
     assert end_fell == fell
     if fell:
         assert end_t == pytest.approx(rec["fall_time_s"], abs=1e-9)
+    else:  # the walk runs to its step cap, as it did straight through (10 ms steps)
+        assert end_t == pytest.approx(rec["steps"] * 0.01, abs=1e-9)
     # twice from the same snapshot: the same end (the snapshot is not consumed)
     assert rollout(snap, ctrl, np.zeros(SEQ.shape), SEQ) == (end_fell, end_t)
 
@@ -82,13 +84,30 @@ def test_with_step_timing_a_zero_residual_still_replays_the_episode(arm):
     assert rollout(snap, ctrl5, late, seq5) != (fell, t)
 
 
-def test_a_residual_changes_the_walk_only_from_the_push_on(arm):
+def test_a_residual_acts_in_its_window_and_nowhere_before(arm):
+    """A residual only in window 2 (0.4-0.6 s after the push's onset): the actions equal
+    (b)'s in every other step, the walk is (b)'s to the bit until the window opens, and the
+    simulated robot is elsewhere once it has acted."""
     env, ctrl = arm
     seed, _ = _seed(env, ctrl, True)
     snap = snapshot_at_push(env, ctrl, seed)
-    # a full-scale residual for the whole sequence moves the end of a falling walk
-    ends = {rollout(snap, ctrl, np.full(SEQ.shape, s), SEQ) for s in (-1.0, 0.0, 1.0)}
-    assert len(ends) > 1
+    r = np.zeros(SEQ.shape)
+    r[2] = [0.5, -0.5, 0.5, -0.5]
+    plain, moved = [], []
+    rollout(snap, ctrl, np.zeros(SEQ.shape), SEQ, trace=plain)
+    rollout(snap, ctrl, r, SEQ, trace=moved)
+    opens = snap.push_start_s + 2 * SEQ.segment_s
+    closes = opens + SEQ.segment_s
+    before = [i for i, (t, _, _) in enumerate(moved) if t < opens - 1e-9]
+    inside = [i for i, (t, _, _) in enumerate(moved) if opens - 1e-9 <= t < closes - 1e-9]
+    assert len(before) == 40 and len(inside) == 20  # 10 ms control steps
+    for i in before:
+        np.testing.assert_array_equal(moved[i][1], plain[i][1])
+        np.testing.assert_array_equal(moved[i][2], plain[i][2])
+    # inside the window the action is (b)'s own on this walk plus r[2], clipped
+    t, a, _ = moved[inside[0]]
+    np.testing.assert_array_equal(a, np.clip(plain[inside[0]][1] + r[2], -1.0, 1.0))
+    assert np.abs(moved[inside[-1]][2] - plain[inside[-1]][2]).max() > 1e-4
 
 
 def test_the_search_reports_what_a_re_roll_confirms(arm):
