@@ -242,16 +242,52 @@ def test_the_tool_writes_its_document(tmp_path, capsys):
         rl_oracle.main(["--elites", "30", "--population", "4"])
 
 
-def test_the_tool_searches_step_timing_with_b_on_the_plan_clock(tmp_path):
-    out = tmp_path / "timing.json"
-    args = ["--preset", "quick", "--seeds", "select", "--episodes", "2", "--workers", "1",
-            "--harm-episodes", "0", "--action", "timing", "--out", str(out)]  # fmt: skip
-    assert rl_oracle.main(args) == 0
-    doc = json.loads(out.read_text())
-    assert doc["action"] == "timing"
-    # (b) with the clock rate left at 0 walks as in the task: the same outcomes
-    plain = tmp_path / "plain.json"
-    assert rl_oracle.main(args[:-4] + ["--out", str(plain)]) == 0
-    a = [r["fell"] for r in doc["episodes"]]
-    b = [r["fell"] for r in json.loads(plain.read_text())["episodes"]]
-    assert a == b
+def test_the_tool_searches_step_timing_with_b_on_the_plan_clock(tmp_path, monkeypatch):
+    """Through the tool, on walks (b) falls on: in a `StepTimingTask` env (b) with the clock
+    left at 0 falls on the same walks at the same times as in the task, and the searches
+    run over five components."""
+    monkeypatch.setitem(rl_oracle.PRESETS, "hard", HARD)  # the fork workers inherit it
+    docs = {}
+    for action in ("footstep-ankle", "timing"):
+        out = tmp_path / f"{action}.json"
+        args = ["--preset", "hard", "--seeds", "select", "--episodes", "3", "--workers", "1",
+                "--harm-episodes", "0", "--population", "2", "--elites", "1",
+                "--iterations", "1", "--segments", "4", "--action", action,
+                "--out", str(out)]  # fmt: skip
+        assert rl_oracle.main(args) == 0
+        docs[action] = json.loads(out.read_text())
+    plain, timed = docs["footstep-ankle"]["episodes"], docs["timing"]["episodes"]
+    assert docs["timing"]["action"] == "timing"
+    assert any(r["fell"] for r in plain)  # the check below is about falling walks too
+    assert [(r["fell"], r["fall_time_s"]) for r in timed] == [
+        (r["fell"], r["fall_time_s"]) for r in plain
+    ]
+    for r in timed:
+        if r["fell"]:
+            assert np.array(r["search"]["residual"]).shape == (4, 5)
+
+
+@pytest.mark.parametrize("direction", [(1, 0), (-1, 0), (0, 1), (0, -1), (0.7, 0.7)])
+def test_ankle_along_the_push_is_the_way_b_itself_answers_a_shove(direction):
+    """The push frame's "ankle along" sign convention checked against (b)'s own behaviour:
+    shove the walking robot's trunk (0.3 m/s along ``direction``) and project (b)'s ankle
+    actions of the next 0.2 s: they point along the shove."""
+    calm = dataclasses.replace(
+        PRESETS["quick"], task_overrides=(("max_episode_steps", 250), ("pushes_per_episode", 0))
+    )
+    env, ctrl = make_arm_env(ARM["imu-ankle"], calm, B)
+    obs, _ = env.reset(seed=3)
+    for _ in range(100):
+        obs, *_ = env.step(ctrl(obs))
+    env.unwrapped.data.qvel[0:2] += 0.3 * np.asarray(direction)
+    acts = []
+    for _ in range(20):
+        a = ctrl(obs)
+        acts.append(a)
+        obs, *_ = env.step(a)
+    ankle = np.mean(acts, axis=0)[2:4]
+    push = [100.0 * direction[0], 100.0 * direction[1], 0.0]
+    along, across = rl_oracle.push_frame([[0.0, 0.0, *ankle]] * 2, push, 0)[2:4]
+    assert along > 0.2
+    if 0 in direction:
+        assert along > abs(across)
