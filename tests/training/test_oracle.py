@@ -210,6 +210,7 @@ def test_a_search_on_a_falling_walk_end_to_end(arm, monkeypatch):
     """The tool's worker on a walk (b) falls on: a search, and for a rescue its noisy
     re-rolls and ablations; the summary of that row agrees with it."""
     monkeypatch.setitem(rl_oracle.PRESETS, "hard", HARD)
+    monkeypatch.setattr(rl_oracle, "_ENV", {})  # the worker's env cache, dropped afterwards
     env, ctrl = arm
     seed, rec = _seed(env, ctrl, True)
     job = {"preset": "hard", "action": "footstep-ankle", "segments": 4, "segment_s": 0.2,

@@ -15,7 +15,9 @@ def test_soak_survives_random_actions_pushes_resets_and_bad_inputs():
     # every kind of bad input happened, and each got its documented reaction
     assert c["bad_actions"] > 20 and c["reset_needed"] > 0 and c["rebuilds"] > 0
     assert c["glitches"] > 50 and c["estimator_failures"] > 0
-    assert rss_summary(c["rss"])["rss_max_mb"] < 2000
+    # no runaway memory: growth over the soak itself (alone it grows ~30 MB, 294 -> 322 MB).
+    # Not the absolute RSS, which in the suite's one process is every earlier test's too.
+    assert rss_summary(c["rss"])["rss_max_mb"] - c["rss"][0][1] < 500
 
 
 def test_a_non_finite_load_cell_input_holds_the_previous_one():
