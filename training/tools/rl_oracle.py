@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from suralp_env.cli import command_line, positive_int
+from training.controllers import _task
 from training.experiment import (
     ARM,
     PRESETS,
@@ -70,8 +71,6 @@ def _arm(preset: str, action: str):
 
 def _swing_at(env, t_s: float) -> int:
     """The foot swinging at plan time ``t_s`` (0 right, 1 left, -1 double support)."""
-    from training.controllers import _task
-
     return _task(env).swing_foot(env.unwrapped.plan.index(t_s))
 
 
@@ -287,6 +286,14 @@ def ablate_from(path: Path, workers: int, argv: list[str] | None) -> dict:
     return doc
 
 
+def _publish(doc: dict, out: Path | None) -> None:
+    """Print the document's tables; write it as JSON to ``out`` if given."""
+    print(markdown(doc["summary"]))
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(doc, indent=1))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (None: this process's); return the exit status."""
     ap = parser("training.tools.rl_oracle", __doc__)
@@ -322,9 +329,7 @@ def main(argv: list[str] | None = None) -> int:
             doc = ablate_from(args.ablate_from, args.workers, argv)
         except (OSError, KeyError, json.JSONDecodeError) as exc:
             fail(ap, f"--ablate-from {args.ablate_from}: not an oracle document ({exc!r})")
-        print(markdown(doc["summary"]))
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(doc, indent=1))
+        _publish(doc, args.out)
         return 0
     try:
         if args.harm_episodes < 0:
@@ -371,10 +376,7 @@ def main(argv: list[str] | None = None) -> int:
            "summary": summarise(rows, args.robust_draws, args.harm_draws), "episodes": rows,
            "command": command_line("training.tools.rl_oracle", argv), "commit": git_commit(),
            "wall_s": time.time() - t0}  # fmt: skip
-    print(markdown(doc["summary"]))
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(doc, indent=1))
+    _publish(doc, args.out)
     return 0
 
 
