@@ -62,6 +62,28 @@ class ResidualSequence:
         """(segments, dims): one action per window."""
         return (self.segments, self.dims)
 
+    @property
+    def horizon_s(self) -> float:
+        """How long after the push's onset the windows last [s]."""
+        return self.segments * self.segment_s
+
+    def validate(self, residual: np.ndarray) -> np.ndarray:
+        """``residual`` as a float64 array of `shape`; ValueError if its shape is wrong or
+        it holds NaN/inf."""
+        r = np.asarray(residual, dtype=np.float64)
+        if r.shape != self.shape:
+            raise ValueError(f"residual must have shape {self.shape}, got {r.shape}")
+        if not np.isfinite(r).all():
+            raise ValueError(f"residual must be finite, got {np.count_nonzero(~np.isfinite(r))} "
+                             "NaN/inf entries")  # fmt: skip
+        return r
+
+    def window(self, time_s: float, push_start_s: float) -> int | None:
+        """The window a control step at env time ``time_s`` [s] falls in (None: before the
+        push's onset or after the last window)."""
+        w = int(np.floor((time_s - push_start_s) / self.segment_s + 1e-9))
+        return w if 0 <= w < self.segments else None
+
 
 @dataclass(frozen=True)
 class Snapshot:
@@ -72,7 +94,7 @@ class Snapshot:
     seed: int
 
 
-def _act(controller: Controller, obs: np.ndarray, dims: int) -> np.ndarray:
+def padded_action(controller: Controller, obs: np.ndarray, dims: int) -> np.ndarray:
     """The controller's action, zero-padded to ``dims`` (a 4-dim controller leaves the
     clock rate of a `training.timing.StepTimingTask` at 0)."""
     a = np.zeros(dims)
@@ -84,7 +106,8 @@ def _act(controller: Controller, obs: np.ndarray, dims: int) -> np.ndarray:
 
 
 class PaddedController:
-    """A controller whose actions are zero-padded to ``dims`` (see `_act`); ``reset`` passes on."""
+    """A controller whose actions are zero-padded to ``dims`` (`padded_action`); ``reset``
+    passes on."""
 
     def __init__(self, controller: Controller, dims: int) -> None:
         self.base, self.dims = controller, int(dims)
@@ -95,7 +118,7 @@ class PaddedController:
         self.base.reset()
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return _act(self.base, obs, self.dims).astype(np.float32)
+        return padded_action(self.base, obs, self.dims).astype(np.float32)
 
 
 def snapshot_at_push(env: gym.Env, controller: Controller, seed: int) -> Snapshot | None:
@@ -110,7 +133,7 @@ def snapshot_at_push(env: gym.Env, controller: Controller, seed: int) -> Snapsho
     inner = env.unwrapped
     dims = env.action_space.shape[0]
     while inner.time_s + 1e-9 < push:
-        obs, _, terminated, truncated, _ = env.step(_act(controller, obs, dims))
+        obs, _, terminated, truncated, _ = env.step(padded_action(controller, obs, dims))
         if terminated or truncated:
             return None
     return Snapshot(pickle.dumps((env, obs)), push, seed)
@@ -130,19 +153,14 @@ def rollout(
     gets one (env time before the step [s], action sent (dims,), MuJoCo qpos after the
     step) tuple per control step.
     """
-    r = np.asarray(residual, dtype=np.float64)
-    if r.shape != seq.shape:
-        raise ValueError(f"residual must have shape {seq.shape}, got {r.shape}")
-    if not np.isfinite(r).all():
-        raise ValueError(f"residual must be finite, got {np.count_nonzero(~np.isfinite(r))} "
-                         "NaN/inf entries")  # fmt: skip
+    r = seq.validate(residual)
     env, obs = pickle.loads(snap.blob)
     inner = env.unwrapped
     try:
         while True:
-            a = _act(controller, obs, seq.dims)
-            w = int((inner.time_s - snap.push_start_s) / seq.segment_s + 1e-9)
-            if 0 <= w < seq.segments:
+            a = padded_action(controller, obs, seq.dims)
+            w = seq.window(inner.time_s, snap.push_start_s)
+            if w is not None:
                 a = np.clip(a + r[w], -1.0, 1.0)
             t_s = float(inner.time_s)
             obs, _, terminated, truncated, info = env.step(a.astype(np.float32))
