@@ -287,13 +287,20 @@ class DistilledResidual:
         self.scale, self.gate, self.window_s = float(scale), gate, float(window_s)
         self.params = {"base": dict(getattr(base, "params", {})), "scale": self.scale,
                        "gate": gate, "window_s": self.window_s}  # fmt: skip
-        self.last_residual = np.zeros(4)  # (4,) task units, what the last call added
         torch.set_num_threads(1)
+        self.reset()
 
     def reset(self) -> None:
-        """The net has no memory; the base controller is reset."""
+        """The net has no memory; the base controller and the episode's tallies are reset.
+
+        Tallies: ``last_residual`` (4,) task units, what the last call added;
+        ``acting_steps``, the calls since the reset at which the residual acted;
+        ``residual_sq`` (4,), the sum of the squared residuals added [task units^2].
+        """
         self.base.reset()
         self.last_residual = np.zeros(4)
+        self.acting_steps = 0
+        self.residual_sq = np.zeros(4)
 
     def acting(self) -> bool:
         """Whether the residual acts at the env's current time (the gate)."""
@@ -310,6 +317,8 @@ class DistilledResidual:
             self.last_residual = np.zeros(4)
             return a.astype(np.float32)
         x = np.asarray(obs, dtype=np.float32)[self.fitted.columns]
-        r = self.scale * np.clip(self.fitted.predict(x), -1.0, 1.0)
+        r = self.scale * np.clip(self.fitted.predict(x), -1.0, 1.0).ravel()
         self.last_residual = r
+        self.acting_steps += 1
+        self.residual_sq += r**2
         return np.clip(a + r, -1.0, 1.0).astype(np.float32)

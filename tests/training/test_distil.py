@@ -136,6 +136,8 @@ def test_the_push_gate_acts_exactly_inside_its_window(arm):
         if terminated or truncated:
             break
     assert len(inside) == 30 and inside[0] == pytest.approx(onset, abs=1e-9) and outside > 30
+    assert dist.acting_steps == 30
+    np.testing.assert_allclose(dist.residual_sq, 30 * 0.3**2)
     # ungated, the same net acts from the first step
     ungated = DistilledResidual(env, ctrl, _constant_net(cols, 0.5), 0.6)
     obs, _ = env.reset(seed=seed)
@@ -241,6 +243,8 @@ def test_the_tool_collects_resumes_fits_and_tests(tmp_path, monkeypatch, capsys)
     assert all(len(r["fell"]) == 2 for r in doc["rows"])
     assert doc["rows"][2]["fell"] == doc["rows"][0]["fell"]  # scale 0: (b)'s walks
     assert doc["rows"][1]["vs_imu_ankle"]["episodes"] == 2 and doc["commit"]
+    assert doc["rows"][2]["residual_rms"] == [0.0, 0.0]
+    assert all(x > 0 for x in doc["rows"][1]["residual_rms"])
 
 
 @pytest.mark.parametrize(

@@ -17,7 +17,8 @@ again with the same command goes on where it stopped; the parts are joined into
 held-out walks against predicting 0, then fits again on every walk and saves
 that net. ``test`` runs (b) and (b) + the net (each ``--variant GATE=SCALES``:
 gate ``none`` acts everywhere, ``push`` only within ``--window-s`` of the true
-push onset, privileged) on the test seeds, paired with (b) walk by walk.
+push onset, privileged) on the test seeds, paired with (b) walk by walk, with the
+root mean square of the residual each walk received while it acted (task units).
 """
 
 from __future__ import annotations
@@ -193,8 +194,13 @@ def test_job(job: dict) -> dict:
         fitted = FittedNet.load(Path(job["net"]))
         ctrl = DistilledResidual(env, ctrl, fitted, job["scale"], job["gate"], job["window_s"])
     t0 = time.time()
-    falls = [bool(run_episode(env, ctrl, s)["fell"]) for s in job["seeds"]]
-    return {**job, "fell": falls, "wall_s": time.time() - t0}
+    falls, rms = [], []
+    for s in job["seeds"]:
+        falls.append(bool(run_episode(env, ctrl, s)["fell"]))
+        if job["gate"] is not None:  # the residual's size while it acted, task units
+            n = max(ctrl.acting_steps, 1)
+            rms.append(float(np.sqrt(ctrl.residual_sq.sum() / (4 * n))))
+    return {**job, "fell": falls, "residual_rms": rms, "wall_s": time.time() - t0}
 
 
 def test(args, argv: list[str] | None) -> dict:
@@ -231,7 +237,14 @@ def test(args, argv: list[str] | None) -> dict:
                "wall_s": sum(d["wall_s"] for d in done if d["name"] == name),
                "fell": [int(f) for f in falls]}  # fmt: skip
         if gate is not None:
-            row["vs_imu_ankle"] = paired(falls, [bool(f) for f in rows[0]["fell"]])
+            b_fell = [bool(f) for f in rows[0]["fell"]]
+            row["vs_imu_ankle"] = paired(falls, b_fell)
+            rms = np.array([x for d in done if d["name"] == name for x in d["residual_rms"]])
+            row["residual_rms"] = rms.round(5).tolist()
+            row["residual_rms_mean"] = {
+                "b_survives": float(rms[~np.array(b_fell)].mean()) if not all(b_fell) else None,
+                "b_falls": float(rms[np.array(b_fell)].mean()) if any(b_fell) else None,
+            }
         rows.append(row)
     doc = {"net": str(args.net), "preset": args.preset, "seeds": [seeds[0], seeds[-1]],
            "window_s": args.window_s, "rows": rows}  # fmt: skip
@@ -244,8 +257,9 @@ def test(args, argv: list[str] | None) -> dict:
 
 def markdown(doc: dict) -> str:
     """A test document's rows as a table, paired with (b)."""
-    lines = ["| policy | falls | fall rate % [95% Wilson] | vs (b), points [95% CI] | McNemar p |",
-             "|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| policy | falls | fall rate % [95% Wilson] | vs (b), points [95% CI] | McNemar p "
+             "| residual rms, walks (b) survives / falls |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
     for r in doc["rows"]:
         rate = f"{100 * r['fall_rate']:.1f} [{100 * r['ci95'][0]:.1f}, {100 * r['ci95'][1]:.1f}]"
         diff, p = "-", "-"
@@ -253,7 +267,15 @@ def markdown(doc: dict) -> str:
             v = r["vs_imu_ankle"]
             diff = f"{v['diff_points']:+.1f} [{v['ci95'][0]:+.1f}, {v['ci95'][1]:+.1f}]"
             p = f"{v['p']:.2g}"
-        lines.append(f"| {r['name']} | {r['falls']}/{r['episodes']} | {rate} | {diff} | {p} |")
+        rms = "-"
+        if "residual_rms_mean" in r:
+            m = r["residual_rms_mean"]
+            rms = " / ".join(
+                "-" if m[k] is None else f"{m[k]:.3f}" for k in ("b_survives", "b_falls")
+            )
+        lines.append(
+            f"| {r['name']} | {r['falls']}/{r['episodes']} | {rate} | {diff} | {p} | {rms} |"
+        )
     return "\n".join(lines)
 
 
