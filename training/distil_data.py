@@ -17,6 +17,9 @@ from typing import Any
 
 import numpy as np
 
+SETTINGS = ("preset", "segments", "segment_s", "cem", "base_params")
+"""The collect settings two data sets must share to be fitted together."""
+
 
 @dataclass
 class PairSet:
@@ -67,6 +70,28 @@ class PairSet:
         if not (np.isfinite(rescue_weight) and rescue_weight > 0):
             raise ValueError(f"rescue_weight must be finite and > 0, got {rescue_weight}")
         return np.where(self.rescue, float(rescue_weight), 1.0)
+
+    @classmethod
+    def concat(cls, sets: list[PairSet]) -> PairSet:
+        """One set of several collect runs' sets, with the same columns and settings (the
+        ``SETTINGS`` of their meta) and disjoint seeds; ValueError naming what differs."""
+        if not sets:
+            raise ValueError("no data set given")
+        first = sets[0]
+        for other in sets[1:]:
+            if not np.array_equal(other.columns, first.columns):
+                raise ValueError("the data sets read different observation columns")
+            diff = [k for k in SETTINGS if other.meta.get(k) != first.meta.get(k)]
+            if diff:
+                raise ValueError(f"the data sets were collected with other settings: {diff}")
+        seeds = [np.unique(d.seed) for d in sets]
+        if len(np.unique(np.concatenate(seeds))) != sum(len(s) for s in seeds):
+            raise ValueError("the data sets share walks (a seed in two of them)")
+        meta = {k: first.meta.get(k) for k in SETTINGS}
+        meta["parts"] = [{k: v for k, v in d.meta.items() if k != "walks"} for d in sets]
+        meta["walks"] = [w for d in sets for w in d.meta.get("walks", [])]
+        return cls(*(np.concatenate([getattr(d, k) for d in sets]) for k in
+                     ("obs", "res", "seed", "rescue")), first.columns, meta)  # fmt: skip
 
     def save(self, path: Path) -> None:
         """Write the set to ``path`` (``.npz``) atomically."""

@@ -177,8 +177,8 @@ def test_fit_learns_recorded_pairs_deterministically_and_round_trips(arm, tmp_pa
         DistilledResidual(env, ctrl, net, scale=-1.0)
 
 
-def _collect(out, seeds: int = 3) -> list[str]:
-    return ["collect", "--preset", "hard", "--first-seed", "1000000", "--episodes", str(seeds),
+def _collect(out, seeds: int = 3, first: int = 1_000_000) -> list[str]:
+    return ["collect", "--preset", "hard", "--first-seed", str(first), "--episodes", str(seeds),
             "--workers", "1", "--segments", "4", "--population", "4", "--elites", "2",
             "--iterations", "1", "--out", str(out)]  # fmt: skip
 
@@ -221,10 +221,16 @@ def test_the_tool_collects_resumes_fits_and_tests(tmp_path, monkeypatch, capsys)
     for name in ("obs", "res", "seed", "rescue", "columns"):
         np.testing.assert_array_equal(getattr(again, name), getattr(data, name))
     assert not (tmp_path / "cut.npz.parts").exists()
+    with pytest.raises(ValueError, match="share walks"):
+        PairSet.concat([data, again])
+    later = tmp_path / "later.npz"
+    assert rl_distil.main(_collect(later, 1, 1_000_003)) == 0  # a walk (b) survives
+    both = PairSet.concat([data, PairSet.load(later)])
+    assert len(both) == len(data) + 80 and len(both.meta["walks"]) == 4
 
     net = tmp_path / "net.pt"
     fit_doc = tmp_path / "fit.json"
-    args = ["fit", "--data", str(whole), "--out", str(net), "--hidden", "16",
+    args = ["fit", "--data", str(whole), str(later), "--out", str(net), "--hidden", "16",
             "--iterations", "50", "--batch", "32", "--holdout-every", "2",
             "--doc", str(fit_doc)]  # fmt: skip
     assert rl_distil.main(args) == 0

@@ -157,14 +157,15 @@ def mse(pred: np.ndarray, target: np.ndarray) -> float | None:
 def fit(args, argv: list[str] | None) -> dict:
     """The fit command: held-out errors of a fit on 1 - 1/every of the walks, then the
     net fitted on every walk, saved."""
-    data = PairSet.load(args.data)
+    data = PairSet.concat([PairSet.load(d) for d in args.data])
     if not data.rescue.any():
-        raise ValueError(f"{args.data} holds no rescue sample: nothing to distil")
+        raise ValueError(f"{args.data} hold no rescue sample: nothing to distil")
     hidden = [int(h) for h in args.hidden.split(",") if h.strip()]
     kw = {"hidden": hidden, "iterations": args.iterations, "batch": args.batch,
           "lr": args.lr, "seed": args.seed}  # fmt: skip
     w = data.weights(args.rescue_weight)
-    doc = {"data": str(args.data), "samples": len(data), "rescue_samples": int(data.rescue.sum()),
+    doc = {"data": [str(d) for d in args.data], "samples": len(data),
+           "rescue_samples": int(data.rescue.sum()),
            "rescue_walks": int(np.unique(data.seed[data.rescue]).size),
            "rescue_weight": args.rescue_weight, **kw}  # fmt: skip
     t0 = time.time()
@@ -303,7 +304,8 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--out", type=Path, required=True, help="the data set (.npz)")
     c.add_argument("--doc", type=Path, help="also write the run's record (JSON, no samples)")
     f = sub.add_parser("fit", help="fit the MLP to a collected data set")
-    f.add_argument("--data", type=Path, required=True)
+    f.add_argument("--data", type=Path, nargs="+", required=True,
+                   help="collected data sets (.npz), fitted together")  # fmt: skip
     f.add_argument("--out", type=Path, required=True, help="the fitted net (.pt)")
     f.add_argument("--hidden", default="128,128")
     f.add_argument("--iterations", type=positive_int, default=3000)
