@@ -42,6 +42,8 @@ from typing import Any
 
 import numpy as np
 
+from suralp_env.vector.merge import DecodeBatches, MergeBatches
+
 _ALIGN = 16
 MAX_SCHEMAS = 16
 """Schemas an encoder learns at most (then every new kind of info is pickled)."""
@@ -132,10 +134,7 @@ class InfoSchema:
         self._arrays = [(p, np.dtype(signature[p][2]), signature[p][3])
                         for p, s in enumerate(signature) if s[1] is np.ndarray]  # fmt: skip
         self._objects = itemgetter(*self.objects) if self.objects else None
-        self._plan = [
-            (k, pl, p) for p, (k, pl) in enumerate(zip(self.keys, self.place, strict=True))
-        ]
-        self._merged: tuple | None = None
+        self._merged: MergeBatches | None = None
         self._decoders: dict[int, Any] = {}
 
     # ------------------------------------------------------------- one env
@@ -187,27 +186,15 @@ class InfoSchema:
     def decode(self, rows: np.ndarray, i: int, objects: tuple) -> dict[str, Any]:
         """A fresh info dict from env ``i``'s row of ``rows`` (written by a `writer` of
         this schema) and the object keys' values: the keys, types and values of the
-        info that was written."""
+        info that was written (`merge.DecodeBatches`)."""
         cache = self._decoders
         if cache.get(-1) is not rows:
             cache.clear()
             cache[-1] = rows
-        views = cache.get(i)
-        if views is None:
-            views = cache[i] = self._row_views(rows[i])
-        scalars, arrays = views
-        lists = [v.tolist() for v in scalars]
-        out: dict[str, Any] = {}
-        for key, (kind, g, e), p in self._plan:
-            if kind == "py":
-                out[key] = lists[g][e]
-            elif kind == "np":
-                out[key] = scalars[g][e]
-            elif kind == "arr":
-                out[key] = arrays[p].copy()
-            else:
-                out[key] = objects[e]
-        return out
+        decoder = cache.get(i)
+        if decoder is None:
+            decoder = cache[i] = DecodeBatches(self, rows[i])
+        return decoder.decode(objects)
 
     # ------------------------------------------------------------ all envs
     def merged(self, rows: np.ndarray, objects: list[tuple]) -> dict[str, Any]:
@@ -218,62 +205,22 @@ class InfoSchema:
         return self.merge_finish(self.merge_start(rows, objects, n), objects, n)
 
     def merge_start(self, rows: np.ndarray, objects: list[tuple], stop: int) -> tuple:
-        """`merged` in two parts: builds the vector info (every array, view and mask of
-        it, so the Python objects a merge makes) with the object values of envs ``0 ..
-        stop - 1`` in it; `merge_finish` copies every env's numeric values in (one copy
-        per dtype block and per array key) and the other envs' object values, once
-        every row is written (``objects`` then holds theirs too). So the main process
-        can build the info while its workers still step. Returns the state
-        `merge_finish` takes."""
-        n = rows.shape[0]
-        if self._merged is None or self._merged[0] is not rows:
-            self._merged = (rows, self._merge_views(rows))
-        groups, arrays = self._merged[1]
-        blocks = [np.empty((v.shape[1], n), dtype=v.dtype) for v in groups]  # (scalars, n)
-        fresh = {p: np.empty(a.shape, dtype=a.dtype) for p, a in arrays.items()}
-        masks = np.ones((len(self.keys), n), dtype=np.bool_)
-        columns = []
-        out: dict[str, Any] = {}
-        for j, (key, mkey, (kind, g, e)) in enumerate(
-            zip(self.keys, self.mask_keys, self.place, strict=True)
-        ):
-            if kind == "arr":
-                out[key] = fresh[j]
-            elif kind == "obj":
-                column = np.full(n, fill_value=None, dtype=object)
-                columns.append((column, e))
-                out[key] = column
-            else:
-                out[key] = blocks[g][e]
-            out[mkey] = masks[j]
-        for column, e in columns:
-            for i in range(stop):
-                column[i] = objects[i][e]
-        return (out, blocks, fresh, columns, n)
+        """`merged` in two parts: hands out the vector info (every array, view and mask
+        of it, so the Python objects a merge makes; `merge.MergeBatches` prebuilds them
+        a batch of steps at a time) with the object values of envs ``0 .. stop - 1`` in
+        it; `merge_finish` gathers every env's numeric values in (one ``np.take`` per
+        dtype block) and the other envs' object values, once every row is written
+        (``objects`` then holds theirs too). So the main process can build the info
+        while its workers still step. Returns the state `merge_finish` takes."""
+        if self._merged is None or self._merged.rows is not rows:
+            self._merged = MergeBatches(self, rows)
+        return self._merged, self._merged.start(objects, stop)
 
     def merge_finish(self, state: tuple, objects: list[tuple], stop: int) -> dict[str, Any]:
         """The vector info of `merge_start` (``state``) with every env's numeric values
         and envs ``stop ..``'s object values."""
-        out, blocks, fresh, columns, n = state
-        groups, arrays = self._merged[1]
-        for block, view in zip(blocks, groups, strict=True):
-            block[...] = view.T
-        for p, a in fresh.items():
-            a[...] = arrays[p]
-        for column, e in columns:
-            for i in range(stop, n):
-                column[i] = objects[i][e]
-        return out
-
-    def _merge_views(self, rows: np.ndarray):
-        n = rows.shape[0]
-        groups, arrays = [], {}
-        for dtype, offset, scalars, arr, nbytes in self.groups:
-            block = rows[:, offset : offset + nbytes].view(dtype)
-            groups.append(block[:, : len(scalars)])
-            for p, e, size in arr:
-                arrays[p] = block[:, e : e + size].reshape((n, *self.signature[p][3]))
-        return groups, arrays
+        batches, part = state
+        return batches.finish(part, objects, stop)
 
 
 class SchemaRegistry:

@@ -1,0 +1,216 @@
+"""Gymnasium's merged vector info of one `InfoSchema`, built a batch of steps at a time.
+
+What a merge of ``n`` infos of one schema has to make per step is mostly Python
+objects: a fresh array per key (an array of ``n`` for a scalar key, ``(n, *shape)``
+for an array key), a ``_key`` mask per key and the dict of them all, in
+``_add_info``'s key order. Made one by one after a 200 us env step (cold caches),
+that was ~11 us a step for the bare env's 11 keys. So `MergeBatches` makes them
+for `BATCH` steps at once: one array per dtype group of the schema (and one of
+masks, one per object key) holding that many steps, every per-step, per-key
+array a view of it (made by numpy's own iteration, not one Python call each),
+and the dicts with ``dict(zip(...))``. A step then takes the next prebuilt dict
+and fills its numbers with one ``np.take`` per dtype group, gathering every
+env's values of that group from the shared rows in the merged layout.
+
+Each step's arrays are its own (no two steps share an element), contiguous and
+laid out as ``_add_info``'s: a scalar key's values a contiguous ``(n,)`` array,
+an array key's a contiguous ``(n, *shape)`` one; only their ``base`` is the
+batch's array (a kept info keeps its batch's memory alive: a few KB).
+"""
+
+from __future__ import annotations
+
+from operator import itemgetter
+from typing import Any
+
+import numpy as np
+
+BATCH = 32
+"""Steps whose merged infos are prebuilt at once."""
+
+
+class MergeBatches:
+    """Merged infos of ``schema`` over the ``(n_envs, row bytes)`` uint8 ``rows``.
+
+    `start` hands out the next step's prebuilt info with the object values of envs
+    ``0 .. stop - 1`` in it; `finish` gathers every env's numbers from the rows and
+    the other envs' object values (see the module doc).
+    """
+
+    def __init__(self, schema, rows: np.ndarray, batch: int = BATCH) -> None:
+        if batch < 1:
+            raise ValueError(f"batch must be >= 1, got {batch}")
+        self.batch = batch
+        self.rows = rows
+        n = self.n = rows.shape[0]
+        self.keys2 = [k for key, mkey in zip(schema.keys, schema.mask_keys, strict=True)
+                      for k in (key, mkey)]  # fmt: skip
+        self.n_keys = len(schema.keys)
+        # per dtype group: (source to gather from, indices into it, merged size,
+        # {key position: offset of its values in the merged group})
+        self.groups: list[tuple[np.ndarray, np.ndarray, int, dict[int, int]]] = []
+        for dtype, offset, scalars, arrays, nbytes in schema.groups:
+            source, stride = _source(rows, dtype, offset, nbytes)
+            env = np.arange(n, dtype=np.intp)[:, None] * stride  # (n, 1)
+            parts, where, at = [], {}, 0
+            for e, p in enumerate(scalars):
+                parts.append((env + e).ravel())  # key-major: env i's value at i
+                where[p] = at
+                at += n
+            for p, e, size in arrays:
+                parts.append((env + e + np.arange(size)).ravel())  # env-major (n, size)
+                where[p] = at
+                at += n * size
+            index = np.concatenate(parts) if parts else np.zeros(0, np.intp)
+            self.groups.append((source, index, at, where))
+        self._takes = [g[0].take for g in self.groups]
+        self._indices = [g[1] for g in self.groups]
+        self._schema = schema
+        self._ready: list[tuple] = []
+
+    def _refill(self) -> None:
+        """Prebuild `batch` steps' infos (see the module doc)."""
+        k, n, schema = self.batch, self.n, self._schema
+        blocks = [np.empty((k, size), dtype=src.dtype) for src, _, size, _ in self.groups]
+        masks = np.ones((k, self.n_keys, n), dtype=np.bool_)
+        columns = []
+        per_key: list[list] = []
+        for j, (kind, g, e) in enumerate(schema.place):
+            if kind == "obj":
+                column = np.full((k, n), fill_value=None, dtype=object)
+                columns.append((list(column), e))
+                per_key.append(columns[-1][0])
+            else:
+                at = self.groups[g][3][j]
+                shape = schema.signature[j][3]
+                size = n * int(np.prod(shape, dtype=np.int64))
+                view = blocks[g][:, at : at + size]
+                per_key.append(list(np.reshape(view, (k, n, *shape), copy=False)))
+            per_key.append(list(masks[:, j]))
+        keys2 = self.keys2
+        infos = [dict(zip(keys2, v, strict=True)) for v in zip(*per_key, strict=True)]
+        dests = list(zip(*(list(b) for b in blocks), strict=True)) if blocks else [()] * k
+        cols = list(zip(*([(c[s], e) for s in range(k)] for c, e in columns), strict=True))
+        if not cols:
+            cols = [()] * k
+        self._ready = list(zip(infos, dests, cols, strict=True))
+        self._ready.reverse()  # popped from the end: in order
+
+    def start(self, objects: list[tuple], stop: int) -> tuple:
+        """The next step's info, with envs ``0 .. stop - 1``'s object values in it;
+        returns the state `finish` takes."""
+        if not self._ready:
+            self._refill()
+        state = self._ready.pop()
+        for column, e in state[2]:
+            for i in range(stop):
+                column[i] = objects[i][e]
+        return state
+
+    def finish(self, state: tuple, objects: list[tuple], stop: int) -> dict[str, Any]:
+        """The info of `start`'s ``state`` with every env's numbers (from the rows) and
+        envs ``stop ..``'s object values."""
+        info, dests, columns = state
+        for take, index, dest in zip(self._takes, self._indices, dests, strict=True):
+            take(index, None, dest, "clip")  # ndarray.take: np.take's wrapper costs ~0.6 us
+        for column, e in columns:
+            for i in range(stop, self.n):
+                column[i] = objects[i][e]
+        return info
+
+
+def _source(rows: np.ndarray, dtype: np.dtype, offset: int, nbytes: int):
+    """(a 1-D array of ``dtype`` over the rows from env 0's group at ``offset``, its
+    stride in elements from one env's row to the next): the rows' memory itself when
+    the layout allows, else a 2-D view, which `np.take` gathers from all the same."""
+    n, row = rows.shape
+    size = dtype.itemsize
+    contiguous = rows.dtype == np.uint8 and rows.flags.c_contiguous
+    if contiguous and row % size == 0 and offset % size == 0 and n > 0:
+        flat = rows.reshape(-1)[offset : offset + (n - 1) * row + nbytes]
+        return flat.view(dtype), row // size
+    return rows[:, offset : offset + nbytes].view(dtype), nbytes // size
+
+
+class DecodeBatches:
+    """Env ``i``'s infos of ``schema`` decoded from its ``row`` (uint8, the env's row of
+    the shared rows): a fresh dict a call, of the keys, types and values written, as
+    `InfoSchema.decode` documents. The array keys' copies are prebuilt `batch` calls
+    at a time (views of one array per dtype group, filled with one copy per group a
+    call); the Python scalars come from one ``tolist`` per group, and the dict from
+    one ``dict(zip(...))``."""
+
+    def __init__(self, schema, row: np.ndarray, batch: int = BATCH) -> None:
+        if batch < 1:
+            raise ValueError(f"batch must be >= 1, got {batch}")
+        self.batch, self.row = batch, row
+        sig = schema.signature
+        self.keys = schema.keys
+        self._scalars = []  # per group with scalars: its scalars' view of the row
+        self._arrays = []  # per group with arrays: (its arrays' view of the row, [(p, at, size)])
+        slot: dict[int, int] = {}  # key position -> index in the values a call gathers
+        numpy_scalars = []  # (index, scalars' view, element) of numpy-scalar keys
+        at = 0
+        for dtype, offset, scalars, arrays, nbytes in schema.groups:
+            view = row[offset : offset + nbytes].view(dtype)
+            if scalars:
+                self._scalars.append(view[: len(scalars)])
+                for e, p in enumerate(scalars):
+                    slot[p] = at + e
+                    if sig[p][1] not in (int, float, bool):
+                        numpy_scalars.append((at + e, self._scalars[-1], e))
+                at += len(scalars)
+            if arrays:
+                first = arrays[0][1]
+                parts = [(p, e - first, size) for p, e, size in arrays]
+                self._arrays.append((view[first:], parts))
+        self._numpy_scalars = numpy_scalars
+        self._array_slots = []
+        for _, parts in self._arrays:
+            for p, _, _ in parts:
+                slot[p] = at
+                self._array_slots.append(p)
+                at += 1
+        for q, p in enumerate(schema.objects):
+            slot[p] = at + q
+        order = [slot[p] for p in range(len(sig))]
+        self._pick = (lambda v: (v[order[0]],)) if len(order) == 1 else itemgetter(*order)
+        self._shapes = [sig[p][3] for p in range(len(sig))]
+        self._ready: list[tuple] = []
+
+    def _refill(self) -> None:
+        k = self.batch
+        per_key = []
+        self._blocks = []
+        for view, parts in self._arrays:
+            block = np.empty((k, view.shape[0]), dtype=view.dtype)
+            for p, e, size in parts:
+                cut, shape = block[:, e : e + size], self._shapes[p]
+                if shape:
+                    per_key.append(list(np.reshape(cut, (k, *shape), copy=False)))
+                else:  # iterating (k,) would give numpy scalars, not 0-d arrays
+                    per_key.append([v.reshape(()) for v in cut])
+            self._blocks.append(list(block))
+        blocks = list(zip(*self._blocks, strict=True)) if self._blocks else [()] * k
+        arrays = list(zip(*per_key, strict=True)) if per_key else [()] * k
+        self._ready = list(zip(blocks, arrays, strict=True))
+        self._ready.reverse()
+
+    def decode(self, objects: tuple) -> dict[str, Any]:
+        """A fresh info dict from the row and the object keys' values ``objects``."""
+        if not self.keys:
+            return {}
+        values: list = []
+        for view in self._scalars:
+            values += view.tolist()
+        for at, view, e in self._numpy_scalars:
+            values[at] = view[e]
+        if self._arrays:
+            if not self._ready:
+                self._refill()
+            blocks, arrays = self._ready.pop()
+            for (view, _), block in zip(self._arrays, blocks, strict=True):
+                block[...] = view
+            values += arrays
+        values += objects
+        return dict(zip(self.keys, self._pick(values), strict=True))
