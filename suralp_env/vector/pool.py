@@ -115,7 +115,9 @@ class EnvPool:
         self._errors: list[tuple[ErrorReport, int | None]] = []
         self.info_schemas = info_schemas
         self.schemas: dict[int, InfoSchema] = {}  # schema id -> schema, of every process
-        self.info_counts = [0, 0]  # step infos so far: through the rows, pickled/passed on
+        # step infos so far, through the rows and pickled/passed on (the main process's
+        # own infos only when it writes them into rows: not through SB3)
+        self.info_counts = [0, 0]
         first = _build(env_fns[0], 0)
         local_envs = [first]
         try:
@@ -128,8 +130,8 @@ class EnvPool:
             self._start_workers(ctx, env_fns, mode)
             local_envs += [_build(fn, i) for i, fn in enumerate(env_fns[1 : self.sizes[0]], 1)]
             encoder = None
-            if info_schemas:
-                b = self.bufs
+            if info_schemas and mode != "sb3":  # SB3: this process's infos are copied
+                b = self.bufs  # as they are (`sb3.fresh_info`), no row needed
                 encoder = InfoEncoder(b.info_rows, b.info_ids, self.registry)
             self.local = EnvGroup(local_envs, 0, self.bufs, mode, encoder=encoder)
             self._handshake(local_envs)
@@ -229,8 +231,9 @@ class EnvPool:
         ids = self.bufs.info_ids
         schemas = self.schemas
         kept = len(rest) if rest else 0
-        self.info_counts[0] += stop - start - kept
-        self.info_counts[1] += kept
+        if start or self.local.encoder is not None:  # infos of this process without
+            self.info_counts[0] += stop - start - kept  # rows are not counted
+            self.info_counts[1] += kept
         for i in range(start, stop):
             if rest and i in rest:
                 out.payloads[i] = rest[i]

@@ -24,6 +24,32 @@ from suralp_env.vector.pool import EnvPool
 
 _ATOMS = frozenset((str, bytes, int, float, bool, complex, type(None)))
 """Types `copy.deepcopy` returns as they are (so a deep copy of them can be skipped)."""
+_NUMPY_SCALARS = frozenset(t for t in np.sctypeDict.values() if issubclass(t, np.number | np.bool_))
+"""Numpy's numeric and bool scalar types (immutable: a copy would equal the value)."""
+
+
+def fresh_payload(payload: tuple) -> tuple:
+    """``copy.deepcopy(payload)`` of an ``(info, reset info)`` step payload, as `DummyVecEnv`
+    deep-copies its infos; the usual step's (a flat info of Python and numpy scalars and
+    numeric arrays, no reset info) without `copy.deepcopy`'s memo and dispatch: the
+    scalars are immutable, the arrays copied (``order="K"``, as their ``__deepcopy__``)."""
+    info, reset_info = payload
+    if reset_info is not None or type(info) is not dict:
+        return copy.deepcopy(payload)
+    out = {}
+    arrays = []
+    for key, value in info.items():
+        t = type(value)
+        if t in _ATOMS or t in _NUMPY_SCALARS:
+            out[key] = value
+        elif t is np.ndarray and value.dtype.kind in "biufc":
+            out[key] = value.copy(order="K")
+            arrays.append(id(value))
+        else:
+            return copy.deepcopy(payload)
+    if len(arrays) > 1 and len(set(arrays)) < len(arrays):
+        return copy.deepcopy(payload)  # one array under two keys: one copy in deepcopy's
+    return out, None
 
 
 class SharedMemoryVecEnv(VecEnv):
@@ -64,33 +90,22 @@ class SharedMemoryVecEnv(VecEnv):
     def step_wait(self):
         pool = self._pool
         got = pool.step_local()
-        rows = pool.bufs.info_rows
-        decoded: list[dict[str, Any] | None] = []
-        try:  # this process's envs' infos decoded while the workers step
-            for i in range(got.local_stop):
-                schema = got.schemas[i]
-                if schema is None:
-                    decoded.append(None)
-                    continue
-                objects = got.objects[i]  # deep-copied, as DummyVecEnv's deep copy
-                if not all(type(o) in _ATOMS for o in objects):
-                    objects = copy.deepcopy(objects)
-                decoded.append(schema.decode(rows, i, objects))
+        stop = got.local_stop
+        here: list[tuple | None] = []
+        try:  # this process's envs' infos copied while the workers step
+            for i in range(stop):  # (no rows here: DummyVecEnv's deep copy of the info)
+                payload = got.payloads[i]
+                here.append(None if payload is None else fresh_payload(payload))
         finally:
             pool.collect(got)
+        rows = pool.bufs.info_rows
         infos: list[dict[str, Any]] = []
         for i, schema in enumerate(got.schemas):
-            if i < got.local_stop and decoded[i] is not None:
-                infos.append(decoded[i])
-                continue
             if schema is not None:  # no episode ended: the info from its row (fresh objects)
                 infos.append(schema.decode(rows, i, got.objects[i]))
                 continue
-            payload = got.payloads[i]
-            if i < got.local_stop:  # a worker's payloads were unpickled: copies already
-                payload = copy.deepcopy(payload)
-            info, reset_info = payload
-            infos.append(info)
+            info, reset_info = here[i] if i < stop else got.payloads[i]
+            infos.append(info)  # (a worker's payloads were unpickled: copies already)
             if reset_info is not None:
                 self.reset_infos[i] = reset_info
         b = pool.bufs
