@@ -116,6 +116,8 @@ class SharedBuffers:
         self._blobs = memoryview(raw["blobs"]).cast("B")
         self._act_bytes = np.frombuffer(raw["actions"], dtype=np.uint8)
         self._act_views: dict[str, np.ndarray] = {}
+        self._act_shape = (n, *self.action_space.shape)
+        self._last_put: tuple | None = None  # (dtype, its char, the actions' view of it)
         rows = np.frombuffer(raw["info_rows"], dtype=np.uint8)
         self.info_rows = rows[: n * self.info_bytes].reshape(n, self.info_bytes)
         self.info_ids = np.frombuffer(raw["info_ids"], dtype=np.int64)
@@ -136,14 +138,17 @@ class SharedBuffers:
         """Store a batch of actions (n_envs, *action shape); returns its dtype character.
 
         Raises ValueError for a wrong shape or a non-numeric dtype."""
-        a = np.asarray(actions)
-        want = (self.n_envs, *self.action_space.shape)
-        if a.shape != want:
-            raise ValueError(f"actions must have shape {want}, got {a.shape}")
-        if a.dtype.kind not in "biuf" or a.dtype.itemsize > 8 or not a.dtype.isnative:
-            raise ValueError(f"actions must be a numeric array of <= 8-byte items, got {a.dtype}")
-        self.actions(a.dtype.char)[...] = a
-        return a.dtype.char
+        a = actions if type(actions) is np.ndarray else np.asarray(actions)
+        if a.shape != self._act_shape:
+            raise ValueError(f"actions must have shape {self._act_shape}, got {a.shape}")
+        dtype = a.dtype
+        last = self._last_put
+        if last is None or dtype is not last[0]:  # checked once per dtype in a row
+            if dtype.kind not in "biuf" or dtype.itemsize > 8 or not dtype.isnative:
+                raise ValueError(f"actions must be a numeric array of <= 8-byte items, got {dtype}")
+            last = self._last_put = (dtype, dtype.char, self.actions(dtype.char))
+        last[2][...] = a
+        return last[1]
 
     def blob(self, worker: int) -> memoryview:
         """Worker ``worker``'s blob buffer (``blob_bytes`` bytes)."""

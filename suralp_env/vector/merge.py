@@ -65,36 +65,45 @@ class MergeBatches:
             self.groups.append((source, index, at, where))
         self._takes = [g[0].take for g in self.groups]
         self._indices = [g[1] for g in self.groups]
-        self._schema = schema
+        self._plan = []  # per key: (group or -1, offset in the group, values, shape, object)
+        for j, (kind, g, e) in enumerate(schema.place):
+            shape = schema.signature[j][3]
+            if kind == "obj":
+                self._plan.append((-1, 0, 0, (), e))
+            else:
+                size = n * int(np.prod(shape, dtype=np.int64))
+                self._plan.append((g, self.groups[g][3][j], size, shape, e))
         self._ready: list[tuple] = []
 
     def _refill(self) -> None:
-        """Prebuild `batch` steps' infos (see the module doc)."""
-        k, n, schema = self.batch, self.n, self._schema
+        """Prebuild `batch` steps' infos (see the module doc); every list of views is
+        made by iterating an array (numpy makes the views), every dict by ``zip``."""
+        k, n, n_keys = self.batch, self.n, self.n_keys
         blocks = [np.empty((k, size), dtype=src.dtype) for src, _, size, _ in self.groups]
-        masks = np.ones((k, self.n_keys, n), dtype=np.bool_)
+        masks = list(np.ones((k * n_keys, n), dtype=np.bool_))  # step s, key j: s * n_keys + j
         columns = []
         per_key: list[list] = []
-        for j, (kind, g, e) in enumerate(schema.place):
-            if kind == "obj":
-                column = np.full((k, n), fill_value=None, dtype=object)
-                columns.append((list(column), e))
-                per_key.append(columns[-1][0])
+        for j, (g, at, size, shape, e) in enumerate(self._plan):
+            if g < 0:  # an object key
+                column = list(np.full((k, n), fill_value=None, dtype=object))
+                columns.append([(c, e) for c in column])
+                per_key.append(column)
+            elif shape:
+                view = np.reshape(blocks[g][:, at : at + size], (k, n, *shape), copy=False)
+                per_key.append(list(view))
             else:
-                at = self.groups[g][3][j]
-                shape = schema.signature[j][3]
-                size = n * int(np.prod(shape, dtype=np.int64))
-                view = blocks[g][:, at : at + size]
-                per_key.append(list(np.reshape(view, (k, n, *shape), copy=False)))
-            per_key.append(list(masks[:, j]))
+                per_key.append(list(blocks[g][:, at : at + size]))
+            per_key.append(masks[j::n_keys])
         keys2 = self.keys2
-        infos = [dict(zip(keys2, v, strict=True)) for v in zip(*per_key, strict=True)]
-        dests = list(zip(*(list(b) for b in blocks), strict=True)) if blocks else [()] * k
-        cols = list(zip(*([(c[s], e) for s in range(k)] for c, e in columns), strict=True))
-        if not cols:
-            cols = [()] * k
-        self._ready = list(zip(infos, dests, cols, strict=True))
-        self._ready.reverse()  # popped from the end: in order
+        # (every list has k items: zip's strict check is left out on this path)
+        infos = [dict(zip(keys2, v, strict=False)) for v in zip(*per_key, strict=False)]
+        if not per_key:  # an empty info
+            infos = [{} for _ in range(k)]
+        dests = list(zip(*map(list, blocks), strict=False)) if blocks else [()] * k
+        cols = list(zip(*columns, strict=False)) if columns else [()] * k
+        ready = list(zip(infos, dests, cols, strict=False))
+        ready.reverse()  # popped from the end: in order
+        self._ready = ready
 
     def start(self, objects: list[tuple], stop: int) -> tuple:
         """The next step's info, with envs ``0 .. stop - 1``'s object values in it;

@@ -113,6 +113,7 @@ class EnvPool:
         self._broken: SubEnvError | None = None
         self._pending = False
         self._errors: list[tuple[ErrorReport, int | None]] = []
+        self._checkers: dict[int, Callable[..., None]] = {}
         self.info_schemas = info_schemas
         self.schemas: dict[int, InfoSchema] = {}  # schema id -> schema, of every process
         # step infos so far, through the rows and pickled/passed on (the main process's
@@ -127,6 +128,7 @@ class EnvPool:
                 reward_dtype, blob_bytes, info_bytes,
             )  # fmt: skip
             self.registry = SchemaRegistry(self.bufs.info_bytes)
+            self._ids = memoryview(self.bufs.info_ids).cast("B").cast("q")  # Python ints
             self._start_workers(ctx, env_fns, mode)
             local_envs += [_build(fn, i) for i, fn in enumerate(env_fns[1 : self.sizes[0]], 1)]
             encoder = None
@@ -228,8 +230,13 @@ class EnvPool:
         if new:
             for sid, sig in new.items():
                 self.schemas[sid] = self.registry.get(sig)
-        ids = self.bufs.info_ids
+        ids = self._ids
         schemas = self.schemas
+        if not (objects or rest):  # the usual step: every info in its row, no objects
+            self.info_counts[0] += stop - start
+            for i in range(start, stop):
+                out.schemas[i] = schemas[ids[i]]
+            return
         kept = len(rest) if rest else 0
         if start or self.local.encoder is not None:  # infos of this process without
             self.info_counts[0] += stop - start - kept  # rows are not counted
@@ -238,7 +245,7 @@ class EnvPool:
             if rest and i in rest:
                 out.payloads[i] = rest[i]
             else:
-                out.schemas[i] = schemas[int(ids[i])]
+                out.schemas[i] = schemas[ids[i]]
                 if objects and i in objects:
                     out.objects[i] = objects[i]
 
@@ -293,7 +300,10 @@ class EnvPool:
 
     # --------------------------------------------------------------- replies
     def _reply(self, w: WorkerHandle) -> tuple[int, Any]:
-        return w.reply(self.bufs, self.spin_s, self.poll_s, self._checker(w), self.gate)
+        check = self._checkers.get(w.index)
+        if check is None:
+            check = self._checkers[w.index] = self._checker(w)
+        return w.reply(self.bufs, self.spin_s, self.poll_s, check, self.gate)
 
     def _checker(self, w: WorkerHandle) -> Callable[..., None]:
         """``check(wait_s=0.0)``: raises (and marks the pool broken) if ``w`` died."""
