@@ -26,30 +26,34 @@ _ATOMS = frozenset((str, bytes, int, float, bool, complex, type(None)))
 """Types `copy.deepcopy` returns as they are (so a deep copy of them can be skipped)."""
 _NUMPY_SCALARS = frozenset(t for t in np.sctypeDict.values() if issubclass(t, np.number | np.bool_))
 """Numpy's numeric and bool scalar types (immutable: a copy would equal the value)."""
+_IMMUTABLE = _ATOMS | _NUMPY_SCALARS
 
 
 def fresh_payload(payload: tuple) -> tuple:
-    """``copy.deepcopy(payload)`` of an ``(info, reset info)`` step payload, as `DummyVecEnv`
-    deep-copies its infos; the usual step's (a flat info of Python and numpy scalars and
-    numeric arrays, no reset info) without `copy.deepcopy`'s memo and dispatch: the
-    scalars are immutable, the arrays copied (``order="K"``, as their ``__deepcopy__``)."""
+    """A deep copy of an ``(info, reset info)`` step payload, as `DummyVecEnv` deep-copies
+    its infos: `copy.deepcopy`, but the usual step's (a flat info of Python and numpy
+    scalars and numeric arrays, no reset info) without its memo and dispatch: the
+    scalars are immutable, each array key gets a copy of its own (``order="K"``, as an
+    array's ``__deepcopy__``; as the infos decoded from the rows, one array under two
+    keys becomes two copies)."""
     info, reset_info = payload
-    if reset_info is not None or type(info) is not dict:
-        return copy.deepcopy(payload)
-    out = {}
-    arrays = []
-    for key, value in info.items():
-        t = type(value)
-        if t in _ATOMS or t in _NUMPY_SCALARS:
-            out[key] = value
-        elif t is np.ndarray and value.dtype.kind in "biufc":
-            out[key] = value.copy(order="K")
-            arrays.append(id(value))
-        else:
-            return copy.deepcopy(payload)
-    if len(arrays) > 1 and len(set(arrays)) < len(arrays):
-        return copy.deepcopy(payload)  # one array under two keys: one copy in deepcopy's
-    return out, None
+    if reset_info is None and type(info) is dict:
+        try:
+            keep = _IMMUTABLE
+            return {k: v if type(v) in keep else _array_copy(v) for k, v in info.items()}, None
+        except _NotFlat:
+            pass
+    return copy.deepcopy(payload)
+
+
+class _NotFlat(Exception):
+    """An info value `fresh_payload` leaves to `copy.deepcopy`."""
+
+
+def _array_copy(value) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype.kind in "biufc":
+        return value.copy(order="K")
+    raise _NotFlat
 
 
 class SharedMemoryVecEnv(VecEnv):
