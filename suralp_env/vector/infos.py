@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from suralp_env.vector.merge import DecodeBatches, MergeBatches
+from suralp_env.vector.merge import MergeBatches
 
 _ALIGN = 16
 MAX_SCHEMAS = 16
@@ -134,6 +134,9 @@ class InfoSchema:
         self._arrays = [(p, np.dtype(signature[p][2]), signature[p][3])
                         for p, s in enumerate(signature) if s[1] is np.ndarray]  # fmt: skip
         self._objects = itemgetter(*self.objects) if self.objects else None
+        self._plan = [
+            (k, pl, p) for p, (k, pl) in enumerate(zip(self.keys, self.place, strict=True))
+        ]
         self._merged: MergeBatches | None = None
         self._decoders: dict[int, Any] = {}
 
@@ -186,15 +189,27 @@ class InfoSchema:
     def decode(self, rows: np.ndarray, i: int, objects: tuple) -> dict[str, Any]:
         """A fresh info dict from env ``i``'s row of ``rows`` (written by a `writer` of
         this schema) and the object keys' values: the keys, types and values of the
-        info that was written (`merge.DecodeBatches`)."""
+        info that was written."""
         cache = self._decoders
         if cache.get(-1) is not rows:
             cache.clear()
             cache[-1] = rows
-        decoder = cache.get(i)
-        if decoder is None:
-            decoder = cache[i] = DecodeBatches(self, rows[i])
-        return decoder.decode(objects)
+        views = cache.get(i)
+        if views is None:
+            views = cache[i] = self._row_views(rows[i])
+        scalars, arrays = views
+        lists = [v.tolist() for v in scalars]
+        out: dict[str, Any] = {}
+        for key, (kind, g, e), p in self._plan:
+            if kind == "py":
+                out[key] = lists[g][e]
+            elif kind == "np":
+                out[key] = scalars[g][e]
+            elif kind == "arr":
+                out[key] = arrays[p].copy()
+            else:
+                out[key] = objects[e]
+        return out
 
     # ------------------------------------------------------------ all envs
     def merged(self, rows: np.ndarray, objects: list[tuple]) -> dict[str, Any]:

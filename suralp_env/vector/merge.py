@@ -20,7 +20,6 @@ batch's array (a kept info keeps its batch's memory alive: a few KB).
 
 from __future__ import annotations
 
-from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -139,87 +138,3 @@ def _source(rows: np.ndarray, dtype: np.dtype, offset: int, nbytes: int):
         flat = rows.reshape(-1)[offset : offset + (n - 1) * row + nbytes]
         return flat.view(dtype), row // size
     return rows[:, offset : offset + nbytes].view(dtype), nbytes // size
-
-
-class DecodeBatches:
-    """Env ``i``'s infos of ``schema`` decoded from its ``row`` (uint8, the env's row of
-    the shared rows): a fresh dict a call, of the keys, types and values written, as
-    `InfoSchema.decode` documents. The array keys' copies are prebuilt `batch` calls
-    at a time (views of one array per dtype group, filled with one copy per group a
-    call); the Python scalars come from one ``tolist`` per group, and the dict from
-    one ``dict(zip(...))``."""
-
-    def __init__(self, schema, row: np.ndarray, batch: int = BATCH) -> None:
-        if batch < 1:
-            raise ValueError(f"batch must be >= 1, got {batch}")
-        self.batch, self.row = batch, row
-        sig = schema.signature
-        self.keys = schema.keys
-        self._scalars = []  # per group with scalars: its scalars' view of the row
-        self._arrays = []  # per group with arrays: (its arrays' view of the row, [(p, at, size)])
-        slot: dict[int, int] = {}  # key position -> index in the values a call gathers
-        numpy_scalars = []  # (index, scalars' view, element) of numpy-scalar keys
-        at = 0
-        for dtype, offset, scalars, arrays, nbytes in schema.groups:
-            view = row[offset : offset + nbytes].view(dtype)
-            if scalars:
-                self._scalars.append(view[: len(scalars)])
-                for e, p in enumerate(scalars):
-                    slot[p] = at + e
-                    if sig[p][1] not in (int, float, bool):
-                        numpy_scalars.append((at + e, self._scalars[-1], e))
-                at += len(scalars)
-            if arrays:
-                first = arrays[0][1]
-                parts = [(p, e - first, size) for p, e, size in arrays]
-                self._arrays.append((view[first:], parts))
-        self._numpy_scalars = numpy_scalars
-        self._array_slots = []
-        for _, parts in self._arrays:
-            for p, _, _ in parts:
-                slot[p] = at
-                self._array_slots.append(p)
-                at += 1
-        for q, p in enumerate(schema.objects):
-            slot[p] = at + q
-        order = [slot[p] for p in range(len(sig))]
-        self._pick = (lambda v: (v[order[0]],)) if len(order) == 1 else itemgetter(*order)
-        self._shapes = [sig[p][3] for p in range(len(sig))]
-        self._ready: list[tuple] = []
-
-    def _refill(self) -> None:
-        k = self.batch
-        per_key = []
-        self._blocks = []
-        for view, parts in self._arrays:
-            block = np.empty((k, view.shape[0]), dtype=view.dtype)
-            for p, e, size in parts:
-                cut, shape = block[:, e : e + size], self._shapes[p]
-                if shape:
-                    per_key.append(list(np.reshape(cut, (k, *shape), copy=False)))
-                else:  # iterating (k,) would give numpy scalars, not 0-d arrays
-                    per_key.append([v.reshape(()) for v in cut])
-            self._blocks.append(list(block))
-        blocks = list(zip(*self._blocks, strict=True)) if self._blocks else [()] * k
-        arrays = list(zip(*per_key, strict=True)) if per_key else [()] * k
-        self._ready = list(zip(blocks, arrays, strict=True))
-        self._ready.reverse()
-
-    def decode(self, objects: tuple) -> dict[str, Any]:
-        """A fresh info dict from the row and the object keys' values ``objects``."""
-        if not self.keys:
-            return {}
-        values: list = []
-        for view in self._scalars:
-            values += view.tolist()
-        for at, view, e in self._numpy_scalars:
-            values[at] = view[e]
-        if self._arrays:
-            if not self._ready:
-                self._refill()
-            blocks, arrays = self._ready.pop()
-            for (view, _), block in zip(self._arrays, blocks, strict=True):
-                block[...] = view
-            values += arrays
-        values += objects
-        return dict(zip(self.keys, self._pick(values), strict=True))
