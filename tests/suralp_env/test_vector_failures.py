@@ -106,12 +106,14 @@ def test_actions_keep_their_dtype_and_large_infos_take_the_pipe():
     v = SharedMemoryVectorEnv([_echo(pad=1000)] * 2, workers=1, context="fork", blob_bytes=64)
     try:
         v.reset(seed=0)
-        for dtype in (np.float32, np.float64):
+        for dtype in (np.float32, np.float64, np.float32, np.int16):  # changes mid-run
             *_, info = v.step(_zeros(2, dtype))
             assert list(info["dtype"]) == [np.dtype(dtype).name] * 2
             assert list(info["pad"]) == [b"x" * 1000] * 2
         with pytest.raises(ValueError, match=r"shape \(2, 3\)"):
             v.step(_zeros(3))
+        with pytest.raises(ValueError, match="numeric array of <= 8-byte items"):
+            v.step(_zeros(2, ">f4"))  # non-native, right after a native float32 step
     finally:
         v.close()
 

@@ -4,6 +4,7 @@ change mid-run, episode ends and infos no schema can describe."""
 
 from __future__ import annotations
 
+import copy
 import enum
 import functools
 
@@ -24,7 +25,8 @@ from suralp_env.vector.infos import (
     SchemaRegistry,
     signature_of,
 )
-from suralp_env.vector.sb3 import SharedMemoryVecEnv
+from suralp_env.vector.merge import BATCH
+from suralp_env.vector.sb3 import SharedMemoryVecEnv, fresh_payload
 
 
 class Colour(enum.IntEnum):
@@ -99,6 +101,64 @@ def test_a_merge_in_two_parts_equals_add_info_whatever_the_rows_held_before():
         for i in range(stop, 3):
             objects[i] = enc.encode(i, infos[i])
         assert_identical(schema.merge_finish(state, objects, stop), _gym_merge(infos), stop)
+
+
+def test_merges_over_several_batches_are_add_infos_and_share_no_memory():
+    """More steps than `merge.BATCH` (so prebuilt batches run out and are refilled), kept
+    as a caller may keep them: each step's merge stays `_add_info`'s (values, dtypes,
+    shapes, masks, and each array C-contiguous as its arrays are), and no array of one
+    step shares memory with another step's or with another key's."""
+    rows, ids, enc = _encoders(2)
+    schema, kept = None, []
+    for t in range(BATCH + 7):
+        infos = [_info(t % 13 + 13 * i) for i in range(2)]  # (3**t fits int64)
+        objects = [enc.encode(i, info) for i, info in enumerate(infos)]
+        schema = enc.learnt[int(ids[0])]
+        kept.append((schema.merged(rows, objects), _gym_merge(infos)))
+    arrays = []
+    for t, (got, want) in enumerate(kept):
+        assert_identical(got, want, f"step {t}")
+        for key, value in got.items():
+            assert value.flags.c_contiguous == want[key].flags.c_contiguous, (t, key)
+            if value.dtype != object:
+                arrays.append(value)
+    spans = sorted((a.__array_interface__["data"][0], a.nbytes) for a in arrays)
+    for (a0, n0), (a1, _) in zip(spans, spans[1:], strict=False):
+        assert a0 + n0 <= a1, "two merged arrays overlap"
+
+
+def test_an_empty_info_merges_and_decodes_as_add_info():
+    rows, ids, enc = _encoders(2)
+    for _ in range(BATCH + 1):
+        objects = [enc.encode(i, {}) for i in range(2)]
+        schema = enc.learnt[int(ids[0])]
+        assert_identical(schema.merged(rows, objects), _gym_merge([{}, {}]))
+        assert_identical(schema.decode(rows, 1, objects[1]), {})
+
+
+def test_fresh_payload_is_a_deep_copy():
+    """`sb3.fresh_payload` (how the main process copies its own SB3 infos, as DummyVecEnv
+    deep-copies them) equals `copy.deepcopy` for flat infos of every kind of value and
+    for what it hands to deepcopy (nested dicts, object arrays, a reset info); arrays are
+    copies, never the env's own."""
+    flat = _info(3)
+    flat["fortran"] = np.asfortranarray(np.arange(6.0).reshape(2, 3))
+    flat["TimeLimit.truncated"] = False
+    cases = [
+        (flat, None),
+        ({"nested": {"a": np.ones(2)}, "x": 1.0}, None),
+        ({"objs": np.array([None, "a"], dtype=object)}, None),
+        (flat, {"reset": np.zeros(3)}),
+        ([1, 2], None),
+    ]
+    for payload in cases:
+        got = fresh_payload(payload)
+        assert_identical(got, copy.deepcopy(payload), repr(payload)[:40])
+        if type(payload[0]) is dict:
+            for key, value in payload[0].items():
+                if isinstance(value, np.ndarray):
+                    assert not np.shares_memory(got[0][key], value), key
+    assert fresh_payload((flat, None))[0]["fortran"].flags.f_contiguous  # order "K"
 
 
 def test_an_info_that_changes_is_rewritten_under_a_new_schema():
