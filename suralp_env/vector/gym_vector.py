@@ -74,7 +74,10 @@ class SharedMemoryVectorEnv(VectorEnv):
         return len(self._pool.workers)
 
     def _obs(self):
-        return self._pool.bufs.obs_copy() if self.copy else self._pool.bufs.obs
+        obs = self._pool.bufs.obs
+        if not self.copy:
+            return obs
+        return obs.copy() if type(obs) is np.ndarray else self._pool.bufs.obs_copy()
 
     def reset(
         self,
@@ -126,7 +129,7 @@ class SharedMemoryVectorEnv(VectorEnv):
         finally:
             pool.collect(got)
         schema = got.common_schema()
-        if schema is not None and part is not None and part[0] is schema:  # the usual step
+        if part is not None and part[0] is schema:  # the usual step
             infos = schema.merge_finish(part[1], got.objects, got.local_stop)
         elif schema is not None:  # every info in its row, one schema
             infos = schema.merged(rows, got.objects)

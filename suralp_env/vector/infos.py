@@ -289,6 +289,8 @@ class InfoEncoder:
 
     def __init__(self, rows: np.ndarray, ids: np.ndarray, registry: SchemaRegistry) -> None:
         self.rows, self.ids, self.registry = rows, ids, registry
+        contiguous = ids.dtype == np.int64 and ids.flags.c_contiguous
+        self._ids = memoryview(ids).cast("B").cast("q") if contiguous else ids  # (faster)
         self.learnt: dict[int, InfoSchema] = {}  # id -> schema, in the order learnt
         self.announce: dict[int, tuple] = {}  # learnt since the last `take_new`
         self._last: dict[int, tuple[InfoSchema, Any]] = {}  # env -> (schema, writer)
@@ -303,17 +305,17 @@ class InfoEncoder:
         if values is None:
             last = self._learn(i, info)
             if last is None:
-                self.ids[i] = PICKLED
+                self._ids[i] = PICKLED
                 return None
             values = last[0].values(info)
         schema, write = last
         try:
             write(values)
         except (OverflowError, ValueError, TypeError):
-            self.ids[i] = PICKLED  # let the main process's merge raise as Gymnasium's would
+            self._ids[i] = PICKLED  # let the main process's merge raise as Gymnasium's would
             return None
-        self.ids[i] = schema.id
-        return schema.objects_of(values)
+        self._ids[i] = schema.id
+        return schema.objects_of(values) if schema.objects else ()
 
     def _learn(self, i: int, info) -> tuple[InfoSchema, Any] | None:
         sig = signature_of(info) if type(info) is dict else None

@@ -170,7 +170,8 @@ class EnvPool:
     # ------------------------------------------------------------------ step
     def step_async(self, actions) -> None:
         """Store ``actions`` (n_envs, *action shape) and start the workers' steps."""
-        self._check_usable()
+        if self.closed or self._broken is not None:
+            self._check_usable()
         if self._pending:
             raise RuntimeError("step_async called twice without step_wait in between")
         char = self.bufs.put_actions(actions)
@@ -217,8 +218,10 @@ class EnvPool:
                 status, payload = self._reply(w)
                 if status == ERROR:
                     self._errors += [(e, w.proc.pid) for e in payload]
+                elif payload is None:  # the usual step: every info in its row, nothing else
+                    self._take(out, w.start, w.stop, None, None, None)
                 else:
-                    self._take(out, w.start, w.stop, *(payload or (None, None, None)))
+                    self._take(out, w.start, w.stop, *payload)
         except BaseException as e:
             self._interrupted("step", e)
             raise

@@ -111,7 +111,11 @@ class EnvGroup:
             self.autoreset[j] = False
             return info
         obs, reward, terminated, truncated, info = env.step(action)
-        self._store(i, obs, reward, terminated, truncated)
+        b = self.bufs  # as _store, inline on the usual step
+        b.write_obs(i, obs)
+        b.rewards[i] = reward
+        b.terminated[i] = terminated
+        b.truncated[i] = truncated
         self.autoreset[j] = bool(terminated or truncated)
         return info
 
