@@ -135,7 +135,9 @@ def info_paths_us(info: dict, n_envs: int = 2, n: int = 2000, rounds: int = 5) -
     after the replies), "rows-after" (written into the info rows by each process,
     then merged in one pass or decoded after the replies: the code before the split
     merge) or "rows" (the same, but the merge built and env 0's info decoded before
-    the replies, `InfoSchema.merge_start`: only the workers' values after them).
+    the replies, `InfoSchema.merge_start`: only the workers' values after them;
+    through SB3 env 0's info is not written into a row but deep-copied as it is,
+    `sb3.fresh_payload`, before the replies; needs stable-baselines3).
     Median of ``rounds`` interleaved runs of ``n``, each process's part (and the
     main process's part after the replies) timed on its own in this process."""
     import copy
@@ -143,6 +145,7 @@ def info_paths_us(info: dict, n_envs: int = 2, n: int = 2000, rounds: int = 5) -
     from gymnasium.vector import SyncVectorEnv
 
     from suralp_env.vector.infos import InfoEncoder, SchemaRegistry
+    from suralp_env.vector.sb3 import fresh_payload
 
     venv = SyncVectorEnv.__new__(SyncVectorEnv)  # only for its _add_info
     venv.num_envs = n_envs
@@ -201,14 +204,14 @@ def info_paths_us(info: dict, n_envs: int = 2, n: int = 2000, rounds: int = 5) -
 
     send = lambda: pickle.dumps(info, protocol=5)  # noqa: E731
     enc0 = lambda: enc.encode(0, info)  # noqa: E731
-    decode0 = lambda: schema.decode(rows, 0, objects[0])  # noqa: E731
+    fresh0 = lambda: fresh_payload((info, None))  # noqa: E731
     parts = {  # (main process, worker, main process after the replies)
         ("gym", "pickle"): (gym_pickle_main, send, gym_pickle_main),
         ("sb3", "pickle"): (sb3_pickle_main, send, sb3_pickle_main),
         ("gym", "rows-after"): (both(enc0, gym_after_reply), rows_worker, gym_after_reply),
         ("sb3", "rows-after"): (both(enc0, sb3_after_reply), rows_worker, sb3_after_reply),
         ("gym", "rows"): (both(gym_split_before, gym_split_after), rows_worker, gym_split_after),
-        ("sb3", "rows"): (both(enc0, decode0, sb3_split_after), rows_worker, sb3_split_after),
+        ("sb3", "rows"): (both(fresh0, sb3_split_after), rows_worker, sb3_split_after),
     }
     times: dict = {(k, side): [] for k in parts for side in (0, 1, 2)}
     for _ in range(rounds):
