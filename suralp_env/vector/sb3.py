@@ -113,7 +113,8 @@ class SharedMemoryVecEnv(VecEnv):
             if reset_info is not None:
                 self.reset_infos[i] = reset_info
         b = pool.bufs
-        return b.obs_copy(), b.rewards.copy(), b.terminated.copy(), infos
+        obs = b.obs.copy() if type(b.obs) is np.ndarray else b.obs_copy()
+        return obs, b.rewards.copy(), b.terminated.copy(), infos
 
     def close(self) -> None:
         if hasattr(self, "_pool"):
