@@ -4,6 +4,7 @@ vector envs and the cost of step info.
     python -m suralp_env.tools.bench [--steps 3000] [--blocks 30] [--clock wall|cpu]
     python -m suralp_env.tools.bench --vector [--vector-steps 300] [--vector-repeats 9]
     python -m suralp_env.tools.bench --vector-trace [--vector-steps 1000]
+    python -m suralp_env.tools.bench --vector-own [--vector-steps 3000]
     python -m suralp_env.tools.bench --info
     python -m suralp_env.tools.bench --ipc
 
@@ -31,6 +32,9 @@ and adds variants (`suralp_env.tools.vector_bench.EXTRA_MODES`: ``-spin``,
 each process, through both APIs, over ``--vector-steps`` steps
 (`suralp_env.tools.vector_trace`: the main process's work before and after its env
 step, its wait, the worker's wake-up, step and idle time).
+``--vector-own``: the main process's own work per 2-env step split into its parts
+(`suralp_env.tools.vector_own`: the actions and signal, env 0's step rule and info
+row, reading the reply, the merged or decoded infos and copies), medians and means.
 ``--info``: the pickled size and pickle round trip of one step's info at each
 ``info_level``. ``--ipc``: round trips of a pipe, a semaphore, a spin on shared
 memory and `suralp_env.vector`'s signal between two processes, and what moving
@@ -92,12 +96,17 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="where a 2-env suralp_env.vector step spends its time, in both processes",
     )
+    ap.add_argument(
+        "--vector-own",
+        action="store_true",
+        help="the parts of the main process's own work per 2-env suralp_env.vector step",
+    )
     ap.add_argument("--info", action="store_true", help="the step-info cost table instead")
     ap.add_argument("--ipc", action="store_true", help="the inter-process round-trip table")
     args = ap.parse_args(argv)
     import suralp_env  # noqa: F401
 
-    if args.vector or args.info or args.ipc or args.vector_trace:
+    if args.vector or args.info or args.ipc or args.vector_trace or args.vector_own:
         from suralp_env.tools.vector_bench import MODES, info_table, step_info
         from suralp_env.tools.vector_rounds import vector_table
 
@@ -114,6 +123,11 @@ def main(argv: list[str] | None = None) -> int:
             from suralp_env.tools.vector_trace import trace_table
 
             trace_table(ENV_IDS, steps=args.vector_steps)
+        if args.vector_own:
+            from suralp_env.tools.vector_bench import ENV_IDS
+            from suralp_env.tools.vector_own import own_table
+
+            own_table(ENV_IDS, steps=args.vector_steps)
         if args.vector:
             vector_table(
                 counts=args.vector_counts,

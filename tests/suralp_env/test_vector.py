@@ -149,3 +149,40 @@ def test_info_paths_time_both_paths_of_both_apis():
     paths = ("pickle", "rows-after", "rows")
     assert set(got) == {(api, path) for api in ("gym", "sb3") for path in paths}
     assert all(main > 0 and worker > 0 and after > 0 for main, worker, after in got.values())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("api", ["gym", "sb3"])
+def test_own_parts_add_up_to_the_vector_step_minus_the_env_and_the_wait(api):
+    """`vector_own`'s parts of each step are its whole own work: they add up to the own
+    total and none is negative; env 0's step is timed on every step, through episode
+    ends (resets count as env 0's step). No claim on sizes: wall time moves with load."""
+    from suralp_env.tools.vector_own import PARTS, own_parts
+
+    d = own_parts("SuralpWalk-v0", api, steps=60, max_episode_steps=8)
+    assert set(d) == set(PARTS) and all(len(v) == 60 for v in d.values())
+    assert all((v >= 0).all() for v in d.values())
+    assert np.allclose(sum(d[p] for p in PARTS[:4]), d["own total"])
+    assert (d["env 0's step"] > 0).all()
+
+
+@pytest.mark.slow
+def test_vector_ab_times_every_checkout_and_mode_in_its_own_processes(tmp_path):
+    """Two labels on this checkout: each (checkout, mode) cell gets its blocks (the servers
+    run this checkout's code from PYTHONPATH), own work is positive and below the main
+    process's CPU per step, and the 1-env baseline has none."""
+    from pathlib import Path
+
+    from suralp_env.tools.vector_ab import ab_table
+
+    root = str(Path(__file__).resolve().parents[2])
+    lines: list[str] = []
+    got = ab_table({"a": root, "b": root}, "SuralpWalk-v0", log=lines.append, sessions=1,
+                   rounds=2, steps=10)  # fmt: skip
+    assert set(got) == {("a", "gym-sync")} | {(t, m) for t in "ab" for m in ("gym-shm", "sb3-shm")}
+    assert all(v.shape == (2, 4) for v in got.values())
+    assert np.isnan(got[("a", "gym-sync")][:, 2]).all()
+    for key, v in got.items():
+        if key[1] != "gym-sync":
+            assert ((v[:, 2] > 0) & (v[:, 2] < v[:, 1])).all(), key
+    assert sum(line.startswith("| a |") or line.startswith("| b |") for line in lines) == 5
