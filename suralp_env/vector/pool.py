@@ -117,7 +117,7 @@ class EnvPool:
         self.info_schemas = info_schemas
         self.schemas: dict[int, InfoSchema] = {}  # schema id -> schema, of every process
         # step infos so far, through the rows and pickled/passed on (the main process's
-        # own infos only when it writes them into rows: not through SB3)
+        # own infos counted only where it encodes them: not through SB3 nor without schemas)
         self.info_counts = [0, 0]
         first = _build(env_fns[0], 0)
         local_envs = [first]
@@ -202,6 +202,8 @@ class EnvPool:
             payloads, errors = self.local.step(char)
             if errors:
                 self._errors += [(e, os.getpid()) for e in errors]
+            elif self.local.encoder is None:  # (SB3, or no schemas) passed on as they are
+                out.payloads[: len(payloads)] = payloads
             else:
                 new, objects, rest = self.local.encode_infos(payloads)
                 self._take(out, 0, self.local.stop, new, objects, rest)
@@ -241,9 +243,8 @@ class EnvPool:
                 out.schemas[i] = schemas[ids[i]]
             return
         kept = len(rest) if rest else 0
-        if start or self.local.encoder is not None:  # infos of this process without
-            self.info_counts[0] += stop - start - kept  # rows are not counted
-            self.info_counts[1] += kept
+        self.info_counts[0] += stop - start - kept
+        self.info_counts[1] += kept
         for i in range(start, stop):
             if rest and i in rest:
                 out.payloads[i] = rest[i]

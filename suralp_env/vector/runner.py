@@ -145,7 +145,11 @@ class EnvGroup:
         if done:
             info["terminal_observation"] = obs
             obs, reset_info = env.reset()
-        self._store(i, obs, reward, done, False)
+        b = self.bufs  # as _store, inline
+        b.write_obs(i, obs)
+        b.rewards[i] = reward
+        b.terminated[i] = done
+        b.truncated[i] = False
         return (info, reset_info)
 
     # -------------------------------------------------------------- commands
