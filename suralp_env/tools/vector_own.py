@@ -1,5 +1,7 @@
 """Where the main process's own work of a 2-env `suralp_env.vector` step goes:
-``python -m suralp_env.tools.bench --vector-own``.
+``python -m suralp_env.tools.bench --vector-own``, or, to profile another checkout's
+code with this tool (it uses only pool internals older checkouts have too),
+``PYTHONPATH=<checkout> python suralp_env/tools/vector_own.py [--steps 3000]``.
 
 A live vector env of 2 envs (env 0 here, env 1 in a worker) takes zero-action
 steps; the pool's step methods, env 0's step and reset, and the wait for the
@@ -112,3 +114,23 @@ def own_table(env_ids: dict[str, str], apis=("gym", "sb3"), steps: int = 3000, l
         cells = [f"{np.median(d[p]):.1f} ({d[p].mean():.1f})" for d in out.values()]
         log(f"| {p} | " + " | ".join(cells) + " |")
     return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="vector_own.py", description=__doc__)
+    ap.add_argument("--steps", type=int, default=3000, help="vector steps per env and API")
+    args = ap.parse_args(argv)
+    if args.steps < 1:
+        ap.error(f"--steps must be >= 1, got {args.steps}")
+    import suralp_env
+    from suralp_env.tools.vector_bench import ENV_IDS
+
+    print(f"suralp_env from {os.path.dirname(suralp_env.__file__)}")
+    own_table(ENV_IDS, steps=args.steps)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
