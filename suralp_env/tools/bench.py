@@ -4,7 +4,7 @@ vector envs and the cost of step info.
     python -m suralp_env.tools.bench [--steps 3000] [--blocks 30] [--clock wall|cpu]
     python -m suralp_env.tools.bench --vector [--vector-steps 300] [--vector-repeats 9]
     python -m suralp_env.tools.bench --vector-trace [--vector-steps 1000]
-    python -m suralp_env.tools.bench --vector-own [--vector-steps 3000]
+    python -m suralp_env.tools.bench --vector-own [--vector-steps 3000] [--clock cpu]
     python -m suralp_env.tools.bench --info
     python -m suralp_env.tools.bench --ipc
 
@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
             from suralp_env.tools.vector_bench import ENV_IDS
             from suralp_env.tools.vector_own import own_table
 
-            own_table(ENV_IDS, steps=args.vector_steps)
+            own_table(ENV_IDS, steps=args.vector_steps, clock=args.clock)
         if args.vector:
             vector_table(
                 counts=args.vector_counts,

@@ -17,8 +17,11 @@ worker are wrapped so that each vector step's wall time splits into:
 and the own total is the vector step minus env 0's step and the wait. Each part
 is given as the median over the steps and the mean: work done every k-th step
 (the merge's prebuilt batches, `suralp_env.vector.merge`) shows in the mean
-only. Wall time, so a quiet machine is needed (the medians hold better than
-the means under load).
+only. ``clock="wall"`` (default) needs a quiet machine: under load a worker woken
+by the signal can take the main process's core, and its whole env step then
+lands in ``step_async``. ``clock="cpu"`` (``--clock cpu``) times this thread's
+CPU time instead, which preemption does not inflate; each of its readings costs
+~0.2 us (a system call), ~2.4 us a step spread over the parts.
 """
 
 from __future__ import annotations
@@ -39,9 +42,8 @@ PARTS = (
 )
 
 
-def _clocked(obj, name: str, acc: dict, key: str) -> None:
+def _clocked(obj, name: str, acc: dict, key: str, clock) -> None:
     fn = getattr(obj, name)
-    clock = time.perf_counter_ns
 
     def run(*args, **kwargs):
         t = clock()
@@ -54,11 +56,14 @@ def _clocked(obj, name: str, acc: dict, key: str) -> None:
 
 
 def own_parts(
-    env_id: str, api: str = "gym", steps: int = 3000, **env_kwargs
+    env_id: str, api: str = "gym", steps: int = 3000, clock: str = "wall", **env_kwargs
 ) -> dict[str, np.ndarray]:
-    """{part: (steps,) wall time [us] per vector step} (`PARTS`) of ``steps`` zero-action
-    steps of 2 envs of ``env_id`` (made with ``env_kwargs``) through `suralp_env.vector`
-    (``api`` "gym" or "sb3")."""
+    """{part: (steps,) time [us] per vector step} (`PARTS`) of ``steps`` zero-action steps
+    of 2 envs of ``env_id`` (made with ``env_kwargs``) through `suralp_env.vector` (``api``
+    "gym" or "sb3"), in wall time or (``clock="cpu"``) this thread's CPU time."""
+    if clock not in ("wall", "cpu"):
+        raise ValueError(f"clock must be 'wall' or 'cpu', got {clock!r}")
+    read = time.perf_counter_ns if clock == "wall" else time.thread_time_ns
     from suralp_env.tools.vector_bench import make_vector
 
     venv = make_vector(f"{api}-shm", env_id, 2, **env_kwargs)
@@ -78,18 +83,18 @@ def own_parts(
             venv.step(actions)
         acc = dict.fromkeys(("async", "local", "collect", "env", "wait"), 0)
         for name, key in (("step_async", "async"), ("step_local", "local"), ("collect", "collect")):
-            _clocked(pool, name, acc, key)
-        _clocked(pool.local.envs[0], "step", acc, "env")
-        _clocked(pool.local.envs[0], "reset", acc, "env")
-        _clocked(pool.workers[0].res, "wait", acc, "wait")
+            _clocked(pool, name, acc, key, read)
+        _clocked(pool.local.envs[0], "step", acc, "env", read)
+        _clocked(pool.local.envs[0], "reset", acc, "env", read)
+        _clocked(pool.workers[0].res, "wait", acc, "wait", read)
         rows = np.zeros((steps, len(PARTS)))
-        clock, step = time.perf_counter_ns, venv.step
+        step = venv.step
         for k in range(steps):
             for key in acc:
                 acc[key] = 0
-            t0 = clock()
+            t0 = read()
             step(actions)
-            total = clock() - t0
+            total = read() - t0
             a = acc
             front = total - a["async"] - a["local"] - a["collect"]
             rows[k] = (a["async"], a["local"] - a["env"], a["collect"] - a["wait"], front,
@@ -99,15 +104,16 @@ def own_parts(
     return {p: rows[:, j] / 1e3 for j, p in enumerate(PARTS)}
 
 
-def own_table(env_ids: dict[str, str], apis=("gym", "sb3"), steps: int = 3000, log=print) -> dict:
+def own_table(env_ids: dict[str, str], apis=("gym", "sb3"), steps: int = 3000, log=print,
+              clock: str = "wall") -> dict:  # fmt: skip
     """Prints `own_parts` of each env and API as a Markdown table, median (mean) [us];
     returns {(label, api): parts}."""
     load0, t0 = os.getloadavg()[0], time.strftime("%H:%M", time.gmtime())
-    out = {(label, api): own_parts(env_id, api, steps)
+    out = {(label, api): own_parts(env_id, api, steps, clock)
            for label, env_id in env_ids.items() for api in apis}  # fmt: skip
-    log(f"\nthe main process's work per 2-env vector step [us, wall], median (mean) of {steps} "
-        f"zero-action steps, {t0}-{time.strftime('%H:%M', time.gmtime())} UTC, 1-min load "
-        f"{load0:.2f}-{os.getloadavg()[0]:.2f}\n")  # fmt: skip
+    log(f"\nthe main process's work per 2-env vector step [us, {clock} clock], median (mean) "
+        f"of {steps} zero-action steps, {t0}-{time.strftime('%H:%M', time.gmtime())} UTC, "
+        f"1-min load {load0:.2f}-{os.getloadavg()[0]:.2f}\n")  # fmt: skip
     log("| part | " + " | ".join(f"{label} {api}" for label, api in out) + " |")
     log("|---|" + "---|" * len(out))
     for p in PARTS:
@@ -121,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="vector_own.py", description=__doc__)
     ap.add_argument("--steps", type=int, default=3000, help="vector steps per env and API")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what is timed")
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error(f"--steps must be >= 1, got {args.steps}")
@@ -128,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     from suralp_env.tools.vector_bench import ENV_IDS
 
     print(f"suralp_env from {os.path.dirname(suralp_env.__file__)}")
-    own_table(ENV_IDS, steps=args.steps)
+    own_table(ENV_IDS, steps=args.steps, clock=args.clock)
     return 0
 
 
