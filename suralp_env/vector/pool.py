@@ -133,7 +133,7 @@ class EnvPool:
             local_envs += [_build(fn, i) for i, fn in enumerate(env_fns[1 : self.sizes[0]], 1)]
             encoder = None
             if info_schemas and mode != "sb3":  # SB3: this process's infos are copied
-                b = self.bufs  # as they are (`sb3.fresh_info`), no row needed
+                b = self.bufs  # as they are (`sb3.fresh_payload`), no row needed
                 encoder = InfoEncoder(b.info_rows, b.info_ids, self.registry)
             self.local = EnvGroup(local_envs, 0, self.bufs, mode, encoder=encoder)
             self._handshake(local_envs)
