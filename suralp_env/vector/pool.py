@@ -113,9 +113,12 @@ class EnvPool:
         self._broken: SubEnvError | None = None
         self._pending = False
         self._errors: list[tuple[ErrorReport, int | None]] = []
+        self._checkers: dict[int, Callable[..., None]] = {}
         self.info_schemas = info_schemas
         self.schemas: dict[int, InfoSchema] = {}  # schema id -> schema, of every process
-        self.info_counts = [0, 0]  # step infos so far: through the rows, pickled/passed on
+        # step infos so far, through the rows and pickled/passed on (the main process's
+        # own infos counted only where it encodes them: not through SB3 nor without schemas)
+        self.info_counts = [0, 0]
         first = _build(env_fns[0], 0)
         local_envs = [first]
         try:
@@ -125,11 +128,12 @@ class EnvPool:
                 reward_dtype, blob_bytes, info_bytes,
             )  # fmt: skip
             self.registry = SchemaRegistry(self.bufs.info_bytes)
+            self._ids = memoryview(self.bufs.info_ids).cast("B").cast("q")  # Python ints
             self._start_workers(ctx, env_fns, mode)
             local_envs += [_build(fn, i) for i, fn in enumerate(env_fns[1 : self.sizes[0]], 1)]
             encoder = None
-            if info_schemas:
-                b = self.bufs
+            if info_schemas and mode != "sb3":  # SB3: this process's infos are copied
+                b = self.bufs  # as they are (`sb3.fresh_payload`), no row needed
                 encoder = InfoEncoder(b.info_rows, b.info_ids, self.registry)
             self.local = EnvGroup(local_envs, 0, self.bufs, mode, encoder=encoder)
             self._handshake(local_envs)
@@ -166,7 +170,8 @@ class EnvPool:
     # ------------------------------------------------------------------ step
     def step_async(self, actions) -> None:
         """Store ``actions`` (n_envs, *action shape) and start the workers' steps."""
-        self._check_usable()
+        if self.closed or self._broken is not None:
+            self._check_usable()
         if self._pending:
             raise RuntimeError("step_async called twice without step_wait in between")
         char = self.bufs.put_actions(actions)
@@ -197,6 +202,8 @@ class EnvPool:
             payloads, errors = self.local.step(char)
             if errors:
                 self._errors += [(e, os.getpid()) for e in errors]
+            elif self.local.encoder is None:  # (SB3, or no schemas) passed on as they are
+                out.payloads[: len(payloads)] = payloads
             else:
                 new, objects, rest = self.local.encode_infos(payloads)
                 self._take(out, 0, self.local.stop, new, objects, rest)
@@ -213,8 +220,10 @@ class EnvPool:
                 status, payload = self._reply(w)
                 if status == ERROR:
                     self._errors += [(e, w.proc.pid) for e in payload]
+                elif payload is None:  # the usual step: every info in its row, nothing else
+                    self._take(out, w.start, w.stop, None, None, None)
                 else:
-                    self._take(out, w.start, w.stop, *(payload or (None, None, None)))
+                    self._take(out, w.start, w.stop, *payload)
         except BaseException as e:
             self._interrupted("step", e)
             raise
@@ -226,8 +235,13 @@ class EnvPool:
         if new:
             for sid, sig in new.items():
                 self.schemas[sid] = self.registry.get(sig)
-        ids = self.bufs.info_ids
+        ids = self._ids
         schemas = self.schemas
+        if not (objects or rest):  # the usual step: every info in its row, no objects
+            self.info_counts[0] += stop - start
+            for i in range(start, stop):
+                out.schemas[i] = schemas[ids[i]]
+            return
         kept = len(rest) if rest else 0
         self.info_counts[0] += stop - start - kept
         self.info_counts[1] += kept
@@ -235,7 +249,7 @@ class EnvPool:
             if rest and i in rest:
                 out.payloads[i] = rest[i]
             else:
-                out.schemas[i] = schemas[int(ids[i])]
+                out.schemas[i] = schemas[ids[i]]
                 if objects and i in objects:
                     out.objects[i] = objects[i]
 
@@ -290,7 +304,10 @@ class EnvPool:
 
     # --------------------------------------------------------------- replies
     def _reply(self, w: WorkerHandle) -> tuple[int, Any]:
-        return w.reply(self.bufs, self.spin_s, self.poll_s, self._checker(w), self.gate)
+        check = self._checkers.get(w.index)
+        if check is None:
+            check = self._checkers[w.index] = self._checker(w)
+        return w.reply(self.bufs, self.spin_s, self.poll_s, check, self.gate)
 
     def _checker(self, w: WorkerHandle) -> Callable[..., None]:
         """``check(wait_s=0.0)``: raises (and marks the pool broken) if ``w`` died."""

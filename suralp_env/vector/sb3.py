@@ -24,6 +24,36 @@ from suralp_env.vector.pool import EnvPool
 
 _ATOMS = frozenset((str, bytes, int, float, bool, complex, type(None)))
 """Types `copy.deepcopy` returns as they are (so a deep copy of them can be skipped)."""
+_NUMPY_SCALARS = frozenset(t for t in np.sctypeDict.values() if issubclass(t, np.number | np.bool_))
+"""Numpy's numeric and bool scalar types (immutable: a copy would equal the value)."""
+_IMMUTABLE = _ATOMS | _NUMPY_SCALARS
+
+
+def fresh_payload(payload: tuple) -> tuple:
+    """A deep copy of an ``(info, reset info)`` step payload, as `DummyVecEnv` deep-copies
+    its infos: `copy.deepcopy`, but the usual step's (a flat info of Python and numpy
+    scalars and numeric arrays, no reset info) without its memo and dispatch: the
+    scalars are immutable, each array key gets a copy of its own (``order="K"``, as an
+    array's ``__deepcopy__``; as the infos decoded from the rows, one array under two
+    keys becomes two copies)."""
+    info, reset_info = payload
+    if reset_info is None and type(info) is dict:
+        try:
+            keep = _IMMUTABLE
+            return {k: v if type(v) in keep else _array_copy(v) for k, v in info.items()}, None
+        except _NotFlat:
+            pass
+    return copy.deepcopy(payload)
+
+
+class _NotFlat(Exception):
+    """An info value `fresh_payload` leaves to `copy.deepcopy`."""
+
+
+def _array_copy(value) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype.kind in "biufc":
+        return value.copy(order="K")
+    raise _NotFlat
 
 
 class SharedMemoryVecEnv(VecEnv):
@@ -64,37 +94,27 @@ class SharedMemoryVecEnv(VecEnv):
     def step_wait(self):
         pool = self._pool
         got = pool.step_local()
-        rows = pool.bufs.info_rows
-        decoded: list[dict[str, Any] | None] = []
-        try:  # this process's envs' infos decoded while the workers step
-            for i in range(got.local_stop):
-                schema = got.schemas[i]
-                if schema is None:
-                    decoded.append(None)
-                    continue
-                objects = got.objects[i]  # deep-copied, as DummyVecEnv's deep copy
-                if not all(type(o) in _ATOMS for o in objects):
-                    objects = copy.deepcopy(objects)
-                decoded.append(schema.decode(rows, i, objects))
+        stop = got.local_stop
+        here: list[tuple | None] = []
+        try:  # this process's envs' infos copied while the workers step
+            for i in range(stop):  # (no rows here: DummyVecEnv's deep copy of the info)
+                payload = got.payloads[i]
+                here.append(None if payload is None else fresh_payload(payload))
         finally:
             pool.collect(got)
+        rows = pool.bufs.info_rows
         infos: list[dict[str, Any]] = []
         for i, schema in enumerate(got.schemas):
-            if i < got.local_stop and decoded[i] is not None:
-                infos.append(decoded[i])
-                continue
             if schema is not None:  # no episode ended: the info from its row (fresh objects)
                 infos.append(schema.decode(rows, i, got.objects[i]))
                 continue
-            payload = got.payloads[i]
-            if i < got.local_stop:  # a worker's payloads were unpickled: copies already
-                payload = copy.deepcopy(payload)
-            info, reset_info = payload
-            infos.append(info)
+            info, reset_info = here[i] if i < stop else got.payloads[i]
+            infos.append(info)  # (a worker's payloads were unpickled: copies already)
             if reset_info is not None:
                 self.reset_infos[i] = reset_info
         b = pool.bufs
-        return b.obs_copy(), b.rewards.copy(), b.terminated.copy(), infos
+        obs = b.obs.copy() if type(b.obs) is np.ndarray else b.obs_copy()
+        return obs, b.rewards.copy(), b.terminated.copy(), infos
 
     def close(self) -> None:
         if hasattr(self, "_pool"):
