@@ -4,7 +4,9 @@ A collect run (`training.tools.rl_distil collect`) records each walk's
 (observation, residual) pairs (`training.distil.record_pairs`) into its own part
 file as soon as the walk is done, so that a run cut short restarts where it
 stopped (`Parts`); at the end the parts are joined into one `PairSet` file (numpy
-``.npz``, no pickles) holding the samples and the per-walk records.
+``.npz``, no pickles) holding the samples and the per-walk records;
+`collect_summary` counts those records (falls, rescues, the searches' cost and,
+with the smallest-rescue teacher, the labels' rms before and after shrinking).
 """
 
 from __future__ import annotations
@@ -17,8 +19,16 @@ from typing import Any
 
 import numpy as np
 
-SETTINGS = ("preset", "segments", "segment_s", "cem", "base_params")
+SETTINGS = ("preset", "segments", "segment_s", "cem", "base_params", "teacher", "shrink")
 """The collect settings two data sets must share to be fitted together."""
+SETTING_DEFAULTS = {"teacher": "first", "shrink": None}
+"""What a setting was in a data set that does not record it (collected before it existed:
+the first survivor was the label)."""
+
+
+def setting(meta: dict[str, Any], key: str) -> Any:
+    """A collect setting of a data set's meta (`SETTING_DEFAULTS` if it is not recorded)."""
+    return meta.get(key, SETTING_DEFAULTS.get(key))
 
 
 @dataclass
@@ -81,13 +91,13 @@ class PairSet:
         for other in sets[1:]:
             if not np.array_equal(other.columns, first.columns):
                 raise ValueError("the data sets read different observation columns")
-            diff = [k for k in SETTINGS if other.meta.get(k) != first.meta.get(k)]
+            diff = [k for k in SETTINGS if setting(other.meta, k) != setting(first.meta, k)]
             if diff:
                 raise ValueError(f"the data sets were collected with other settings: {diff}")
         seeds = [np.unique(d.seed) for d in sets]
         if len(np.unique(np.concatenate(seeds))) != sum(len(s) for s in seeds):
             raise ValueError("the data sets share walks (a seed in two of them)")
-        meta = {k: first.meta.get(k) for k in SETTINGS}
+        meta = {k: setting(first.meta, k) for k in SETTINGS}
         meta["parts"] = [{k: v for k, v in d.meta.items() if k != "walks"} for d in sets]
         meta["walks"] = [w for d in sets for w in d.meta.get("walks", [])]
         return cls(*(np.concatenate([getattr(d, k) for d in sets]) for k in
@@ -175,3 +185,44 @@ class Parts:
             cols,
             {**meta, "walks": rows},
         )
+
+
+def collect_summary(rows: list[dict]) -> dict:
+    """Counts of a collect run and the search's cost per expert query (one search)."""
+    fell = [r for r in rows if r["fell"]]
+    searches = [r["search"] for r in fell if "search" in r]
+    rescued = [s for s in searches if s["rescued"]]
+    out = {"walks": len(rows), "falls": len(fell), "rescued": len(rescued),
+           "rescue_samples": int(sum(r["samples"] for r in fell)),
+           "zero_samples": int(sum(r["samples"] for r in rows if not r["fell"]))}  # fmt: skip
+    if searches:
+        cpu = np.array([s["cpu_s"] for s in searches])
+        roll = np.array([s["rollouts"] for s in searches])
+        out["search_cpu_s"] = {"mean": float(cpu.mean()), "median": float(np.median(cpu)),
+                               "min": float(cpu.min()), "max": float(cpu.max()),
+                               "total": float(cpu.sum())}  # fmt: skip
+        out["search_rollouts"] = {"mean": float(roll.mean()), "total": int(roll.sum())}
+        out["cpu_s_per_rollout"] = float(cpu.sum() / max(int(roll.sum()), 1))
+        if rescued:
+            out["search_cpu_s_rescued_mean"] = float(np.mean([s["cpu_s"] for s in rescued]))
+            out["label_rms_first"] = _spread([s["rms"] for s in rescued if "rms" in s])
+    shrunk = [r["shrink"] for r in fell if "shrink" in r]
+    if shrunk:  # the smallest teacher: its labels and what shrinking cost
+        out["label_rms_smallest"] = _spread([s["rms"] for s in shrunk])
+        out["shrink_alpha"] = _spread([s["alpha"] for s in shrunk])
+        out["shrink_rollouts"] = _spread([s["rollouts"] for s in shrunk])
+        out["shrink_cpu_s"] = _spread([s["cpu_s"] for s in shrunk])
+        out["shrink_improved_by_cem"] = sum(
+            s["rms"] < s["alpha"] * s["rms_found"] - 1e-12 for s in shrunk
+        )
+    return out
+
+
+def _spread(x: list[float]) -> dict:
+    """Mean, median, min, max, total and pooled rms (sqrt of the mean square) of values."""
+    a = np.asarray(x, dtype=np.float64)
+    if not a.size:
+        return {"n": 0}
+    return {"n": int(a.size), "mean": float(a.mean()), "median": float(np.median(a)),
+            "min": float(a.min()), "max": float(a.max()), "total": float(a.sum()),
+            "pooled_rms": float(np.sqrt((a**2).mean()))}  # fmt: skip

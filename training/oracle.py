@@ -20,7 +20,13 @@ Candidate sequences (`ResidualSequence`): piecewise constant in ``segments`` win
 `training.timing.StepTimingTask` env (the fifth component the gait clock's rate, whose
 base value is 0). The search is the cross-entropy method
 (`cem_rescue`): Gaussian candidates around a mean, refitted to the ones that fell
-latest, stopped at the first candidate that does not fall.
+latest, stopped at the first candidate that does not fall. That first survivor is one
+random draw among the many sequences that save the walk, so as a *label* (a teacher
+for a policy, `training.distil`) it is not a function of the state. `smallest_rescue`
+shrinks a survivor toward zero instead: the smallest scale of it on a grid that still
+saves the walk, then a few cross-entropy rounds whose elites are the survivors of least
+norm. Its label is the least-norm rescue it finds: the same walk gives the same label
+for a given random stream, and labels near (b)'s own behaviour are small.
 
 The base controller must be stateless between calls (as (b) is: `training.controllers
 .ImuAnkleStabiliser`): a rollout calls it on the snapshot's observations without
@@ -272,3 +278,97 @@ def ablations(
     out["negated"] = not rollout(snap, controller, -r, seq)[0]
     out["reversed"] = not rollout(snap, controller, r[::-1].copy(), seq)[0]
     return out
+
+
+def rms(residual: np.ndarray) -> float:
+    """Root mean square of a residual sequence per component [task units] (0 for zeros)."""
+    r = np.asarray(residual, dtype=np.float64)
+    return float(np.sqrt((r**2).mean())) if r.size else 0.0
+
+
+ALPHAS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+"""`smallest_rescue`'s default grid of scales, tried from the smallest up."""
+
+
+def smallest_rescue(
+    snap: Snapshot,
+    controller: Controller,
+    seq: ResidualSequence,
+    rng: np.random.Generator,
+    found_residual: np.ndarray,
+    *,
+    alphas: tuple[float, ...] = ALPHAS,
+    population: int = 16,
+    elites: int = 4,
+    iterations: int = 6,
+    std_rel: float = 0.3,
+    std_floor: float = 0.01,
+) -> dict:
+    """The least-norm rescue found by shrinking a known survivor ``found_residual``.
+
+    1. Scale: alpha * found_residual for alpha in ``alphas`` (ascending, each in [0, 1];
+       1 is added if missing), rolled out from the smallest up; the first that survives
+       is the best so far. Alpha 0 is the base controller alone: a walk it saves gets a
+       zero residual and the search stops there. If only alpha 1 is left,
+       ``found_residual`` itself is rolled out, and one that falls is refused
+       (ValueError): the shrinking starts from a survivor.
+    2. ``iterations`` cross-entropy rounds of ``population`` candidates
+       clip(mean + std N(0, 1), -1, 1) from mean = the best survivor, std = ``std_rel``
+       times its rms (at least ``std_floor``). Candidates are ranked survivors first, by
+       rms ascending, then fallers by fall time, latest first (a candidate that falls
+       ranks below every survivor); the ``elites`` best refit mean and std (+
+       ``std_floor``). From the second round on, the first candidate is the mean itself
+       (the average of small survivors is smaller than each). Every survivor of less rms
+       than the best replaces it.
+
+    All randomness is ``rng``'s: the same snapshot, survivor and stream give the same
+    result. Norms are the rms per component (`rms`), task units.
+
+    Returns ``residual`` (seq.shape as lists, the least-norm survivor found), ``rms`` (its
+    rms), ``rms_found`` (``found_residual``'s), ``alpha`` (the grid's smallest surviving
+    scale), ``rollouts`` (all rollouts run), ``rollouts_alpha`` (those of step 1) and
+    ``rms_rounds`` (the best rms after each round).
+    """
+    r0 = seq.validate(found_residual)
+    grid = sorted({float(a) for a in alphas} | {1.0})
+    if not all(0.0 <= a <= 1.0 for a in grid):
+        raise ValueError(f"alphas must lie in [0, 1], got {list(alphas)}")
+    if not 0 < elites <= population or iterations < 0:
+        raise ValueError(f"need 0 < elites <= population and iterations >= 0, got {elites}, "
+                         f"{population}, {iterations}")  # fmt: skip
+    if not (std_rel > 0 and std_floor >= 0):
+        raise ValueError(f"need std_rel > 0 and std_floor >= 0, got {std_rel}, {std_floor}")
+    n = 0
+    best, alpha = None, None
+    for a in grid:
+        cand = a * r0
+        n += 1
+        if not rollout(snap, controller, cand, seq)[0]:
+            best, alpha = cand, a
+            break
+    if best is None:
+        raise ValueError(f"found_residual does not save the walk of seed {snap.seed}: "
+                         "shrinking starts from a survivor")  # fmt: skip
+    out = {"rms_found": rms(r0), "alpha": alpha, "rollouts_alpha": n, "rms_rounds": []}
+    best_rms = rms(best)
+    if best_rms > 0.0:
+        mean = best.copy()
+        std = np.full(seq.shape, max(std_rel * best_rms, std_floor))
+        for k in range(iterations):
+            cand = np.clip(mean + std * rng.standard_normal((population, *seq.shape)), -1, 1)
+            if k > 0:
+                cand[0] = mean
+            keys = np.empty(population)
+            for i, c in enumerate(cand):
+                fell, t = rollout(snap, controller, c, seq)
+                n += 1
+                if fell:  # below every survivor (an rms is >= 0), later falls higher
+                    keys[i] = 1.0 + 1.0 / (1.0 + t)
+                else:
+                    keys[i] = -1.0 / (1.0 + rms(c))  # in (-1, 0]: less rms, lower key
+                    if rms(c) < best_rms:
+                        best, best_rms = c.copy(), rms(c)
+            top = cand[np.argsort(keys, kind="stable")[:elites]]
+            mean, std = top.mean(axis=0), top.std(axis=0) + std_floor
+            out["rms_rounds"].append(best_rms)
+    return {"residual": best.tolist(), "rms": best_rms, "rollouts": n, **out}

@@ -225,6 +225,9 @@ def test_the_tool_collects_resumes_fits_and_tests(tmp_path, monkeypatch, capsys)
         PairSet.concat([data, again])
     later = tmp_path / "later.npz"
     assert rl_distil.main(_collect(later, 1, 1_000_003)) == 0  # a walk (b) survives
+    assert data.meta["teacher"] == "first"
+    for key in ("teacher", "shrink"):  # as in a set collected before the teacher option
+        del data.meta[key]
     both = PairSet.concat([data, PairSet.load(later)])
     assert len(both) == len(data) + 80 and len(both.meta["walks"]) == 4
 
@@ -253,6 +256,70 @@ def test_the_tool_collects_resumes_fits_and_tests(tmp_path, monkeypatch, capsys)
     assert all(x > 0 for x in doc["rows"][1]["residual_rms"])
 
 
+def test_the_smallest_teacher_end_to_end(arm, tmp_path, monkeypatch, capsys):
+    """``--teacher smallest`` on a walk (b) falls on and the search rescues, and one it
+    survives: the label is the shrunk rescue (no larger than the search's first survivor,
+    which is the first teacher's label on the same walk), the recorded pairs are it window
+    by window, it saves the walk rolled out from a fresh snapshot; the teacher is recorded,
+    and a resume or a data set that would mix teachers is refused."""
+    env, ctrl, _ = arm
+    monkeypatch.setitem(rl_distil.PRESETS, "hard", HARD)  # the fork workers inherit it
+    shrink = ["--teacher", "smallest", "--shrink-population", "4", "--shrink-elites", "2",
+              "--shrink-iterations", "1"]  # fmt: skip
+    seeds = (1_000_000, 1_000_002)  # rescued, survives
+    first_out, small_out = tmp_path / "first.npz", tmp_path / "small.npz"
+    assert rl_distil.main(_collect(first_out, 1)) == 0
+    assert rl_distil.main(_collect(tmp_path / "calm.npz", 1, seeds[1])) == 0
+    args = [*_collect(small_out, 1), *shrink, "--doc", str(tmp_path / "small.json")]
+    assert rl_distil.main(args) == 0
+    first, small = PairSet.load(first_out), PairSet.load(small_out)
+    doc = json.loads((tmp_path / "small.json").read_text())
+    assert doc["teacher"] == small.meta["teacher"] == "smallest"
+    assert doc["shrink"] == {"population": 4, "elites": 2, "iterations": 1, "std_rel": 0.3}
+    (w1,), (w,) = first.meta["walks"], small.meta["walks"]
+    assert w["search"] == {**w1["search"], "cpu_s": w["search"]["cpu_s"],
+                           "wall_s": w["search"]["wall_s"]}  # fmt: skip
+    r_first, label = np.array(w1["search"]["residual"]), np.array(w["shrink"]["residual"])
+    assert w["shrink"]["rms"] <= w["search"]["rms"] == pytest.approx(np.sqrt(np.mean(r_first**2)))
+    np.testing.assert_array_equal(first.res, r_first[np.arange(len(first.res)) // 20])
+    np.testing.assert_array_equal(small.res, label[np.arange(len(small.res)) // 20])
+    assert len(small.res) == len(first.res) == 80  # the rescued walk lasts the 4 windows
+    assert not rollout(snapshot_at_push(env, ctrl, seeds[0]), ctrl, label, SEQ)[0]
+    summary = doc["summary"]
+    assert summary["label_rms_first"]["n"] == summary["label_rms_smallest"]["n"] == 1
+    assert summary["label_rms_smallest"]["mean"] == w["shrink"]["rms"]
+    assert summary["shrink_rollouts"]["total"] == w["shrink"]["rollouts"] > 0
+    # a walk (b) survives: the same zero pairs whatever the teacher
+    calm = tmp_path / "calm-small.npz"
+    assert rl_distil.main([*_collect(calm, 1, seeds[1]), *shrink]) == 0
+    np.testing.assert_array_equal(PairSet.load(calm).obs, PairSet.load(tmp_path / "calm.npz").obs)
+    assert not PairSet.load(calm).res.any() and "shrink" not in PairSet.load(calm).meta["walks"][0]
+    with pytest.raises(ValueError, match="teacher"):
+        PairSet.concat([first, PairSet.load(calm)])
+    # a resume with the other teacher is refused
+    real = rl_distil.snapshot_at_push
+
+    def dies_on_the_second_walk(env, ctrl, seed):
+        if seed == 1_000_001:
+            raise RuntimeError("cut")
+        return real(env, ctrl, seed)
+
+    cut = tmp_path / "cut.npz"
+    monkeypatch.setattr(rl_distil, "snapshot_at_push", dies_on_the_second_walk)
+    with pytest.raises(RuntimeError, match="cut"):
+        rl_distil.main([*_collect(cut, 2), *shrink])
+    monkeypatch.undo()
+    monkeypatch.setitem(rl_distil.PRESETS, "hard", HARD)
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        rl_distil.main(_collect(cut, 2))
+    assert "teacher" in capsys.readouterr().err
+
+
+BAD_SHRINK = ["collect", "--teacher", "smallest", "--shrink-elites", "9",
+              "--shrink-population", "4", "--out", "x.npz"]  # fmt: skip
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -260,6 +327,7 @@ def test_the_tool_collects_resumes_fits_and_tests(tmp_path, monkeypatch, capsys)
         (["collect", "--first-seed", "-3", "--out", "x.npz"], "first-seed"),
         (["test", "--net", "missing.pt"], "missing.pt"),
         (["fit", "--data", "missing.npz", "--out", "n.pt"], "missing.npz"),
+        (BAD_SHRINK, "shrink-elites"),
     ],
 )
 def test_bad_input_is_a_usage_error(args, message, capsys, tmp_path, monkeypatch):

@@ -10,10 +10,12 @@ import pytest
 
 from training.experiment import ARM, PRESETS, make_arm_env, run_episode
 from training.oracle import (
+    ALPHAS,
     ResidualSequence,
     ablations,
     cem_rescue,
     rollout,
+    smallest_rescue,
     snapshot_at_push,
     survival_under_noise,
 )
@@ -128,6 +130,73 @@ def test_the_search_reports_what_a_re_roll_confirms(arm):
         snap, ctrl, SEQ, np.array(found["residual"]), 0.0, 2, np.random.default_rng(1)
     )
     assert alive == (2 if found["rescued"] else 0)  # no noise: the same outcome twice
+
+
+@pytest.fixture(scope="module")
+def rescued(arm):
+    """A walk (b) falls on, its snapshot and the first survivor of a small search."""
+    env, ctrl = arm
+    seed, _ = _seed(env, ctrl, True)
+    snap = snapshot_at_push(env, ctrl, seed)
+    found = cem_rescue(
+        snap, ctrl, SEQ, np.random.default_rng([seed, 7]), population=4, elites=2, iterations=1
+    )
+    assert found["rescued"]  # as in test_distil's small collect
+    return snap, np.array(found["residual"])
+
+
+SHRINK = {"population": 6, "elites": 2, "iterations": 2}
+
+
+def test_the_smallest_rescue_survives_and_is_no_larger_than_the_first(arm, rescued):
+    """Rolled out again from the snapshot the shrunk residual does not fall; its rms
+    (recomputed here) is at most the first survivor's and at most the grid's scaled copy;
+    every smaller scale on the grid falls when rolled out; the rollouts add up."""
+    env, ctrl = arm
+    snap, first = rescued
+    small = smallest_rescue(snap, ctrl, SEQ, np.random.default_rng(5), first, **SHRINK)
+    r = np.array(small["residual"])
+    assert r.shape == SEQ.shape
+    assert rollout(snap, ctrl, r, SEQ)[0] is False
+    first_rms = float(np.sqrt(np.mean(first**2)))
+    assert small["rms"] == pytest.approx(np.sqrt(np.mean(r**2)), abs=1e-15)
+    assert small["rms_found"] == pytest.approx(first_rms, abs=1e-15)
+    assert small["rms"] <= small["alpha"] * first_rms + 1e-12 <= first_rms + 1e-12
+    assert 0.0 < small["alpha"] <= 1.0  # alpha 0 is (b) alone, which falls here
+    smaller = [a for a in ALPHAS if a < small["alpha"]]
+    assert all(rollout(snap, ctrl, a * first, SEQ)[0] for a in smaller)
+    assert small["rollouts_alpha"] == len(smaller) + 1
+    assert small["rollouts"] == small["rollouts_alpha"] + 2 * 6
+    assert len(small["rms_rounds"]) == 2
+    assert small["rms_rounds"][-1] == small["rms"]
+    assert all(b <= a for a, b in zip(small["rms_rounds"], small["rms_rounds"][1:], strict=False))
+
+
+def test_the_smallest_rescue_is_the_same_for_the_same_stream(arm, rescued):
+    env, ctrl = arm
+    snap, first = rescued
+    a = smallest_rescue(snap, ctrl, SEQ, np.random.default_rng(9), first, **SHRINK)
+    b = smallest_rescue(snap, ctrl, SEQ, np.random.default_rng(9), first, **SHRINK)
+    assert a == b
+
+
+def test_a_walk_b_survives_shrinks_to_zero_and_a_faller_is_refused(arm, rescued):
+    """On a walk (b) survives, any survivor shrinks to the zero residual (alpha 0, one
+    rollout, the straight run); a starting residual that does not save its walk is refused."""
+    env, ctrl = arm
+    seed, _ = _seed(env, ctrl, False)
+    snap = snapshot_at_push(env, ctrl, seed)
+    start = np.random.default_rng(3).uniform(-0.4, 0.4, SEQ.shape)
+    small = smallest_rescue(snap, ctrl, SEQ, np.random.default_rng(0), start, **SHRINK)
+    assert small["alpha"] == 0.0 and small["rms"] == 0.0 and small["rollouts"] == 1
+    assert not np.any(small["residual"]) and small["rms_rounds"] == []
+    falling, _ = rescued
+    with pytest.raises(ValueError, match="does not save"):
+        smallest_rescue(
+            falling, ctrl, SEQ, np.random.default_rng(0), np.zeros(SEQ.shape), alphas=(0.5,)
+        )
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        smallest_rescue(falling, ctrl, SEQ, np.random.default_rng(0), start, alphas=(1.5,))
 
 
 def test_bad_residuals_and_search_settings_are_refused(arm):

@@ -11,7 +11,11 @@ on a walk it falls on, the oracle's cross-entropy search (`training.oracle
 .cem_rescue`, its settings as in `training.tools.rl_oracle`) looks for a rescue
 from the push's onset; a rescued walk's (observation, residual) pairs over the
 sequence's windows are recorded, and so are a surviving walk's with a zero
-residual. Each walk is written to ``<out>.parts/`` when done: a cut run started
+residual. With ``--teacher smallest`` the label of a rescued walk is not the
+search's first survivor but the least-norm rescue `training.oracle.smallest_rescue`
+finds by shrinking it (each walk records both labels' rms and both searches'
+cost); the teacher is part of the run's settings, so a data set or a resumed run
+never mixes teachers. Each walk is written to ``<out>.parts/`` when done: a cut run started
 again with the same command goes on where it stopped; the parts are joined into
 ``<out>`` at the end. ``fit`` fits the MLP, reports the mean squared error on
 held-out walks against predicting 0, then fits again on every walk and saves
@@ -33,9 +37,9 @@ import numpy as np
 
 from suralp_env.cli import command_line, positive_int
 from training.distil import GATES, DistilledResidual, FittedNet, fit_mlp, record_pairs
-from training.distil_data import PairSet, Parts
+from training.distil_data import PairSet, Parts, collect_summary, setting
 from training.experiment import ARM, PRESETS, TEST_SEED, git_commit, make_arm_env, run_episode
-from training.oracle import ResidualSequence, cem_rescue, snapshot_at_push
+from training.oracle import ResidualSequence, cem_rescue, rms, smallest_rescue, snapshot_at_push
 from training.residual import task_index
 from training.rl_train import base_params
 from training.stats import paired, wilson
@@ -44,6 +48,8 @@ from training.tools._cli import fail, parser
 PROG = "training.tools.rl_distil"
 TEST_BLOCK = (TEST_SEED, TEST_SEED + 10_000)
 """Seeds a collect run refuses: the test seeds' block (the gate's walks among them)."""
+TEACHERS = ("first", "smallest")
+"""A rescue's label in a collect run (`collect_job`)."""
 PART1 = Path(__file__).resolve().parents[2] / "docs/results/feedback/test_episodes.json"
 """Part 1's test walks: (b)'s falls there are checked against the test run's own."""
 
@@ -78,34 +84,23 @@ def collect_job(job: dict) -> dict:
         row["search"] = {"rescued": found["rescued"], "rollouts": found["rollouts"],
                          "cpu_s": time.process_time() - sc0, "wall_s": time.time() - s0,
                          "residual": found["residual"]}  # fmt: skip
+        label = np.array(found["residual"])
         if found["rescued"]:
-            obs, res = record_pairs(snap, ctrl, np.array(found["residual"]), seq, cols)
+            row["search"]["rms"] = rms(label)
+        if found["rescued"] and job["teacher"] == "smallest":
+            s0, sc0 = time.time(), time.process_time()
+            small = smallest_rescue(snap, ctrl, seq, np.random.default_rng([seed, 11]), label,
+                                    **job["shrink"])  # fmt: skip
+            row["shrink"] = {**small, "cpu_s": time.process_time() - sc0,
+                             "wall_s": time.time() - s0}  # fmt: skip
+            label = np.array(small["residual"])
+        if found["rescued"]:
+            obs, res = record_pairs(snap, ctrl, label, seq, cols)
     else:
         obs, res = record_pairs(snap, ctrl, np.zeros(seq.shape), seq, cols)
     row.update(samples=len(obs), cpu_s=time.process_time() - c0, wall_s=time.time() - t0)
     Parts(Path(job["out"]), job["config"]).write(seed, obs, res, row)
     return row
-
-
-def collect_summary(rows: list[dict]) -> dict:
-    """Counts of a collect run and the search's cost per expert query (one search)."""
-    fell = [r for r in rows if r["fell"]]
-    searches = [r["search"] for r in fell if "search" in r]
-    rescued = [s for s in searches if s["rescued"]]
-    out = {"walks": len(rows), "falls": len(fell), "rescued": len(rescued),
-           "rescue_samples": int(sum(r["samples"] for r in fell)),
-           "zero_samples": int(sum(r["samples"] for r in rows if not r["fell"]))}  # fmt: skip
-    if searches:
-        cpu = np.array([s["cpu_s"] for s in searches])
-        roll = np.array([s["rollouts"] for s in searches])
-        out["search_cpu_s"] = {"mean": float(cpu.mean()), "median": float(np.median(cpu)),
-                               "min": float(cpu.min()), "max": float(cpu.max()),
-                               "total": float(cpu.sum())}  # fmt: skip
-        out["search_rollouts"] = {"mean": float(roll.mean()), "total": int(roll.sum())}
-        out["cpu_s_per_rollout"] = float(cpu.sum() / max(int(roll.sum()), 1))
-        if rescued:
-            out["search_cpu_s_rescued_mean"] = float(np.mean([s["cpu_s"] for s in rescued]))
-    return out
 
 
 def collect(args, argv: list[str] | None) -> dict:
@@ -124,7 +119,20 @@ def collect(args, argv: list[str] | None) -> dict:
     config = {"preset": args.preset, "segments": seq.segments, "segment_s": seq.segment_s,
               "cem": {"population": args.population, "elites": args.elites,
                       "iterations": args.iterations, "std0": args.std0},
-              "base_params": base_params()}  # fmt: skip
+              "base_params": base_params(), "teacher": args.teacher, "shrink": None}  # fmt: skip
+    if args.teacher == "smallest":
+        if (
+            args.shrink_elites > args.shrink_population
+            or not args.shrink_std_rel > 0
+            or args.shrink_iterations < 0
+        ):
+            raise ValueError(f"need --shrink-elites <= --shrink-population, --shrink-std-rel "
+                             f"> 0 and --shrink-iterations >= 0, got {args.shrink_elites}, "
+                             f"{args.shrink_population}, {args.shrink_std_rel}, "
+                             f"{args.shrink_iterations}")  # fmt: skip
+        config["shrink"] = {"population": args.shrink_population, "elites": args.shrink_elites,
+                            "iterations": args.shrink_iterations,
+                            "std_rel": args.shrink_std_rel}  # fmt: skip
     parts = Parts(args.out, config)
     todo = [s for s in seeds if s not in parts.done()]
     print(f"{len(seeds) - len(todo)} of {len(seeds)} walks already collected", flush=True)
@@ -135,6 +143,10 @@ def collect(args, argv: list[str] | None) -> dict:
             for row in pool.imap(collect_job, jobs, chunksize=1):
                 s = row.get("search")
                 found = "" if s is None else f" rescued={s['rescued']} rollouts={s['rollouts']}"
+                if "shrink" in row:
+                    k = row["shrink"]
+                    found += (f" rms {k['rms_found']:.3f}->{k['rms']:.3f} (alpha {k['alpha']:g}, "
+                              f"{k['rollouts']} rollouts)")  # fmt: skip
                 print(row["seed"], "fell" if row["fell"] else "-", f"samples={row['samples']}"
                       f"{found} {row['wall_s']:.0f}s", flush=True)  # fmt: skip
     cols = _arm(args.preset)[2]
@@ -167,7 +179,8 @@ def fit(args, argv: list[str] | None) -> dict:
     doc = {"data": [str(d) for d in args.data], "samples": len(data),
            "rescue_samples": int(data.rescue.sum()),
            "rescue_walks": int(np.unique(data.seed[data.rescue]).size),
-           "rescue_weight": args.rescue_weight, **kw}  # fmt: skip
+           "rescue_weight": args.rescue_weight, "teacher": setting(data.meta, "teacher"),
+           **kw}  # fmt: skip
     t0 = time.time()
     if args.holdout_every:
         val = data.held_out(args.holdout_every)
@@ -301,6 +314,13 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--elites", type=positive_int, default=6)
     c.add_argument("--iterations", type=positive_int, default=8)
     c.add_argument("--std0", type=float, default=0.5)
+    c.add_argument("--teacher", choices=TEACHERS, default="first",
+                   help="a rescue's label: the search's first survivor, or the least-norm "
+                   "rescue found by shrinking it (training.oracle.smallest_rescue)")  # fmt: skip
+    c.add_argument("--shrink-population", type=positive_int, default=16)
+    c.add_argument("--shrink-elites", type=positive_int, default=4)
+    c.add_argument("--shrink-iterations", type=int, default=6)
+    c.add_argument("--shrink-std-rel", type=float, default=0.3)
     c.add_argument("--out", type=Path, required=True, help="the data set (.npz)")
     c.add_argument("--doc", type=Path, help="also write the run's record (JSON, no samples)")
     f = sub.add_parser("fit", help="fit the MLP to a collected data set")
