@@ -2,32 +2,20 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
 import pytest
 import torch
+from oracle_cases import HARD, SEQ, B
 
 from training.distil import DistilledResidual, FittedNet, fit_mlp, record_pairs
 from training.distil_data import PairSet
-from training.experiment import ARM, PRESETS, make_arm_env, run_episode
-from training.oracle import ResidualSequence, rollout, snapshot_at_push
+from training.experiment import ARM, make_arm_env, run_episode
+from training.oracle import rollout, snapshot_at_push
 from training.residual import task_index
 from training.tools import rl_distil
 
-B = {"attitude_kp": 0.02, "kp": 0.5, "kd_s": 0.4}
-# short walks with one 700 N push at 0.3-0.4 s (as in test_oracle): on seeds 1000000-2 (b)
-# falls and a one-candidate search rescues it, falls unrescued, survives
-HARD = dataclasses.replace(
-    PRESETS["quick"],
-    task_overrides=(
-        ("max_episode_steps", 150),
-        ("push_window_s", (0.3, 0.4)),
-        ("push_force_range_n", (700.0, 700.0)),
-    ),
-)
-SEQ = ResidualSequence(segments=4, segment_s=0.2)
 STEP_S = 0.01  # the task's control step
 
 

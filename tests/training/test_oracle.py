@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from oracle_cases import HARD, SEQ, B
 
 from training.experiment import ARM, PRESETS, make_arm_env, run_episode
 from training.oracle import (
@@ -20,18 +21,6 @@ from training.oracle import (
     survival_under_noise,
 )
 from training.tools import rl_oracle
-
-B = {"attitude_kp": 0.02, "kp": 0.5, "kd_s": 0.4}
-# short walks with one 700 N push at 0.3-0.4 s: (b) falls on some seeds, not on others
-HARD = dataclasses.replace(
-    PRESETS["quick"],
-    task_overrides=(
-        ("max_episode_steps", 150),
-        ("push_window_s", (0.3, 0.4)),
-        ("push_force_range_n", (700.0, 700.0)),
-    ),
-)
-SEQ = ResidualSequence(segments=4, segment_s=0.2)
 
 
 @pytest.fixture(scope="module")
