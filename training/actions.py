@@ -14,6 +14,9 @@ The action is low-passed (``y += alpha (a - y)`` every control step) before use.
 ``plan_lead_s`` (0 unless `training.timing.StepTimingTask` sets it) runs the gait's
 clock ahead of the env's (behind if negative): the joint targets follow the
 reference at plan time, the residual carrying its difference from the env's own.
+``trunk_tilt_rad`` (0 unless `training.hip.TrunkTiltTask` sets it) tilts the trunk's
+commanded orientation by (pitch, roll) about its origin: the hips move with it and
+the legs' IK holds the feet where they were (the hip strategy's lever).
 Joint targets come from the analytic leg IK, and are passed to the wrapped env as
 its ``residual`` action; the env must therefore be built with a residual scale
 large enough for them (`RESIDUAL_SCALE_RAD`, see `training.envs`).
@@ -51,6 +54,19 @@ TASK_REWARD_TERMS = ("alive", "com", "upright", "action", "fall")
 def _smoothstep(s: np.ndarray) -> np.ndarray:
     s = np.clip(s, 0.0, 1.0)
     return s * s * (3.0 - 2.0 * s)
+
+
+def tilt_rotation(tilt_rad: np.ndarray) -> np.ndarray:
+    """(3, 3) trunk orientation in world for a (pitch, roll) tilt [rad], no yaw.
+
+    R = Ry(pitch) Rx(roll): pitch > 0 leans the trunk forward (+x), roll > 0 leans it
+    right (-y), the signs of `training.controllers`' tilt.
+    """
+    pitch, roll = (float(v) for v in tilt_rad)
+    cp, sp, cr, sr = np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return ry @ rx
 
 
 def _gravity_in_trunk(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -196,6 +212,7 @@ class FootstepAnkleTask(gym.Wrapper):
         self._ankle_w = np.ones(2)
         self._was_swing = -1
         self.plan_lead_s = 0.0  # how far the gait's clock runs ahead of the env's [s]
+        self.trunk_tilt_rad = np.zeros(2)  # commanded trunk (pitch, roll) offset [rad]
 
     # ---------------------------------------------------------------- episode
     def _plan_index(self) -> int:
@@ -248,10 +265,14 @@ class FootstepAnkleTask(gym.Wrapper):
         feet[:, :2] += self._held
         hips = ref.trunk_pos[k] + self._hips
         rp = inner.robot
-        q_new = leg_ik(hips, feet + self._ankle_up, None, None, rp.upper_leg_m, rp.lower_leg_m)
         q_plan = leg_ik(
             hips, plan.foot_pos[k] + self._ankle_up, None, None, rp.upper_leg_m, rp.lower_leg_m
         )
+        trunk_rot = None
+        if self.trunk_tilt_rad.any():  # the hips turn with the trunk about its origin
+            trunk_rot = tilt_rotation(self.trunk_tilt_rad)
+            hips = ref.trunk_pos[k] + self._hips @ trunk_rot.T
+        q_new = leg_ik(hips, feet + self._ankle_up, None, trunk_rot, rp.upper_leg_m, rp.lower_leg_m)
         delta = (q_new - q_plan).reshape(12)
         ankle = self.ankle_scale_rad * self._filtered[2:4]
         for f in range(2):

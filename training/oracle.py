@@ -16,9 +16,10 @@ must react could learn them.
 
 Candidate sequences (`ResidualSequence`): piecewise constant in ``segments`` windows of
 ``segment_s`` seconds from the push's onset, zero afterwards; shape
-(segments, 4) in the task's action units, or (segments, 5) in a
+(segments, 4) in the task's action units, (segments, 5) in a
 `training.timing.StepTimingTask` env (the fifth component the gait clock's rate, whose
-base value is 0). The search is the cross-entropy method
+base value is 0), or (segments, 6) in a `training.hip.TrunkTiltTask` env (the trunk's
+commanded pitch and roll, base value 0). The search is the cross-entropy method
 (`cem_rescue`): Gaussian candidates around a mean, refitted to the ones that fell
 latest, stopped at the first candidate that does not fall. That first survivor is one
 random draw among the many sequences that save the walk, so as a *label* (a teacher
@@ -45,6 +46,17 @@ import numpy as np
 Controller = Callable[[np.ndarray], np.ndarray]
 
 
+_TASK = ("step-x", "step-y", "ankle-pitch", "ankle-roll")
+COMPONENTS = {
+    4: _TASK,
+    5: (*_TASK, "clock-rate"),
+    6: (*_TASK, "trunk-pitch", "trunk-roll"),
+}
+"""Each searched action's components by its size: `training.actions.FootstepAnkleTask`'s,
+with `training.timing.StepTimingTask`'s clock rate, or with `training.hip.TrunkTiltTask`'s
+trunk tilt."""
+
+
 @dataclass(frozen=True)
 class ResidualSequence:
     """How candidate residuals are shaped: ``segments`` windows of ``segment_s`` from the push."""
@@ -54,14 +66,20 @@ class ResidualSequence:
     dims: int = 4
 
     def __post_init__(self) -> None:
-        if self.dims not in (4, 5):
+        if self.dims not in COMPONENTS:
             raise ValueError(
-                f"dims must be 4 (the task's action) or 5 (with timing), got {self.dims}"
+                f"dims must be 4 (the task's action), 5 (with timing) or 6 (with the trunk's "
+                f"tilt), got {self.dims}"
             )
         if self.segments < 1:
             raise ValueError(f"segments must be >= 1, got {self.segments}")
         if not self.segment_s > 0:
             raise ValueError(f"segment_s must be positive, got {self.segment_s}")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The action's components, in order (`COMPONENTS`)."""
+        return COMPONENTS[self.dims]
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -242,11 +260,6 @@ def survival_under_noise(
     return alive
 
 
-ACTION_DIMS = ("step-x", "step-y", "ankle-pitch", "ankle-roll", "clock-rate")
-"""The action's components, in order (`training.actions.FootstepAnkleTask`, then
-`training.timing.StepTimingTask`'s clock rate)."""
-
-
 def ablations(
     snap: Snapshot, controller: Controller, seq: ResidualSequence, residual: np.ndarray
 ) -> dict[str, bool]:
@@ -265,7 +278,7 @@ def ablations(
     """
     r = np.asarray(residual, dtype=np.float64).reshape(seq.shape)
     out = {}
-    for i, name in enumerate(ACTION_DIMS[: seq.dims]):
+    for i, name in enumerate(seq.names):
         keep = np.zeros(seq.dims)
         keep[i] = 1.0
         out[f"only-{name}"] = not rollout(snap, controller, r * keep, seq)[0]

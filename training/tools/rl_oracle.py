@@ -5,13 +5,14 @@
 
 Controller (b) runs every episode. ``--action timing`` searches the task's action with
 step timing added (`training.timing.StepTimingTask`: a fifth component, the gait
-clock's rate). On each one it falls on, the cross-entropy
-search looks for a residual sequence (piecewise constant after the push's onset)
-with which the robot does not fall, rolling every candidate out from a snapshot
-at the onset (so it knows the push and the sensor noise to come); each rescue
-found is then re-rolled with small Gaussian noise added (``--robust-std``) to see
-whether it is a basin a policy could find or a needle. On the first
-``--harm-episodes`` episodes (b) survives, random residual sequences at each
+clock's rate), ``--action hip`` with the hip strategy added (`training.hip.TrunkTiltTask`:
+the trunk's commanded pitch and roll, (b) fed the legs' frame by `TiltCompensated`).
+On each one it falls on, the cross-entropy search looks for a residual sequence
+(piecewise constant after the push's onset) with which the robot does not fall,
+rolling every candidate out from a snapshot at the onset (so it knows the push and
+the sensor noise to come); each rescue found is then re-rolled with small Gaussian
+noise added (``--robust-std``) to see whether it is a basin a policy could find or a
+needle. On the first ``--harm-episodes`` episodes (b) survives, random residual sequences at each
 ``--harm-std`` say how often such perturbations make a walk fall.
 
 Summary: (b)'s falls, the oracle's (every rescue counted) and the robust oracle's
@@ -40,6 +41,7 @@ from training.experiment import (
     make_arm_env,
     run_episode,
 )
+from training.hip import TiltCompensated, TrunkTiltTask
 from training.oracle import (
     PaddedController,
     ResidualSequence,
@@ -56,8 +58,9 @@ from training.tools._cli import fail, parser
 _ENV: dict = {}
 
 
-ACTIONS = ("footstep-ankle", "timing")
-"""The action families searched: the residual policies' own, or it with step timing."""
+ACTIONS = {"footstep-ankle": 4, "timing": 5, "hip": 6}
+"""The action families searched and their sizes: the residual policies' own, it with step
+timing, or it with the trunk's tilt."""
 
 
 def _arm(preset: str, action: str):
@@ -65,6 +68,9 @@ def _arm(preset: str, action: str):
         env, ctrl = make_arm_env(ARM["imu-ankle"], PRESETS[preset], base_params())
         if action == "timing":  # (b) acts on the task's slices and leaves the clock alone
             env, ctrl = StepTimingTask(env), PaddedController(ctrl, 5)
+        elif action == "hip":  # (b) on the legs' frame, the trunk's tilt left at 0
+            env = TrunkTiltTask(env)
+            ctrl = TiltCompensated(ctrl, env)
         _ENV[preset, action] = env, ctrl
     return _ENV[preset, action]
 
@@ -77,7 +83,7 @@ def _swing_at(env, t_s: float) -> int:
 def episode_job(job: dict) -> dict:
     """Worker: (b) on one seed; the search if it fell, the harm draws if asked and it did not."""
     env, ctrl = _arm(job["preset"], job["action"])
-    seq = ResidualSequence(job["segments"], job["segment_s"], 5 if job["action"] == "timing" else 4)
+    seq = ResidualSequence(job["segments"], job["segment_s"], ACTIONS[job["action"]])
     seed = job["seed"]
     rng = np.random.default_rng([seed, 7])
     t0 = time.time()
@@ -114,7 +120,7 @@ def episode_job(job: dict) -> dict:
 def ablate_job(job: dict) -> dict:
     """Worker: the ablations of one stored rescue (``--ablate-from``), without a new search."""
     env, ctrl = _arm(job["preset"], job["action"])
-    seq = ResidualSequence(job["segments"], job["segment_s"], 5 if job["action"] == "timing" else 4)
+    seq = ResidualSequence(job["segments"], job["segment_s"], ACTIONS[job["action"]])
     snap = snapshot_at_push(env, ctrl, job["seed"])
     if snap is None:
         raise ValueError(f"seed {job['seed']}: no push to start the stored rescue from")
@@ -129,7 +135,7 @@ def push_frame(residual: list, push_force_n: list, swing: int | None) -> list[fl
     """A residual's mean over its first two windows (0.4 s), turned into the push's frame.
 
     Args:
-        residual: (windows, 4 or 5) task units.
+        residual: (windows, 4, 5 or 6) task units.
         push_force_n: (3,) the push, world frame [N].
         swing: the foot swinging at the push (0 right, 1 left, -1 or None: none).
 
@@ -138,7 +144,8 @@ def push_frame(residual: list, push_force_n: list, swing: int | None) -> list[fl
         (pitch, -roll) offset (b) gives a lean: + is (b)'s answer to this push), ankle
         across] and, with 5 components, the clock rate times s sign(f_y) (s = +1 while
         the left foot swings, -1 the right, 0 in double support: + hurries a step
-        toward which the push points).
+        toward which the push points); with 6, the trunk's lean (pitch, -roll) along
+        the push and across it (+: leaning the trunk the way the push goes).
     """
     r = np.asarray(residual, dtype=np.float64)[:2].mean(axis=0)
     f = np.asarray(push_force_n[:2], dtype=np.float64)
@@ -149,6 +156,9 @@ def push_frame(residual: list, push_force_n: list, swing: int | None) -> list[fl
     if r.size == 5:
         side = 0.0 if swing is None or swing < 0 else (1.0 if swing == 1 else -1.0)
         out.append(float(r[4] * side * np.sign(f[1])))
+    if r.size == 6:
+        lean = np.array([r[4], -r[5]])
+        out += [float(lean @ u), float(lean @ across)]
     return out
 
 
@@ -246,7 +256,8 @@ def markdown(summary: dict) -> str:
         lines += [f"| {k} | {v}/{n} |" for k, v in a.items()]
     if "push_frame" in summary:
         pf = summary["push_frame"]
-        names = ["step along", "step across", "ankle along", "ankle across", "clock toward"]
+        names = ["step along", "step across", "ankle along", "ankle across"]
+        names += ["clock toward"] if len(pf["mean"]) == 5 else ["trunk along", "trunk across"]
         parts = [
             f"{name} {m:+.2f} ({k}/{pf['rescues']} > 0)"
             for name, m, k in zip(names, pf["mean"], pf["positive"], strict=False)
@@ -303,7 +314,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=positive_int, default=2)
     ap.add_argument("--preset", choices=sorted(PRESETS), default="full")
     ap.add_argument("--action", choices=ACTIONS, default="footstep-ankle",
-                    help="the action searched (timing: with StepTimingTask's clock)")  # fmt: skip
+                    help="the action searched (timing: with StepTimingTask's clock; hip: with "
+                         "TrunkTiltTask's trunk tilt)")  # fmt: skip
     ap.add_argument("--segments", type=positive_int, default=10)
     ap.add_argument("--segment-s", type=float, default=0.2)
     ap.add_argument("--population", type=positive_int, default=24)

@@ -1,0 +1,144 @@
+"""`TrunkTiltTask`: the hip strategy as two more action components of the footstep + ankle task.
+
+Push recovery has three levers: the ankle (the stance foot's torque moves the ZMP
+within the sole), the step (a new support), and the hip (turning the trunk
+changes the angular momentum about the CoM, which moves the ZMP beyond what the
+ankle can while the trunk accelerates). The task's action holds the first two;
+this wrapper adds the third: components ``a[4:6]`` in [-1, 1] tilt the trunk's
+commanded orientation by ``tilt_scale_rad * y`` (pitch, roll), ``y`` their
+low-passed value (``y += alpha (a - y)`` every control step, as the task filters its
+own). The legs' IK turns the hips with the trunk about its origin and keeps the
+feet where the task puts them (`training.actions.FootstepAnkleTask.trunk_tilt_rad`).
+With ``a[4:6] = 0`` throughout the walk is the task's, bit for bit.
+
+Order of magnitude: the trunk (79 kg, its CoM 0.17 m above its origin, 3.2-4.2 kg m^2
+about its own CoM) turned by 0.15 rad in 0.3 s from rest to rest takes a peak
+angular acceleration ~6.7 rad/s^2 about the hips, a moment of ~37 N m (5.5 kg m^2 about the
+origin), which moves the whole robot's ZMP (114 kg) by ~3 cm while it lasts, an eighth of
+the foot's length; the tilt also moves the CoM by ~1.8 cm.
+
+Observation: the task's (the env's, if it already extends the task's, e.g. nothing
+else here), with the filtered tilt (2, rad) and its rate over the last control step
+(2, rad/s) appended, in that order; the task's slices keep their places.
+``info["trunk_tilt_rad"]`` is the commanded tilt after the step.
+
+A controller that reads the trunk's tilt from the IMU (controller (b)) would take a
+commanded tilt for a lean and answer it through the ankle. `TiltCompensated` hands
+it the observation of the legs' frame instead: gravity turned by the commanded tilt
+and the gyro less the commanded rate, both from the appended slices, so that (b)
+acts on the lean the walker did not ask for. Its ankle answer to an unasked lean is
+then the same as without the wrapper.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from training.actions import tilt_rotation
+from training.controllers import _task
+
+
+class TrunkTiltTask(gym.Wrapper):
+    """The hip strategy on top of the footstep + ankle task (module docstring).
+
+    Args:
+        env: a task env (`training.envs.make_env`).
+        tilt_scale_rad: commanded trunk tilt per unit action [rad].
+        tilt_filter_alpha: low-pass coefficient per control step, in (0, 1].
+    """
+
+    def __init__(
+        self, env: gym.Env, tilt_scale_rad: float = 0.15, tilt_filter_alpha: float = 0.25
+    ) -> None:
+        super().__init__(env)
+        if not 0.0 < tilt_scale_rad <= 0.5:
+            raise ValueError(f"tilt_scale_rad must be in (0, 0.5] rad, got {tilt_scale_rad}")
+        if not 0.0 < tilt_filter_alpha <= 1.0:
+            raise ValueError(f"tilt_filter_alpha must be in (0, 1], got {tilt_filter_alpha}")
+        if env.action_space.shape != (4,):
+            raise ValueError(
+                f"TrunkTiltTask wraps the 4-dim task action, got {env.action_space.shape}"
+            )
+        self._task = _task(env)
+        self.tilt_scale_rad = float(tilt_scale_rad)
+        self.alpha = float(tilt_filter_alpha)
+        inner = env.unwrapped
+        self._dt = inner.n_substeps * inner.robot.timestep_s
+        n = env.observation_space.shape[0]
+        self.observation_space = spaces.Box(-np.inf, np.inf, (n + 4,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (6,), dtype=np.float32)
+        self.observation_structure = dict(self._task.observation_structure)
+        self.observation_structure["trunk_tilt"] = slice(n, n + 2)
+        self.observation_structure["trunk_tilt_rate"] = slice(n + 2, n + 4)
+        self._filtered = np.zeros(2)
+        self._rate = np.zeros(2)
+
+    def _obs(self, obs: np.ndarray) -> np.ndarray:
+        return np.concatenate([obs, self.tilt_scale_rad * self._filtered, self._rate]).astype(
+            np.float32
+        )
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._filtered = np.zeros(2)
+        self._rate = np.zeros(2)
+        return self._obs(obs), info
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (6,):
+            raise ValueError(f"action must have shape (6,), got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {a}")
+        u = np.clip(a[4:6], -1.0, 1.0)
+        before = self.tilt_scale_rad * self._filtered
+        if u.any() or self._filtered.any():
+            self._filtered = self._filtered + self.alpha * (u - self._filtered)
+        tilt = self.tilt_scale_rad * self._filtered
+        self._rate = (tilt - before) / self._dt
+        self._task.trunk_tilt_rad = tilt
+        obs, reward, terminated, truncated, info = self.env.step(a[:4])
+        info["trunk_tilt_rad"] = tilt.copy()
+        return self._obs(obs), reward, terminated, truncated, info
+
+
+class TiltCompensated:
+    """A 4-dim task controller fed the legs' frame in a `TrunkTiltTask` env; its action
+    padded to 6 (the tilt components at 0). See the module docstring.
+
+    Args:
+        controller: a controller of the task's observation (e.g. `ImuAnkleStabiliser`).
+        env: the `TrunkTiltTask` env it acts in (read once, for the slices).
+    """
+
+    def __init__(self, controller: Callable[[np.ndarray], np.ndarray], env: gym.Env) -> None:
+        s = env.get_wrapper_attr("observation_structure")
+        if "trunk_tilt" not in s:
+            raise ValueError("TiltCompensated acts in a TrunkTiltTask env (no trunk_tilt slice)")
+        self.base = controller
+        self.params = getattr(controller, "params", {})
+        self._gravity, self._gyro = s["gravity"], s["gyro"]
+        self._tilt, self._rate = s["trunk_tilt"], s["trunk_tilt_rate"]
+        self._n = s["trunk_tilt"].start  # the task's observation ends where the tilt starts
+
+    def reset(self) -> None:
+        """Reset the wrapped controller."""
+        self.base.reset()
+
+    def legs_frame(self, obs: np.ndarray) -> np.ndarray:
+        """The task's part of ``obs`` with gravity and gyro in the commanded trunk's frame."""
+        o = np.array(obs[: self._n], dtype=np.float64)
+        tilt, rate = obs[self._tilt].astype(np.float64), obs[self._rate].astype(np.float64)
+        if tilt.any() or rate.any():
+            o[self._gravity] = tilt_rotation(tilt) @ o[self._gravity]
+            o[self._gyro] = o[self._gyro] - np.array([rate[1], rate[0], 0.0])
+        return o.astype(np.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        a = np.zeros(6, dtype=np.float32)
+        a[:4] = np.asarray(self.base(self.legs_frame(obs)), dtype=np.float32).ravel()
+        return a
