@@ -301,13 +301,14 @@ def test_the_tool_writes_its_document(tmp_path, capsys):
         rl_oracle.main(["--elites", "30", "--population", "4"])
 
 
-def test_the_tool_searches_step_timing_with_b_on_the_plan_clock(tmp_path, monkeypatch):
+def test_the_tool_searches_timing_and_hip_with_b_unchanged(tmp_path, monkeypatch):
     """Through the tool, on walks (b) falls on: in a `StepTimingTask` env (b) with the clock
-    left at 0 falls on the same walks at the same times as in the task, and the searches
-    run over five components."""
+    left at 0, and in a `TrunkTiltTask` env (b) on the legs' frame with the trunk left
+    upright, falls on the same walks at the same times as in the task, and the searches
+    run over five and six components."""
     monkeypatch.setitem(rl_oracle.PRESETS, "hard", HARD)  # the fork workers inherit it
     docs = {}
-    for action in ("footstep-ankle", "timing"):
+    for action in ("footstep-ankle", "timing", "hip"):
         out = tmp_path / f"{action}.json"
         args = ["--preset", "hard", "--seeds", "select", "--episodes", "3", "--workers", "1",
                 "--harm-episodes", "0", "--population", "2", "--elites", "1",
@@ -315,15 +316,17 @@ def test_the_tool_searches_step_timing_with_b_on_the_plan_clock(tmp_path, monkey
                 "--out", str(out)]  # fmt: skip
         assert rl_oracle.main(args) == 0
         docs[action] = json.loads(out.read_text())
-    plain, timed = docs["footstep-ankle"]["episodes"], docs["timing"]["episodes"]
-    assert docs["timing"]["action"] == "timing"
+    plain = docs["footstep-ankle"]["episodes"]
     assert any(r["fell"] for r in plain)  # the check below is about falling walks too
-    assert [(r["fell"], r["fall_time_s"]) for r in timed] == [
-        (r["fell"], r["fall_time_s"]) for r in plain
-    ]
-    for r in timed:
-        if r["fell"]:
-            assert np.array(r["search"]["residual"]).shape == (4, 5)
+    for action, dims in (("timing", 5), ("hip", 6)):
+        assert docs[action]["action"] == action
+        rows = docs[action]["episodes"]
+        assert [(r["fell"], r["fall_time_s"]) for r in rows] == [
+            (r["fell"], r["fall_time_s"]) for r in plain
+        ]
+        for r in rows:
+            if r["fell"]:
+                assert np.array(r["search"]["residual"]).shape == (4, dims)
 
 
 @pytest.mark.parametrize("direction", [(1, 0), (-1, 0), (0, 1), (0, -1), (0.7, 0.7)])
