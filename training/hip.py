@@ -106,6 +106,30 @@ class TrunkTiltTask(gym.Wrapper):
         return self._obs(obs), reward, terminated, truncated, info
 
 
+def legs_frame(obs: np.ndarray, structure: dict[str, slice]) -> np.ndarray:
+    """The task's part of a `TrunkTiltTask` observation, gravity and gyro in the legs' frame.
+
+    Args:
+        obs: (n,) the observation (its ``trunk_tilt`` [rad] and ``trunk_tilt_rate``
+            [rad/s] slices the commanded (pitch, roll) and their rate).
+        structure: the env's ``observation_structure``.
+
+    Returns:
+        (trunk_tilt.start,) float32: the task's observation with ``gravity`` turned by the
+        commanded tilt (R_cmd g_b: upright when the trunk is at its command) and ``gyro``
+        less the commanded rate (roll rate about x, pitch rate about y).
+    """
+    n = structure["trunk_tilt"].start
+    o = np.array(obs[:n], dtype=np.float64)
+    tilt = np.asarray(obs[structure["trunk_tilt"]], dtype=np.float64)
+    rate = np.asarray(obs[structure["trunk_tilt_rate"]], dtype=np.float64)
+    if tilt.any() or rate.any():
+        g, w = structure["gravity"], structure["gyro"]
+        o[g] = tilt_rotation(tilt) @ o[g]
+        o[w] = o[w] - np.array([rate[1], rate[0], 0.0])
+    return o.astype(np.float32)
+
+
 class TiltCompensated:
     """A 4-dim task controller fed the legs' frame in a `TrunkTiltTask` env; its action
     padded to 6 (the tilt components at 0). See the module docstring.
@@ -121,24 +145,13 @@ class TiltCompensated:
             raise ValueError("TiltCompensated acts in a TrunkTiltTask env (no trunk_tilt slice)")
         self.base = controller
         self.params = getattr(controller, "params", {})
-        self._gravity, self._gyro = s["gravity"], s["gyro"]
-        self._tilt, self._rate = s["trunk_tilt"], s["trunk_tilt_rate"]
-        self._n = s["trunk_tilt"].start  # the task's observation ends where the tilt starts
+        self._structure = dict(s)
 
     def reset(self) -> None:
         """Reset the wrapped controller."""
         self.base.reset()
 
-    def legs_frame(self, obs: np.ndarray) -> np.ndarray:
-        """The task's part of ``obs`` with gravity and gyro in the commanded trunk's frame."""
-        o = np.array(obs[: self._n], dtype=np.float64)
-        tilt, rate = obs[self._tilt].astype(np.float64), obs[self._rate].astype(np.float64)
-        if tilt.any() or rate.any():
-            o[self._gravity] = tilt_rotation(tilt) @ o[self._gravity]
-            o[self._gyro] = o[self._gyro] - np.array([rate[1], rate[0], 0.0])
-        return o.astype(np.float32)
-
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         a = np.zeros(6, dtype=np.float32)
-        a[:4] = np.asarray(self.base(self.legs_frame(obs)), dtype=np.float32).ravel()
+        a[:4] = np.asarray(self.base(legs_frame(obs, self._structure)), dtype=np.float32).ravel()
         return a

@@ -26,6 +26,10 @@ Rules (``e`` = the true capture-point error against the plan, world x, y [m];
   hurries the step when the error points toward the swinging foot, k < 0 delays it.
   The error is taken against the re-timed plan (at plan time, its velocity times the
   clock's rate), the plan the walker then follows.
+- ``"trunk-cp"`` (in a `training.hip.TrunkTiltTask` env): (b)'s action on the legs'
+  frame (`training.hip.legs_frame`) with the trunk's commanded tilt
+  ``k (e_x, -e_y)`` rad per m (pitch, roll): k > 0 leans the trunk toward the error
+  (the way the push went), k < 0 away from it.
 
 Every action is clipped to the task's range, as a policy's would be.
 """
@@ -38,7 +42,9 @@ import numpy as np
 from training.controllers import ImuAnkleStabiliser, _task
 from training.residual import privileged_features
 
-PROBES = ("step-cp", "step-velocity", "ankle-cp", "timing-side")
+PROBES = ("step-cp", "step-velocity", "ankle-cp", "timing-side", "trunk-cp")
+ACTION_SIZE = {"timing-side": 5, "trunk-cp": 6}
+"""The probes that need a wider action than the task's 4, and its size."""
 TIMING_ERROR_SCALE_M = 0.05
 """Capture-point error [m] that asks ``timing-side`` for a full-scale rate (gain 1)."""
 """Names of the probe rules (module docstring)."""
@@ -65,11 +71,15 @@ class StateProbe(ImuAnkleStabiliser):
             raise ValueError(f"gain must be finite, got {gain}")
         task = _task(env)
         self._timed = env.action_space.shape == (5,)
-        if (rule == "timing-side") != self._timed:
+        self._hip = env.action_space.shape == (6,)
+        size = ACTION_SIZE.get(rule, 4)
+        if env.action_space.shape != (size,):
             raise ValueError(
-                f"rule {rule!r} needs {'a' if rule == 'timing-side' else 'no'} "
-                "training.timing.StepTimingTask env (a 5-dim action)"
+                f"rule {rule!r} needs an env with a {size}-dim action (timing-side: "
+                "training.timing.StepTimingTask, trunk-cp: training.hip.TrunkTiltTask, "
+                f"others the task's own), got {env.action_space.shape}"
             )
+        self._structure = env.get_wrapper_attr("observation_structure")
         self._task = task
         self._env = env
         self.footstep_scale_m = task.footstep_scale_m
@@ -106,6 +116,14 @@ class StateProbe(ImuAnkleStabiliser):
             side = 0.0 if swing < 0 else (1.0 if swing == 1 else -1.0)
             a[4] = np.clip(k * side * e[1] / TIMING_ERROR_SCALE_M, -1.0, 1.0)
             self._last_rate = float(a[4])
+            return a
+        if self._hip:  # (b) on the legs' frame, the trunk leaning k (e_x, -e_y)
+            from training.hip import legs_frame
+
+            a = np.zeros(6, dtype=np.float32)
+            a[:4] = self.action(self.tilt_offsets(legs_frame(obs, self._structure)))
+            tilt = k * np.array([e[0], -e[1]]) / self._env.get_wrapper_attr("tilt_scale_rad")
+            a[4:6] = np.clip(tilt, -1.0, 1.0)
             return a
         offsets = self.tilt_offsets(obs)
         if self.rule == "ankle-cp":

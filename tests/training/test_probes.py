@@ -118,3 +118,34 @@ def test_the_timing_probe_hurries_the_step_toward_a_push_on_the_swing_side():
         StateProbe(env, "timing-side", 1.0)
     with pytest.raises(ValueError, match="StepTimingTask"):
         StateProbe(timed, "step-cp", 1.0)
+
+
+def test_the_trunk_probe_leans_the_trunk_along_a_shove_and_b_sees_the_legs_frame():
+    """A +x shove moves the true capture point forward: with k > 0 the probe pitches the
+    trunk forward (+), with k < 0 back; +y makes it roll left (-). Its (b) part is (b) on
+    the legs' frame, so with the trunk upright it is (b)'s action exactly."""
+    from training.hip import TiltCompensated, TrunkTiltTask
+
+    calm = dataclasses.replace(
+        PRESETS["quick"], task_overrides=(("max_episode_steps", 100), ("pushes_per_episode", 0))
+    )
+    env, b = make_arm_env(ARM["imu-ankle"], calm, B)
+    hip = TrunkTiltTask(env)
+    b = TiltCompensated(b, hip)
+    for axis, sign in ((0, 1.0), (1, -1.0)):
+        tilts = {}
+        for k in (2.0, -2.0):
+            probe = StateProbe(hip, "trunk-cp", k, kp=B["kp"], kd_s=B["kd_s"])
+            obs, _ = hip.reset(seed=1_000_003)
+            probe.reset()
+            first = probe(obs)
+            np.testing.assert_array_equal(first[:4], b(obs)[:4])
+            obs, *_ = hip.step(np.append(first[:4], [0.0, 0.0]).astype(np.float32))
+            hip.unwrapped.data.qvel[axis] += 0.3  # a shove: the trunk's velocity, world frame
+            obs, *_ = hip.step(np.append(probe(obs)[:4], [0.0, 0.0]).astype(np.float32))
+            tilts[k] = probe(obs)[4 + axis]
+        assert sign * tilts[2.0] > 0.1 and sign * tilts[-2.0] < -0.1
+    with pytest.raises(ValueError, match="6-dim"):
+        StateProbe(env, "trunk-cp", 1.0)
+    with pytest.raises(ValueError, match="4-dim"):
+        StateProbe(hip, "step-cp", 1.0)

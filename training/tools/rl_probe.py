@@ -22,6 +22,7 @@ from pathlib import Path
 
 from suralp_env.cli import command_line, positive_int
 from training.experiment import ARM, PRESETS, SELECT_SEED, git_commit, make_arm_env, run_episode
+from training.hip import TrunkTiltTask
 from training.probes import PROBES, StateProbe
 from training.rl_train import base_params
 from training.stats import paired, wilson
@@ -37,6 +38,8 @@ def _falls(job: tuple) -> tuple[str, float, list[bool], float]:
     env, ctrl = make_arm_env(ARM["imu-ankle"], PRESETS[preset], params)
     if rule == "timing-side":
         env = StepTimingTask(env)
+    elif rule == "trunk-cp":
+        env = TrunkTiltTask(env)
     if rule is not None:
         ctrl = StateProbe(env, rule, gain, kp=params["kp"], kd_s=params["kd_s"])
     falls = [run_episode(env, ctrl, s)["fell"] for s in seeds]
