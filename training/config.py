@@ -52,6 +52,9 @@ class TaskConfig:
             orientation, as the prototype and the committed `full` run) or "imu"
             (a Mahony filter on the IMU samples, what a real robot has).
         attitude_kp: that Mahony filter's accelerometer gain [rad/s per unit error].
+        trunk_tilt_scale_rad: commanded trunk tilt per unit of two more action
+            components, pitch and roll (the hip strategy, `training.hip.TrunkTiltTask`)
+            [rad]; 0: none, the task's own 4-dim action.
     """
 
     pushes_per_episode: int = 1
@@ -73,6 +76,7 @@ class TaskConfig:
     fall_penalty: float = 20.0
     gravity_source: Literal["truth", "imu"] = "truth"
     attitude_kp: float = 0.5
+    trunk_tilt_scale_rad: float = 0.0
 
 
 @dataclass
@@ -201,6 +205,7 @@ class TrainConfig:
             ("task.pushes_per_episode", self.task.pushes_per_episode >= 0),
             ("eval.pushes_per_episode", self.eval.pushes_per_episode >= 0),
             ("task.action_filter_alpha", 0.0 < self.task.action_filter_alpha <= 1.0),
+            ("task.trunk_tilt_scale_rad", 0.0 <= self.task.trunk_tilt_scale_rad <= 0.5),
             ("hyperparams.learning_rate", self.hyperparams.learning_rate > 0),
         ]
         h = self.hyperparams

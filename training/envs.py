@@ -2,9 +2,10 @@
 
 ``make_env(feedback, task)`` builds ``wrappers:<FEEDBACK_IDS[feedback]>`` with the
 task's pushes, payload, friction and sensor noise, then `FootstepAnkleTask` on
-top. With ``shadow_estimator=True`` (evaluation only) the conditions that do not
-observe the estimate still run the estimator beside the rollout, so its accuracy
-under every learned policy is measured; their observation is unchanged.
+top (and `training.hip.TrunkTiltTask` above it when ``task.trunk_tilt_scale_rad`` > 0).
+With ``shadow_estimator=True`` (evaluation only) the conditions that do not observe
+the estimate still run the estimator beside the rollout, so its accuracy under every
+learned policy is measured; their observation is unchanged.
 
 Seeds: training env ``i`` of training seed ``s`` starts from ``1000 * s + i``;
 selection (EvalCallback) and test episodes use their own, far-apart seeds.
@@ -104,7 +105,7 @@ def make_env(
     if shadow_estimator and feedback != "estimated":
         est = wrappers.EstimatedForceObservation(env, task.estimator_config)
         env = _DropTail(wrappers.EstimationAccuracy(est), 2 * est.n_corners + 4)
-    return FootstepAnkleTask(
+    env = FootstepAnkleTask(
         env,
         footstep_scale_m=task.footstep_scale_m,
         ankle_scale_rad=task.ankle_scale_rad,
@@ -117,6 +118,11 @@ def make_env(
         gravity_source=task.gravity_source,
         attitude_kp=task.attitude_kp,
     )
+    if task.trunk_tilt_scale_rad > 0:
+        from training.hip import TrunkTiltTask
+
+        env = TrunkTiltTask(env, tilt_scale_rad=task.trunk_tilt_scale_rad)
+    return env
 
 
 def env_factory(

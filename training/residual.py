@@ -4,7 +4,11 @@
 controller (controller (b), `training.controllers.ImuAnkleStabiliser`). The
 policy's action ``r`` (Box[-1, 1]^4, the task's footstep + ankle units) is added
 to the base controller's: the task receives ``clip(base(obs) + residual_scale r,
--1, 1)``. Zero residual is exactly the base controller (tested).
+-1, 1)``. Zero residual is exactly the base controller (tested). Over a
+`training.hip.TrunkTiltTask` env the action is 6-dim (the trunk's pitch and roll
+after the task's four), (b) reads the legs' frame (`training.hip.TiltCompensated`)
+and leaves the trunk upright, and the commanded tilt and its rate (the hip env's
+appended slices) join the ``common`` block.
 
 Observation (float32), laid out for an asymmetric actor-critic
 (`training.asymmetric`), in three blocks (`ObsLayout`):
@@ -72,9 +76,10 @@ class ObsLayout:
 
 
 def task_index(task_env: gym.Env) -> tuple[np.ndarray, np.ndarray]:
-    """(common, force) column indices of a `FootstepAnkleTask` observation."""
+    """(common, force) column indices of a task env's observation (a `FootstepAnkleTask`,
+    or a wrapper that appends to it: those columns are common)."""
     task = _task(task_env)
-    n = task.observation_space.shape[0]
+    n = task_env.observation_space.shape[0]
     force = np.zeros(n, dtype=bool)
     for key in FORCE_KEYS:
         if key in task.observation_structure:
@@ -114,6 +119,17 @@ def privileged_features(
     return np.concatenate([com_err, cp_err, push / 1000.0, [inner.payload_kg, friction]])
 
 
+def base_controller(env: gym.Env, base_params: dict[str, float]):
+    """Controller (b) with gains ``base_params`` for a task env: in a
+    `training.hip.TrunkTiltTask` env on the legs' frame, its action padded to 6."""
+    base = ImuAnkleStabiliser(env, **base_params)
+    if env.action_space.shape == (6,):
+        from training.hip import TiltCompensated
+
+        return TiltCompensated(base, env)
+    return base
+
+
 class ResidualTask(gym.Wrapper):
     """The residual task (module docstring) over a `FootstepAnkleTask` env.
 
@@ -134,13 +150,13 @@ class ResidualTask(gym.Wrapper):
         super().__init__(env)
         if not residual_scale > 0:
             raise ValueError(f"residual_scale must be positive, got {residual_scale}")
-        self.base = ImuAnkleStabiliser(env, **base_params)
+        self.base = base_controller(env, base_params)
         self.residual_scale = float(residual_scale)
         self.action_weight = float(action_weight)
         self._common, self._force = task_index(env)
         self.layout = ObsLayout(len(self._common), len(self._force))
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.layout.n_total,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, env.action_space.shape, dtype=np.float32)
         self._task_obs: np.ndarray | None = None
 
     def _obs(self, task_obs: np.ndarray, after_step: bool) -> np.ndarray:
@@ -159,7 +175,8 @@ class ResidualTask(gym.Wrapper):
         return out
 
     def total_action(self, task_obs: np.ndarray, residual: np.ndarray) -> np.ndarray:
-        """(4,) task action: the base controller's plus the scaled residual, clipped."""
+        """(4,) or (6,) task action: the base controller's plus the scaled residual,
+        clipped."""
         r = np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0)
         return np.clip(self.base(task_obs) + self.residual_scale * r, -1.0, 1.0).astype(np.float32)
 
@@ -170,8 +187,10 @@ class ResidualTask(gym.Wrapper):
 
     def step(self, action):
         r = np.asarray(action, dtype=np.float64)
-        if r.shape != (4,) or not np.isfinite(r).all():
-            raise ValueError(f"residual action must be a finite (4,) vector, got {action!r}")
+        if r.shape != self.action_space.shape or not np.isfinite(r).all():
+            raise ValueError(
+                f"residual action must be a finite {self.action_space.shape} vector, got {action!r}"
+            )
         r = np.clip(r, -1.0, 1.0)
         obs, reward, terminated, truncated, info = self.env.step(
             self.total_action(self._task_obs, r)
@@ -205,14 +224,14 @@ class PolicyController:
         self.policy = policy
         self.normalize = normalize
         self.params = {"base": dict(base_params), "residual_scale": residual_scale}
-        self.last_residual: np.ndarray | None = None  # (4,) of the last call, task units
+        self.last_residual: np.ndarray | None = None  # (4,) or (6,) of the last call
 
     def reset(self) -> None:
         """The base controller is stateless; the policy has no memory."""
         self._residual.base.reset()
 
     def residual(self, task_obs: np.ndarray) -> np.ndarray:
-        """(4,) deterministic residual action of a task observation."""
+        """(4,) or (6,) deterministic residual action of a task observation."""
         x = self._residual.actor_observation(task_obs)
         if self.normalize is not None:
             x = self.normalize(x)
@@ -220,6 +239,6 @@ class PolicyController:
         return np.asarray(act, dtype=np.float64)
 
     def __call__(self, task_obs: np.ndarray) -> np.ndarray:
-        """(4,) task action; the residual it holds is kept in ``last_residual``."""
+        """(4,) or (6,) task action; the residual it holds is kept in ``last_residual``."""
         self.last_residual = self.residual(task_obs)
         return self._residual.total_action(task_obs, self.last_residual)

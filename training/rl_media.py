@@ -39,9 +39,9 @@ def write_rl_media(
         seed: the test episode (None: `first_b_fall`).
     """
     from training.config import load_saved_config
-    from training.controllers import ImuAnkleStabiliser
     from training.envs import make_env
     from training.experiment import PRESETS, run_episode
+    from training.residual import base_controller
     from training.rl_checkpoint import load_policy
     from training.video import write_side_by_side
 
@@ -66,7 +66,7 @@ def write_rl_media(
 
     base = extra["base_params"]
     env = make_env("none", cfg.task, pushes_per_episode=pushes, **size)
-    rec, frames = episode(env, ImuAnkleStabiliser(env, kp=base["kp"], kd_s=base["kd_s"]))
+    rec, frames = episode(env, base_controller(env, {"kp": base["kp"], "kd_s": base["kd_s"]}))
     tiles = [("imu-ankle" + (" (fell)" if rec["fell"] else ""), frames)]
     written = [{"arm": "imu-ankle", "seed": seed, "fell": rec["fell"], "file": file}]
     for run in runs:

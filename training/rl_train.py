@@ -78,6 +78,14 @@ PRESETS: dict[str, list[str]] = {
         "hyperparams.fixed_exploration=true",
         'hyperparams.ent_coef="0.0"',
     ],
+    # design 4: design 3c's learner, the action with the hip strategy (training.hip): the
+    # oracle found it rescues every fall of (b) on the gate's walks, 18 of 27 robustly
+    "sac-fixed-hip": [
+        "hyperparams.residual_anchor=50.0",
+        "hyperparams.fixed_exploration=true",
+        'hyperparams.ent_coef="0.0"',
+        "task.trunk_tilt_scale_rad=0.15",
+    ],
     # the SAC resume test: a few hundred gradient steps on short episodes
     "sac-small": [
         "n_timesteps=512",
@@ -92,7 +100,13 @@ PRESETS: dict[str, list[str]] = {
         "task.push_window_s=[0.2,0.4]",
     ],
 }
-PRESET_ALGO = {"sac": "sac", "sac-anchor": "sac", "sac-fixed": "sac", "sac-small": "sac"}
+PRESET_ALGO = {
+    "sac": "sac",
+    "sac-anchor": "sac",
+    "sac-fixed": "sac",
+    "sac-fixed-hip": "sac",
+    "sac-small": "sac",
+}
 """The learner of each preset (the others: PPO)."""
 
 

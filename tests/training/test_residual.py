@@ -53,6 +53,31 @@ def test_zero_residual_is_controller_b_exactly():
             break
 
 
+def test_with_the_hip_action_a_zero_residual_is_still_b_exactly():
+    """Over a `TrunkTiltTask` env (``task.trunk_tilt_scale_rad`` > 0) the residual is 6-dim,
+    its observation carries the commanded tilt in the common block, and a zero residual
+    walks bit-identically to (b) in the plain task; a nonzero trunk residual tilts the
+    simulated trunk."""
+    ref = make_env("none", _task())
+    ctrl = ImuAnkleStabiliser(ref, **GAINS)
+    res = ResidualTask(make_env("none", _task(trunk_tilt_scale_rad=0.15)), GAINS)
+    assert res.action_space.shape == (6,)
+    assert res.layout.n_common == len(ResidualTask(make_env("none", _task()), GAINS)._common) + 4
+    obs_b, _ = ref.reset(seed=5)
+    res.reset(seed=5)
+    for _ in range(60):
+        obs_b, _, term_b, _, info_b = ref.step(ctrl(obs_b))
+        _, _, term_r, _, info_r = res.step(np.zeros(6))
+        assert np.array_equal(info_b["truth"]["base_pos"], info_r["truth"]["base_pos"])
+        assert term_b == term_r
+    with pytest.raises(ValueError, match=r"\(6,\)"):
+        res.step(np.zeros(4))
+    for _ in range(20):  # the trunk pitched forward by the residual alone: +0.15 rad
+        _, _, _, _, info = res.step(np.array([0, 0, 0, 0, 1.0, 0]))
+    w, x, y, z = info["truth"]["base_quat"][-1]
+    assert np.arcsin(2 * (w * y - x * z)) > 0.1
+
+
 @pytest.mark.slow
 def test_privileged_inputs_are_the_simulators_truth():
     """CoM error against the plan, the push as scheduled, payload and friction."""

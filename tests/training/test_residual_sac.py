@@ -325,3 +325,24 @@ def test_fixed_exploration_keeps_the_std_and_moves_the_mean():
     assert torch.allclose(log_std, torch.full_like(log_std, -2.5))
     with pytest.raises(ValueError, match="fixed ent_coef"):
         ResidualSAC("MlpPolicy", m.get_env(), fixed_exploration=True)
+
+
+@pytest.mark.slow
+def test_the_grid_trains_and_tests_a_design_with_the_hip_action(tmp_path):
+    """``task.trunk_tilt_scale_rad`` through the grid: a 6-dim residual trained, loaded and
+    tested, (b) tested beside it in the same 6-dim env (on the legs' frame, through
+    `training.residual.base_controller`)."""
+    out = tmp_path / "grid"
+    cmd = [sys.executable, "-m", "training.tools.rl_grid", "--out", str(out), "--seeds", "0",
+           "--preset", "sac-small", "--test-episodes", "2", "--workers", "2",
+           "task.trunk_tilt_scale_rad=0.15"]  # fmt: skip
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+    arm = json.loads((out / "summary.json").read_text())["arms"]["rl-none-sac-small"]
+    assert arm["episodes"] == 2
+    from training.config import load_saved_config
+    from training.rl_checkpoint import load_model
+
+    cfg, _ = load_saved_config(out / "runs/none-s0/config.yml")
+    assert cfg.task.trunk_tilt_scale_rad == 0.15
+    model = load_model(out / "runs/none-s0/model.zip", "sac")
+    assert model.action_space.shape == (6,)

@@ -1,7 +1,7 @@
 """Does exploration knock the walker over? The initial policy before any training.
 
     python -m training.tools.rl_explore [--episodes 30] [--pushed-episodes 60] \
-        [--log-std -2.5 -1.6] [--out FILE.json]
+        [--log-std -2.5 -1.6] [--out FILE.json] [key=value ...]
 
 The initial residual policy (`training.asymmetric`: zero mean, so deterministic it
 is exactly controller (b)) sampled as PPO samples it in training (Gaussian
@@ -9,6 +9,8 @@ residual noise of std exp(log_std_init) per action unit), on unpushed walks
 (seeds 3000000 onwards: neither training, selection nor test seeds) and on the
 pushed selection episodes (1000000 onwards), beside controller (b) alone
 (the same policy, deterministic) on the same episodes; every fall counted.
+Config overrides (``key=value``, as `training.tools.rl_run` takes them) change the
+task, e.g. ``task.trunk_tilt_scale_rad=0.15`` explores the action with the hip strategy.
 """
 
 from __future__ import annotations
@@ -28,15 +30,26 @@ UNPUSHED_SEED = 3_000_000
 
 
 def episode_falls(
-    log_std: float, pushes: int, seeds: list[int], deterministic: bool, feedback: str = "none"
+    log_std: float,
+    pushes: int,
+    seeds: list[int],
+    deterministic: bool,
+    feedback: str = "none",
+    overrides: list[str] | None = None,
 ) -> list[bool]:
-    """Falls of the initial policy (log std ``log_std``) on the seeded episodes."""
+    """Falls of the initial policy (log std ``log_std``) on the seeded episodes, the
+    pilot's config with ``overrides`` (``key=value``) laid over it."""
     import torch
 
     base = base_params()
     cfg = residual_config(
         "pilot",
-        ["n_envs=1", f"task.pushes_per_episode={pushes}", f"hyperparams.log_std_init={log_std}"],
+        [
+            *(overrides or []),
+            "n_envs=1",
+            f"task.pushes_per_episode={pushes}",
+            f"hyperparams.log_std_init={log_std}",
+        ],
         attitude_kp=base["attitude_kp"],
     )
     venv = make_training_venv(feedback, cfg, base)
@@ -80,7 +93,9 @@ def main(argv: list[str] | None = None) -> int:
         help="initial log std(s); the pushed walks use the first",
     )
     ap.add_argument("--out", default=None, help="write the results as JSON here")
+    ap.add_argument("overrides", nargs="*", metavar="key=value", help="config keys (rl_run)")
     args = ap.parse_args(argv)
+    over = list(args.overrides)
     t0 = time.time()
     quiet = list(range(UNPUSHED_SEED, UNPUSHED_SEED + args.episodes))
     pushed = list(range(SELECT_SEED, SELECT_SEED + args.pushed_episodes))
@@ -100,14 +115,15 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
 
-    add(_row("controller (b), unpushed", episode_falls(-2.5, 0, quiet, True)))
+    add(_row("controller (b), unpushed", episode_falls(-2.5, 0, quiet, True, overrides=over)))
     for ls in args.log_std:
-        add(_row(f"initial policy, log_std {ls:g}, unpushed", episode_falls(ls, 0, quiet, False)))
+        falls = episode_falls(ls, 0, quiet, False, overrides=over)
+        add(_row(f"initial policy, log_std {ls:g}, unpushed", falls))
     if args.pushed_episodes:
-        b = episode_falls(-2.5, 1, pushed, True)
+        b = episode_falls(-2.5, 1, pushed, True, overrides=over)
         add(_row("controller (b), pushed", b))
         ls = args.log_std[0]  # the first: the training setting
-        r = episode_falls(ls, 1, pushed, False)
+        r = episode_falls(ls, 1, pushed, False, overrides=over)
         add({**_row(f"initial policy, log_std {ls:g}, pushed", r), "vs_b": paired(r, b)})
     print(f"wall {time.time() - t0:.0f} s")
     if args.out:

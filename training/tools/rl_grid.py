@@ -94,12 +94,12 @@ def _episodes(job: tuple) -> str:
     t0 = time.time()
     if arm == "imu-ankle":
         from training.config import load_saved_config
-        from training.controllers import ImuAnkleStabiliser
+        from training.residual import base_controller
 
         cfg, extra = load_saved_config(Path(out) / "runs" / source / "config.yml")
         base = extra["base_params"]
         env = make_env("none", cfg.task, pushes_per_episode=cfg.eval.pushes_per_episode)
-        ctrl = ImuAnkleStabiliser(env, kp=base["kp"], kd_s=base["kd_s"])
+        ctrl = base_controller(env, {"kp": base["kp"], "kd_s": base["kd_s"]})
     else:
         factory, cfg, extra = load_policy(Path(out) / "runs" / arm)
         env = make_env(extra["feedback"], cfg.task, pushes_per_episode=cfg.eval.pushes_per_episode)
