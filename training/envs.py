@@ -121,7 +121,11 @@ def make_env(
     if task.trunk_tilt_scale_rad > 0:
         from training.hip import TrunkTiltTask
 
-        env = TrunkTiltTask(env, tilt_scale_rad=task.trunk_tilt_scale_rad)
+        env = TrunkTiltTask(
+            env,
+            tilt_scale_rad=task.trunk_tilt_scale_rad,
+            tilt_filter_alpha=task.action_filter_alpha,
+        )
     return env
 
 

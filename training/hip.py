@@ -11,23 +11,32 @@ own). The legs' IK turns the hips with the trunk about its origin and keeps the
 feet where the task puts them (`training.actions.FootstepAnkleTask.trunk_tilt_rad`).
 With ``a[4:6] = 0`` throughout the walk is the task's, bit for bit.
 
-Order of magnitude: the trunk (79 kg, its CoM 0.17 m above its origin, 3.2-4.2 kg m^2
-about its own CoM) turned by 0.15 rad in 0.3 s from rest to rest takes a peak
-angular acceleration ~6.7 rad/s^2 about the hips, a moment of ~37 N m (5.5 kg m^2 about the
-origin), which moves the whole robot's ZMP (114 kg) by ~3 cm while it lasts, an eighth of
-the foot's length; the tilt also moves the CoM by ~1.8 cm.
+How hard the lever is: at the default filter (time constant ~40 ms) a held full-scale
+command is violent. From standing, the support force leaves 0-3.5 times the weight within
+tens of milliseconds and the CoP reaches the sole's edges (`python -m
+training.tools.rl_hip_lever`); held, a 0.15 rad pitch moves the whole CoM 1.56 cm
+forward in the kinematics alone (the trunk's CoM 2.54 cm; tested). The lever's
+authority is that of the trunk's acceleration, its cost how easily it shakes the
+stance.
 
 Observation: the task's (the env's, if it already extends the task's, e.g. nothing
 else here), with the filtered tilt (2, rad) and its rate over the last control step
 (2, rad/s) appended, in that order; the task's slices keep their places.
-``info["trunk_tilt_rad"]`` is the commanded tilt after the step.
+``info["trunk_tilt_rad"]`` is the commanded tilt after the step. The task's reward is
+unchanged: its ``action`` term takes the four task components only, its ``upright`` term
+(the simulated trunk's tilt) is what a tilt costs.
 
 A controller that reads the trunk's tilt from the IMU (controller (b)) would take a
 commanded tilt for a lean and answer it through the ankle. `TiltCompensated` hands
 it the observation of the legs' frame instead: gravity turned by the commanded tilt
 and the gyro less the commanded rate, both from the appended slices, so that (b)
 acts on the lean the walker did not ask for. Its ankle answer to an unasked lean is
-then the same as without the wrapper.
+then the same as without the wrapper. The commanded rate leads the trunk's actual
+rate (the servos lag), so on every change of the command (b) reads a short spurious
+lean rate against it (up to the ankle's full range for a step of 0.5 in the action); a
+model of the servo lag would remove it. The gyro correction is the small-angle one,
+(roll rate, pitch rate, 0); the exact body rate of R = Ry(p) Rx(r) is (r', p' cos r,
+-p' sin r), ~1% apart at 0.15 rad.
 """
 
 from __future__ import annotations
@@ -120,6 +129,11 @@ def legs_frame(obs: np.ndarray, structure: dict[str, slice]) -> np.ndarray:
         less the commanded rate (roll rate about x, pitch rate about y).
     """
     n = structure["trunk_tilt"].start
+    size = structure["trunk_tilt_rate"].stop
+    if np.shape(obs) != (size,):
+        raise ValueError(
+            f"obs must be a TrunkTiltTask observation of shape ({size},), got {np.shape(obs)}"
+        )
     o = np.array(obs[:n], dtype=np.float64)
     tilt = np.asarray(obs[structure["trunk_tilt"]], dtype=np.float64)
     rate = np.asarray(obs[structure["trunk_tilt_rate"]], dtype=np.float64)
@@ -152,6 +166,10 @@ class TiltCompensated:
         self.base.reset()
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        base = np.asarray(self.base(legs_frame(obs, self._structure)), dtype=np.float32).ravel()
+        if base.shape != (4,):
+            raise ValueError(f"the base controller must return the task's 4 components, "
+                             f"got {base.shape}")  # fmt: skip
         a = np.zeros(6, dtype=np.float32)
-        a[:4] = np.asarray(self.base(legs_frame(obs, self._structure)), dtype=np.float32).ravel()
+        a[:4] = base
         return a

@@ -123,10 +123,16 @@ def base_controller(env: gym.Env, base_params: dict[str, float]):
     """Controller (b) with gains ``base_params`` for a task env: in a
     `training.hip.TrunkTiltTask` env on the legs' frame, its action padded to 6."""
     base = ImuAnkleStabiliser(env, **base_params)
-    if env.action_space.shape == (6,):
+    shape = env.action_space.shape
+    if shape == (6,):
         from training.hip import TiltCompensated
 
         return TiltCompensated(base, env)
+    if shape != (4,):
+        raise ValueError(
+            "residual policies act in the task (4-dim action) or a training.hip.TrunkTiltTask "
+            f"over it (6-dim), got an env with action shape {shape}"
+        )
     return base
 
 

@@ -4,17 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import numpy as np
 import pytest
 
 from suralp_env import substeps
 from training.actions import tilt_rotation
-from training.controllers import ZeroAction
+from training.controllers import ZeroAction, _task
 from training.experiment import ARM, PRESETS, make_arm_env
-from training.hip import TiltCompensated, TrunkTiltTask
+from training.hip import TiltCompensated, TrunkTiltTask, legs_frame
 
 B = {"attitude_kp": 0.02, "kp": 0.5, "kd_s": 0.4}
-# a push-free 0.6 s stand: double support until the first swing at 0.5 s
+# a push-free 1.2 s walk: double support until the first swing (the right foot) at 0.5 s
 CALM = dataclasses.replace(
     PRESETS["quick"], task_overrides=(("max_episode_steps", 120), ("pushes_per_episode", 0))
 )
@@ -57,7 +58,7 @@ def test_the_simulated_trunk_takes_the_commanded_tilt(u, axis):
     a = np.zeros(6)
     a[4 + axis] = u
     for _ in range(30):
-        _, _, term, _, info = env.step(a)
+        obs, _, term, _, info = env.step(a)
         assert not term
     want = 0.15 * u
     assert info["trunk_tilt_rad"][axis] == pytest.approx(want, abs=1e-3)
@@ -67,24 +68,51 @@ def test_the_simulated_trunk_takes_the_commanded_tilt(u, axis):
     got = trunk - feet
     assert got[axis] == pytest.approx(want, abs=0.01)
     assert abs(got[1 - axis]) < 0.01
+    # what (b) is fed, the legs' frame from the IMU's attitude filter, reads the simulated
+    # trunk's tilt less the commanded one (the lean the walker did not ask for: the feet
+    # rocking, the servos yielding), not the commanded tilt
+    s = env.observation_structure
+    g = legs_frame(obs, s)[s["gravity"]].astype(np.float64)
+    seen = np.array([np.arctan2(g[0], -g[2]), np.arctan2(-g[1], -g[2])])
+    np.testing.assert_allclose(seen, trunk - info["trunk_tilt_rad"], atol=0.004)
 
 
-def test_a_forward_trunk_moves_the_whole_robots_com_forward():
-    """With the feet held, a trunk pitched forward by 0.15 rad carries its CoM (79 kg, 0.17 m
-    above the turning point) forward and the hips (0.10 m below it) back: the whole CoM
-    moves forward by (79 * 0.17 - 35 * 0.05) * 0.15 / 114 ~ 1.5 cm or more (the trunk's
-    origin yields forward too under the servos). The walker alone, so no ankle answers."""
-    shifts = {}
-    for u in (0.0, 1.0):
-        env, _ = make_arm_env(ARM["imu-ankle"], CALM, B)
-        env = TrunkTiltTask(env)
-        ctrl = ZeroAction()
-        o, _ = env.reset(seed=3)
-        for _ in range(45):
-            a = np.append(ctrl(o), [u, 0.0])
-            o, *_ = env.step(a)
-        shifts[u] = substeps(env)["truth"]["com_pos"][-1, 0]
-    assert shifts[1.0] - shifts[0.0] > 0.015
+@pytest.mark.parametrize("tilt", [(0.15, 0.0), (0.0, 0.15), (-0.1, 0.1)])
+def test_the_ik_turns_the_hips_with_the_trunk_and_keeps_the_feet(tilt):
+    """MuJoCo's forward kinematics of the commanded pose (the trunk at its planned origin,
+    turned by the tilt; the joints at the reference plus the task's offsets) puts both
+    feet where the upright pose puts them, flat, and moves the trunk's CoM (0.17 m above
+    the origin) by 0.17 sin(tilt) along the lean; the whole CoM moves the same way by
+    less (the legs lean back under the hips)."""
+    env, _ = make_arm_env(ARM["imu-ankle"], CALM, B)
+    env.reset(seed=3)
+    task, inner = _task(env), env.unwrapped
+    m, d = inner.model, mujoco.MjData(inner.model)
+    k = 30
+    feet_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{side}_foot")
+                for side in ("right", "left")]  # fmt: skip
+    trunk_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+
+    def pose(t):
+        task._reset_state()
+        task.trunk_tilt_rad = np.array(t, dtype=float)
+        q = inner.reference.q[k] + task.joint_offsets(k)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, tilt_rotation(np.array(t, dtype=float)).ravel())
+        d.qpos[:3], d.qpos[3:7], d.qpos[7:19] = inner.reference.trunk_pos[k], quat, q
+        mujoco.mj_kinematics(m, d)
+        com = (m.body_mass[:, None] * d.xipos).sum(axis=0) / m.body_mass.sum()
+        feet = np.array([d.xpos[i] for i in feet_ids]), np.array([d.xmat[i] for i in feet_ids])
+        return feet, d.xipos[trunk_id].copy(), com
+
+    (p0, r0), trunk0, com0 = pose((0.0, 0.0))
+    (p, r), trunk, com = pose(tilt)
+    np.testing.assert_allclose(p, p0, atol=1e-6)
+    np.testing.assert_allclose(r, r0, atol=1e-6)
+    lean = np.array([np.sin(tilt[0]) * np.cos(tilt[1]), -np.sin(tilt[1])])  # R e_z, x and y
+    np.testing.assert_allclose((trunk - trunk0)[:2], 0.17 * lean, atol=1e-4)
+    along = (com - com0)[:2] @ lean / np.linalg.norm(lean)
+    assert 0.3 * 0.17 * np.linalg.norm(lean) < along < 0.17 * np.linalg.norm(lean)
 
 
 def test_the_legs_frame_removes_the_commanded_tilt_only():
@@ -127,3 +155,8 @@ def test_bad_settings_and_actions_are_refused():
         hip.step(np.zeros(4))
     with pytest.raises(ValueError, match="finite"):
         hip.step(np.array([0, 0, 0, 0, np.nan, 0]))
+    obs, _ = hip.reset(seed=0)
+    with pytest.raises(ValueError, match="TrunkTiltTask observation"):
+        legs_frame(obs[:-4], hip.observation_structure)  # the task's, not the hip env's
+    with pytest.raises(ValueError, match="4 components"):
+        TiltCompensated(lambda o: np.zeros(5), hip)(obs)

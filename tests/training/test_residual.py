@@ -72,10 +72,25 @@ def test_with_the_hip_action_a_zero_residual_is_still_b_exactly():
         assert term_b == term_r
     with pytest.raises(ValueError, match=r"\(6,\)"):
         res.step(np.zeros(4))
-    for _ in range(20):  # the trunk pitched forward by the residual alone: +0.15 rad
-        _, _, _, _, info = res.step(np.array([0, 0, 0, 0, 1.0, 0]))
-    w, x, y, z = info["truth"]["base_quat"][-1]
-    assert np.arcsin(2 * (w * y - x * z)) > 0.1
+    # from here the trunk pitched forward by the residual alone (+0.15 rad), against the
+    # same walk with a zero residual: the simulated trunk's pitch differs by > 0.1 rad
+    twin = ResidualTask(make_env("none", _task(trunk_tilt_scale_rad=0.15)), GAINS)
+    twin.reset(seed=5)
+    for _ in range(60):
+        twin.step(np.zeros(6))
+    for _ in range(20):
+        *_, info = res.step(np.array([0, 0, 0, 0, 1.0, 0]))
+        *_, info_0 = twin.step(np.zeros(6))
+
+    def pitch(q):
+        w, x, y, z = q
+        return np.arcsin(2 * (w * y - x * z))
+
+    assert pitch(info["truth"]["base_quat"][-1]) - pitch(info_0["truth"]["base_quat"][-1]) > 0.1
+    from training.timing import StepTimingTask
+
+    with pytest.raises(ValueError, match="action shape"):
+        ResidualTask(StepTimingTask(make_env("none", _task())), GAINS)
 
 
 @pytest.mark.slow

@@ -10,7 +10,9 @@ residual noise of std exp(log_std_init) per action unit), on unpushed walks
 pushed selection episodes (1000000 onwards), beside controller (b) alone
 (the same policy, deterministic) on the same episodes; every fall counted.
 Config overrides (``key=value``, as `training.tools.rl_run` takes them) change the
-task, e.g. ``task.trunk_tilt_scale_rad=0.15`` explores the action with the hip strategy.
+task, e.g. ``task.trunk_tilt_scale_rad=0.15`` explores the action with the hip strategy;
+the check's own settings are laid over them (``n_envs``, ``task.pushes_per_episode``,
+``hyperparams.log_std_init``, and (b)'s ``task.attitude_kp``).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import time
 
 import numpy as np
 
-from training.experiment import SELECT_SEED
+from training.experiment import SELECT_SEED, git_commit
 from training.rl_train import base_params, build_model, make_training_venv, residual_config
 from training.stats import paired, wilson
 from training.tools._cli import parser
@@ -133,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
                     "command": "python -m training.tools.rl_explore "
                     + " ".join(sys.argv[1:] if argv is None else argv),
                     "rows": rows,
+                    "commit": git_commit(),
                     "wall_s": time.time() - t0,
                 },
                 f,
