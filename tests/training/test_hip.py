@@ -160,3 +160,17 @@ def test_bad_settings_and_actions_are_refused():
         legs_frame(obs[:-4], hip.observation_structure)  # the task's, not the hip env's
     with pytest.raises(ValueError, match="4 components"):
         TiltCompensated(lambda o: np.zeros(5), hip)(obs)
+
+
+def test_a_held_full_trunk_command_shakes_the_stance_and_none_does_not():
+    """`training.tools.rl_hip_lever` from the simulator's contact truth: standing still
+    the support force stays within 10% of the weight; a held full pitch command unloads
+    the feet (below half the weight) and drives the CoP beyond 0.1 m from the sole's
+    centre within 0.1 s."""
+    from training.tools.rl_hip_lever import lever_row
+
+    calm = lever_row(0.0, 0, 10)
+    assert 0.9 < calm["support_min_weights"] <= calm["support_max_weights"] < 1.1
+    hard = lever_row(1.0, 0, 10)
+    assert hard["support_min_weights"] < 0.5 and hard["support_max_weights"] > 1.5
+    assert max(abs(v) for v in hard["cop_range_m"]) > 0.1
