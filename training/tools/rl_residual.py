@@ -5,12 +5,12 @@
 Each run's final policy (`training.rl_checkpoint.load_policy`) acts deterministically
 on the first ``--episodes`` test walks (seeds 2000000 onwards, the walks its test
 used); every control step's residual r (task units: footstep x, y at 0.10 m, ankle
-pitch, roll at 0.05 rad per unit) is recorded before the base controller's action is
-added. Printed per run: the RMS and the largest |r| per dimension, and the share of
-steps where any |r| exceeds 0.1 (the exploration noise's std was 0.08). A policy that
-learnt nothing beyond its zero initialisation shows RMS ~0; one the anchor or the
-action penalty pins to (b) shows a small RMS; the test's paired differences say
-whether what it does move helps.
+pitch, roll at 0.05 rad per unit; with the hip action, trunk pitch and roll after them)
+is recorded before the base controller's action is added. Printed per run: the RMS and
+the largest |r| per dimension, and the share of steps where any |r| exceeds 0.1 (the
+exploration noise's std was 0.08). A policy that learnt nothing beyond its zero
+initialisation shows RMS ~0; one the anchor or the action penalty pins to (b) shows a
+small RMS; the test's paired differences say whether what it does move helps.
 """
 
 from __future__ import annotations
@@ -73,8 +73,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(rows, indent=1))
         return 0
     print(
-        "| run | walks (falls) | steps | RMS residual (x, y, pitch, roll) | max abs "
-        "| any abs > 0.1 |"
+        "| run | walks (falls) | steps | RMS residual (x, y, pitch, roll[, trunk pitch, "
+        "trunk roll]) | max abs | any abs > 0.1 |"
     )
     print("|---|---|---|---|---|---|")
     for row in rows:
