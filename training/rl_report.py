@@ -28,6 +28,10 @@ GATE_POINTS = 5.0
 GATE_EPISODES = 200
 REWARD_ONLY = ("com_tolerance_m", "com_weight", "upright_weight", "action_weight", "fall_penalty")
 """Task config keys that only weigh the reward (`training.actions.FootstepAnkleTask`)."""
+B_IDLE = ("trunk_tilt_scale_rad",)
+"""Task config keys of action components (b) leaves at 0 (`training.hip.TrunkTiltTask`: with
+the trunk upright (b) walks bit for bit as in the task, tested), so (b)'s episodes are
+part 1's whatever their value; the report's re-run of (b) in the runs' env checks it."""
 
 
 def _rows(out: Path, arm: str, split: str) -> list[dict]:
@@ -45,10 +49,10 @@ def _b_falls(out: Path, runs: list[str], n: int) -> tuple[dict[int, bool], dict]
     cfg, extra = load_saved_config(out / "runs" / runs[0] / "config.yml")
     rerun = {r["seed"]: bool(r["fell"]) for r in _rows(out, "imu-ankle", "test")}
     part1 = task_config(PRESETS["full"], extra["base_params"]["attitude_kp"])
-    # the reward's weights change what is learnt, not the episodes (b) meets
-    same_episodes = (
-        dataclasses.replace(cfg.task, **{k: getattr(part1, k) for k in REWARD_ONLY}) == part1
-    )
+    # the reward's weights change what is learnt, not the episodes (b) meets; nor do the
+    # action components (b) leaves at 0
+    keep = (*REWARD_ONLY, *B_IDLE)
+    same_episodes = dataclasses.replace(cfg.task, **{k: getattr(part1, k) for k in keep}) == part1
     if same_episodes and PART1_EPISODES.exists():
         doc = json.loads(PART1_EPISODES.read_text())
         committed = dict(

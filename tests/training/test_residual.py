@@ -368,8 +368,9 @@ def test_the_test_controller_acts_as_the_trained_policy_did():
 
 
 def test_reward_weights_keep_part_1s_episodes_for_b(tmp_path):
-    """A design that changes only the reward's weights meets part 1's episodes, so (b)'s
-    committed outcomes pair with it; a changed push range does not."""
+    """A design that changes only the reward's weights, or adds the hip action (b) leaves
+    upright, meets part 1's episodes, so (b)'s committed outcomes pair with it; a changed
+    push range does not."""
     from training.config import save_config
     from training.rl_report import _b_falls
 
@@ -378,12 +379,14 @@ def test_reward_weights_keep_part_1s_episodes_for_b(tmp_path):
     rows = [{"seed": s, "fell": bool(f)} for s, f in zip(doc["seeds"][:3], fell, strict=True)]
     (tmp_path / "episodes/imu-ankle").mkdir(parents=True)
     (tmp_path / "episodes/imu-ankle/test-2000000.json").write_text(json.dumps({"rows": rows}))
-    for name, over in (("survival", []), ("pushes", ["task.push_force_range_n=[100,200]"])):
-        cfg = residual_config(name if name == "survival" else "pilot", over, BASE["attitude_kp"])
+    designs = (("survival", "survival", []), ("sac-fixed-hip", "sac-fixed-hip", []),
+               ("pushes", "pilot", ["task.push_force_range_n=[100,200]"]))  # fmt: skip
+    for name, preset, over in designs:
+        cfg = residual_config(preset, over, BASE["attitude_kp"])
         (tmp_path / "runs" / name).mkdir(parents=True)
         save_config(cfg, tmp_path / "runs" / name / "config.yml", base_params=BASE, seed=0)
         b, source = _b_falls(tmp_path, [name], 3)
-        if name == "survival":
+        if name != "pushes":
             assert "part 1" in source["source"] and source["rerun_check"].startswith("3/3")
             assert len(b) == len(doc["seeds"])
         else:
