@@ -100,7 +100,13 @@ DESIGN_KEYS = {
 }
 """Each learner's hyperparameters that tell the designs apart, recorded with each arm
 (beside ``algo`` and `TASK_KEYS`)."""
-TASK_KEYS = ("com_weight", "upright_weight", "action_weight", "fall_penalty")
+TASK_KEYS = (
+    "com_weight",
+    "upright_weight",
+    "action_weight",
+    "fall_penalty",
+    "trunk_tilt_scale_rad",
+)
 
 
 def design_config(cfg) -> dict:
@@ -236,7 +242,7 @@ def plot_curves(
         ax.axhline(rate_b, color="k", lw=1, label=f"controller (b), {len(b)} monitoring episodes")
     ax.set_xlabel("training steps")
     ax.set_ylabel("fall rate, %")
-    ax.set_title("Residual PPO on controller (b): falls during training")
+    ax.set_title("Residual policies on controller (b): falls during training")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
