@@ -12,12 +12,12 @@ feet where the task puts them (`training.actions.FootstepAnkleTask.trunk_tilt_ra
 With ``a[4:6] = 0`` throughout the walk is the task's, bit for bit.
 
 How hard the lever is: at the default filter (time constant ~40 ms) a held full-scale
-command is violent. From standing, the support force leaves 0-3.5 times the weight within
-tens of milliseconds and the CoP reaches the sole's edges (`python -m
-training.tools.rl_hip_lever`); held, a 0.15 rad pitch moves the whole CoM 1.56 cm
-forward in the kinematics alone (the trunk's CoM 2.54 cm; tested). The lever's
-authority is that of the trunk's acceleration, its cost how easily it shakes the
-stance.
+command is violent. From standing, the support force swings between 0 and 3.3 (pitch)
+or 4.9 (roll) times the weight within milliseconds and the CoP reaches the sole's edges
+(`python -m training.tools.rl_hip_lever`); held, a 0.15 rad pitch moves the whole CoM
+1.56 cm forward in the kinematics alone (the trunk's CoM 0.17 sin(tilt) = 2.54 cm,
+tested). The lever's authority is that of the trunk's acceleration, its cost how easily
+it shakes the stance.
 
 Observation: the task's (the env's, if it already extends the task's, e.g. nothing
 else here), with the filtered tilt (2, rad) and its rate over the last control step
