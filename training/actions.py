@@ -56,6 +56,18 @@ def _smoothstep(s: np.ndarray) -> np.ndarray:
     return s * s * (3.0 - 2.0 * s)
 
 
+def checked_action(action, size: int) -> np.ndarray:
+    """The policy's action as a float64 array of shape (size,), or a ValueError naming
+    the wrong shape or the non-finite entries (a NaN from a diverged policy must not
+    reach the filters or the IK)."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != (size,):
+        raise ValueError(f"action must have shape ({size},), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"action must be finite, got {a}")
+    return a
+
+
 def tilt_rotation(tilt_rad: np.ndarray) -> np.ndarray:
     """(3, 3) trunk orientation in world for a (pitch, roll) tilt [rad], no yaw.
 
@@ -280,11 +292,7 @@ class FootstepAnkleTask(gym.Wrapper):
         return delta
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (4,):
-            raise ValueError(f"action must have shape (4,), got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action must be finite, got {a}")
+        a = checked_action(action, 4)
         a = np.clip(a, -1.0, 1.0)
         self._filtered += self.alpha * (a - self._filtered)
         inner = self._inner

@@ -47,7 +47,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from training.actions import tilt_rotation
+from training.actions import checked_action, tilt_rotation
 from training.controllers import _task
 
 
@@ -98,11 +98,7 @@ class TrunkTiltTask(gym.Wrapper):
         return self._obs(obs), info
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (6,):
-            raise ValueError(f"action must have shape (6,), got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action must be finite, got {a}")
+        a = checked_action(action, 6)
         u = np.clip(a[4:6], -1.0, 1.0)
         before = self.tilt_scale_rad * self._filtered
         if u.any() or self._filtered.any():

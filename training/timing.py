@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from training.actions import checked_action
 from training.controllers import _task
 
 
@@ -62,11 +63,7 @@ class StepTimingTask(gym.Wrapper):
         return self._obs(obs), info
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (5,):
-            raise ValueError(f"action must have shape (5,), got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action must be finite, got {a}")
+        a = checked_action(action, 5)
         u = float(np.clip(a[4], -1.0, 1.0))
         if u != 0.0:
             lead = self._task.plan_lead_s + self._dt * self.rate_scale * u
