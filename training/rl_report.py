@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from training.stats import Z80, Z95, paired, wilson
+from training.stats import Z80, Z95, gate_pass_probability, paired, wilson
 
 PART1_EPISODES = Path(__file__).resolve().parents[1] / "docs/results/feedback/test_episodes.json"
 GATE_POINTS = 5.0
@@ -180,9 +180,31 @@ def arm_summary(
                 "resolvable_between_conditions_points": (Z95 + Z80) * spread * math.sqrt(2 / k)
                 if k > 1
                 else float("nan"),
+                # how hard the gate is for this design: a fresh run of max(k, 3) seeds, each
+                # with exactly this mean gain, judged on the gate's episodes (test noise only)
+                "gate_pass_probability": _gate_chance(per, float(diffs.mean()), k),
             }
         )
     return arms
+
+
+def _gate_chance(per: list[dict], mean_diff_points: float, k: int) -> dict:
+    discordance = float(
+        np.mean(
+            [
+                (p["vs_imu_ankle"]["a_only"] + p["vs_imu_ankle"]["b_only"]) / p["episodes"]
+                for p in per
+            ]
+        )
+    )
+    seeds = max(k, 3)
+    if discordance == 0.0:  # the policy is (b) on every test walk: it cannot gain
+        chance = 0.0
+    else:
+        chance = gate_pass_probability(
+            -mean_diff_points, discordance, GATE_EPISODES, seeds, gate_points=GATE_POINTS
+        )
+    return {"seeds": seeds, "episodes": GATE_EPISODES, "discordance": discordance, "p": chance}
 
 
 def gate(arms: dict[str, dict]) -> dict:
@@ -284,6 +306,13 @@ def markdown(summary: dict) -> str:
             f"{a['b_outcomes']['source']}"
             + (f"; {a['b_outcomes']['rerun_check']}." if "rerun_check" in a["b_outcomes"] else "."),
         ]
+        if "gate_pass_probability" in a:
+            c = a["gate_pass_probability"]
+            lines[-1] += (
+                " A design whose every seed gained exactly this mean would pass a "
+                f"{c['seeds']}-seed gate on {c['episodes']} walks with probability {c['p']:.2g} "
+                f"(the test's own noise, {100 * c['discordance']:.1f}% of walks discordant)."
+            )
     g = summary["gate"]
     lines += [
         "",

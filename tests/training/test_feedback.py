@@ -11,7 +11,7 @@ import pytest
 from training.config import TaskConfig
 from training.controllers import CopFeedbackStabiliser, ImuAnkleStabiliser, ZeroAction
 from training.envs import make_env
-from training.stats import mcnemar_exact, paired, wilson
+from training.stats import gate_pass_probability, mcnemar_exact, paired, wilson
 
 
 def test_wilson_interval_matches_the_closed_form():
@@ -42,6 +42,48 @@ def test_paired_difference_uses_only_what_differs():
     assert res["p"] == pytest.approx(mcnemar_exact(20, 10))
     # 30% discordant pairs in 100 episodes resolve ~15 points
     assert res["resolvable_points"] == pytest.approx(100 * 2.8016 * np.sqrt(0.3 / 100), rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("gain", "discordance", "episodes", "seeds", "spread"),
+    [
+        (5.0, 0.085, 200, 1, 0.0),
+        (7.0, 0.085, 200, 3, 0.0),
+        (4.2, 0.085, 200, 3, 1.8),
+        (3.0, 0.07, 200, 1, 0.0),
+        (6.0, 0.12, 100, 2, 1.0),
+    ],  # fmt: skip
+)
+def test_gate_pass_probability_matches_simulated_paired_walks(
+    gain, discordance, episodes, seeds, spread
+):
+    # independent truth: draw each seed's true gain, then its walks' discordant pairs
+    # (policy-only falls with probability (D - g) / 2, baseline-only (D + g) / 2), and
+    # count the replicates where every seed nets >= 5 points of saved walks
+    rng = np.random.default_rng(7)
+    reps = 40_000
+    g = np.clip(
+        (gain + spread * rng.standard_normal((reps, seeds))) / 100, -discordance, discordance
+    )
+    p_a, p_b = (discordance - g) / 2, (discordance + g) / 2
+    a_only = rng.binomial(episodes, p_a)
+    b_only = rng.binomial(episodes - a_only, p_b / (1 - p_a))
+    simulated = (100 * (b_only - a_only) / episodes >= 5 - 1e-9).all(axis=1).mean()
+    got = gate_pass_probability(gain, discordance, episodes, seeds, seed_spread_points=spread)
+    assert got == pytest.approx(simulated, abs=0.015)
+
+
+def test_gate_pass_probability_rejects_impossible_inputs():
+    assert gate_pass_probability(9.0, 0.1, 10**6, 3) == pytest.approx(1.0)
+    assert gate_pass_probability(1.0, 0.1, 10**6, 3) == pytest.approx(0.0)
+    with pytest.raises(ValueError, match="discordance"):
+        gate_pass_probability(5.0, 0.0, 200, 3)
+    with pytest.raises(ValueError, match="cannot hold"):
+        gate_pass_probability(12.0, 0.1, 200, 3)
+    with pytest.raises(ValueError, match="episode and seed"):
+        gate_pass_probability(5.0, 0.1, 200, 0)
+    with pytest.raises(ValueError, match="seed_spread_points"):
+        gate_pass_probability(5.0, 0.1, 200, 3, seed_spread_points=-1.0)
 
 
 def _task(**kw) -> TaskConfig:

@@ -292,7 +292,7 @@ def test_checkpoint_interval_is_checked():
 def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
     """The small grid end to end: the RL arm in summary.json (kind rl, seeds), its
     figures recomputed here from the episode files, and a second run that redoes nothing."""
-    from training.stats import paired, wilson
+    from training.stats import gate_pass_probability, paired, wilson
 
     out = tmp_path / "grid"
     cmd = [sys.executable, "-m", "training.tools.rl_grid", "--out", str(out), "--seeds", "0",
@@ -309,6 +309,12 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
     assert seed["fall_rate"] == np.mean(fell)
     assert seed["ci95"] == list(wilson(sum(fell), 2))
     assert seed["vs_imu_ankle"] == paired(fell, [r["fell"] for r in b])
+    # the gate's difficulty at this arm's gain: 3 seeds on the gate's 200 walks
+    v, chance = seed["vs_imu_ankle"], arm["gate_pass_probability"]
+    discordance = (v["a_only"] + v["b_only"]) / 2
+    assert (chance["seeds"], chance["episodes"], chance["discordance"]) == (3, 200, discordance)
+    expected = gate_pass_probability(-v["diff_points"], discordance, 200, 3) if discordance else 0.0
+    assert chance["p"] == expected
     assert (out / "training_curves.png").stat().st_size > 0
     assert summary["commit"] in (out / "command.txt").read_text()
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if p.name != "summary.json"}
