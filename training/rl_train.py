@@ -10,7 +10,9 @@ checkpoint (`training.rl_checkpoint`: weights, optimizers, normalisation, the
 envs mid-episode, SAC's replay buffer, counters, RNG states). A stopped run
 started again continues from its last checkpoint and ends bit-identical to a run
 never stopped (tested on the ``small`` and ``sac-small`` presets in a fresh
-process).
+process). A finished run asked for more steps continues from its final
+checkpoint and ends where a run of that length from the start would (tested on
+``sac-small``: nothing a run does depends on the total it aims at).
 
 Run folder: ``config.yml`` (resolved config, condition, seed, base gains,
 commit), ``checkpoint.pt`` (latest), ``curve.json`` (monitoring evaluations and
@@ -21,6 +23,7 @@ frames/s).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -298,6 +301,23 @@ def episode_log_callback(log: dict):
     return EpisodeLog()
 
 
+def _extend(run_dir: Path, cfg: TrainConfig, meta: dict, extra: dict, commit: str) -> None:
+    """Turn a finished run into an unfinished one of ``cfg.n_timesteps`` steps: its
+    final checkpoint is where training continues (a run's updates depend on the step
+    count, not on the total it aims at: tested), its shorter end is kept as
+    ``done-<steps>.json``, ``model-<steps>.zip``, ``vecnormalize-<steps>.pkl``, and the
+    config records every length it was extended from."""
+    finished = json.loads((run_dir / "done.json").read_text())
+    steps = int(finished["steps"])
+    (run_dir / "done.json").rename(run_dir / f"done-{steps}.json")
+    for name in ("model.zip", "vecnormalize.pkl"):
+        if (run_dir / name).exists():
+            stem, _, ext = name.partition(".")
+            (run_dir / name).rename(run_dir / f"{stem}-{steps}.{ext}")
+    history = [*extra.get("extended_from", []), {"steps": steps, "commit": extra.get("commit")}]
+    save_config(cfg, run_dir / "config.yml", **meta, commit=commit, extended_from=history)
+
+
 # ---------------------------------------------------------------------- run
 def run(
     feedback: str,
@@ -320,7 +340,7 @@ def run(
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     done = run_dir / "done.json"
-    if done.exists():
+    if done.exists() and json.loads(done.read_text())["steps"] >= cfg.n_timesteps:
         return json.loads(done.read_text())
     torch.set_num_threads(cfg.torch_threads)
     meta = {
@@ -334,8 +354,16 @@ def run(
         from training.config import load_saved_config
 
         old, extra = load_saved_config(cfg_file)
-        if old.to_dict() != cfg.to_dict() or {k: extra.get(k) for k in meta} != meta:
+        longer = dataclasses.replace(old, n_timesteps=cfg.n_timesteps)
+        if longer.to_dict() != cfg.to_dict() or {k: extra.get(k) for k in meta} != meta:
             raise ValueError(f"{run_dir} holds a run of another config; use another folder")
+        if old.n_timesteps != cfg.n_timesteps:
+            if not done.exists():
+                raise ValueError(
+                    f"{run_dir} holds an unfinished run of {old.n_timesteps} steps; finish it "
+                    f"before extending it to {cfg.n_timesteps}"
+                )
+            _extend(run_dir, cfg, meta, extra, commit)
     else:
         save_config(cfg, cfg_file, **meta, commit=commit)
     if ck.exists():

@@ -397,3 +397,21 @@ def test_reward_weights_keep_part_1s_episodes_for_b(tmp_path):
             assert len(b) == len(doc["seeds"])
         else:
             assert "re-run on 3" in source["source"] and len(b) == 3
+
+
+def test_the_grid_will_not_extend_a_run_under_its_old_test_chunks(tmp_path, capsys):
+    """A finished run asked for more steps is extended only where no test episode of its
+    shorter self can be mistaken for the longer policy's."""
+    from training.tools import rl_grid
+
+    run = tmp_path / "runs" / "none-s0"
+    run.mkdir(parents=True)
+    (run / "done.json").write_text(json.dumps({"steps": 512}))
+    (tmp_path / "episodes" / "none-s0").mkdir(parents=True)
+    argv = ["--out", str(tmp_path), "--seeds", "0", "--preset", "sac-small", "--steps", "768"]
+    with pytest.raises(SystemExit) as stop:
+        rl_grid.main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "finished at 512 steps" in err and "new --out" in err
+    assert not (tmp_path / "command.txt").exists()  # refused before anything ran

@@ -152,6 +152,52 @@ def test_a_stopped_sac_run_resumes_bit_identically(tmp_path, extra):
 
 
 @pytest.mark.slow
+def test_a_finished_sac_run_extended_to_more_steps_ends_as_a_longer_run(tmp_path):
+    """A run finished at 384 steps (mid-chunk: the chunks are 256) and then asked for
+    768 continues from its end and ends with the weights, optimizers, replay buffer,
+    normalisation, envs and RNGs of a run of 768 steps from the start; its shorter end
+    is kept and the config says what it was extended from."""
+    longer, extended = tmp_path / "longer", tmp_path / "extended"
+    _run("--run-dir", str(longer), "--steps", "768", *FIXED)
+    _run("--run-dir", str(extended), "--steps", "384", *FIXED)
+    short = json.loads((extended / "done.json").read_text())
+    assert short["steps"] == 384
+    _run("--run-dir", str(extended), "--steps", "768", *FIXED)
+    a, b = _state(longer), _state(extended)
+    assert a["num_timesteps"] == b["num_timesteps"] == 768 and a["n_updates"] > 0
+    for key in ("policy", "optimizer", "norm_state", "last_obs", "rng", "n_updates",
+                "episode_num"):  # fmt: skip
+        assert same(a[key], b[key]), f"{key} differs after the extension"
+    assert same(a["log"]["episodes"], b["log"]["episodes"])
+    # the extended run was also monitored at its first end, 384 steps
+    steps = [m["steps"] for m in b["log"]["monitor"]]
+    assert steps == [256, 384, 640, 768] and [m["steps"] for m in a["log"]["monitor"]] == [
+        256,
+        512,
+        768,
+    ]
+    assert a["log"]["monitor"][-1] == b["log"]["monitor"][-1]
+    import pickle
+
+    ra, rb = pickle.loads(a["replay_buffer"]), pickle.loads(b["replay_buffer"])
+    for name in ("observations", "actions", "rewards", "dones"):
+        assert np.array_equal(getattr(ra, name), getattr(rb, name)), name
+    same_futures(a["venv"], b["venv"])
+    assert json.loads((extended / "done-384.json").read_text()) == short
+    assert (extended / "model-384.zip").exists() and (extended / "model.zip").exists()
+    from training.config import load_saved_config
+
+    cfg, extra = load_saved_config(extended / "config.yml")
+    assert cfg.n_timesteps == 768 and [e["steps"] for e in extra["extended_from"]] == [384]
+    # another config is still refused, a shorter ask returns the finished run
+    with pytest.raises(subprocess.CalledProcessError) as err:
+        _run("--run-dir", str(extended), "--steps", "1024", "hyperparams.residual_anchor=1.0")
+    assert "another config" in err.value.stderr
+    _run("--run-dir", str(extended), "--steps", "512", *FIXED)
+    assert json.loads((extended / "done.json").read_text())["steps"] == 768
+
+
+@pytest.mark.slow
 def test_sac_actor_warmup_freezes_the_actor_and_entropy_then_releases(tmp_path):
     """With ``actor_warmup_steps`` every update of the first chunk leaves the actor and
     the entropy coefficient at their initial values while the critics learn; the next

@@ -8,7 +8,10 @@ Stages, each resuming where it stopped (run the same command again):
 
 1. training: one `training.tools.rl_run` process per (condition, seed), at most
    ``--workers`` at a time, each continuing from its last checkpoint
-   (``OUT/runs/<feedback>-s<seed>/``, log in ``log.txt`` there);
+   (``OUT/runs/<feedback>-s<seed>/``, log in ``log.txt`` there); a finished run
+   given more ``--steps`` continues from its end (`training.rl_train.run`), in a
+   new ``--out`` holding a copy of its ``runs/`` (its old test chunks stay with
+   the shorter run);
 2. test: every finished policy, deterministic, on the feedback experiment's test
    episodes (seeds 2000000 onwards, the same pushes, payloads, friction and noise
    as every part-1 arm), in chunk files (``OUT/episodes/``); controller (b) is
@@ -43,11 +46,18 @@ def run_dir(out: Path, feedback: str, seed: int) -> Path:
     return out / "runs" / f"{feedback}-s{seed}"
 
 
+def _trained_steps(d: Path) -> int | None:
+    """The steps of a finished run folder, None if it has not finished."""
+    done = d / "done.json"
+    return int(json.loads(done.read_text())["steps"]) if done.exists() else None
+
+
 def _train(args: tuple) -> int:
-    out, feedback, seed, preset, steps, overrides = args
+    out, feedback, seed, preset, steps, overrides, total = args
     d = run_dir(Path(out), feedback, seed)
     d.mkdir(parents=True, exist_ok=True)
-    if (d / "done.json").exists():
+    finished = _trained_steps(d)
+    if finished is not None and finished >= total:
         return 0
     cmd = [
         sys.executable,
@@ -223,6 +233,20 @@ def main(argv: list[str] | None = None) -> int:
         seeds = list(range(int(first), int(first) + int(n)))
         print(_episodes((str(args.out), arm, split, seeds, source)), flush=True)
         return 0
+    from training.rl_train import residual_config
+
+    over = [*args.overrides, *([f"n_timesteps={args.steps}"] if args.steps else [])]
+    resolved = residual_config(args.preset, over)
+    monitor_episodes, total = resolved.eval.episodes, resolved.n_timesteps
+    for n in names:  # a finished run asked for more steps continues (rl_train.run)...
+        finished = _trained_steps(args.out / "runs" / n)
+        if finished is not None and finished < total and (args.out / "episodes" / n).exists():
+            # ...but not under test chunks of its shorter self
+            ap.error(
+                f"{n} finished at {finished} steps and has test episodes in "
+                f"{args.out / 'episodes' / n}; to extend it to {total} steps copy "
+                f"{args.out / 'runs'} into a new --out and run the grid there"
+            )
     args.out.mkdir(parents=True, exist_ok=True)
     claim(args.out)
     cmd = "python -m training.tools.rl_grid " + " ".join(sys.argv[1:] if argv is None else argv)
@@ -232,10 +256,6 @@ def main(argv: list[str] | None = None) -> int:
             f"commit {git_commit()}\n"
         )
     t0 = time.time()
-    from training.rl_train import residual_config
-
-    over = [*args.overrides, *([f"n_timesteps={args.steps}"] if args.steps else [])]
-    monitor_episodes = residual_config(args.preset, over).eval.episodes
     chunks = episode_jobs(args.out, names, args.test_episodes, monitor_episodes)
     print(f"{len(names)} runs and {len(chunks)} test chunks, {args.workers} at a time", flush=True)
     # one queue: the runs first, then the chunks, each chunk waiting for its run only, so
@@ -251,6 +271,7 @@ def main(argv: list[str] | None = None) -> int:
                     args.preset,
                     args.steps,
                     args.overrides,
+                    total,
                 ),
             )
             for n in names
