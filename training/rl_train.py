@@ -301,16 +301,16 @@ def episode_log_callback(log: dict):
     return EpisodeLog()
 
 
-def _extend(run_dir: Path, cfg: TrainConfig, meta: dict, extra: dict, commit: str) -> None:
-    """Turn a finished run into an unfinished one of ``cfg.n_timesteps`` steps: its
-    final checkpoint is where training continues (a run's updates depend on the step
-    count, not on the total it aims at: tested), its shorter end is kept as
+def _extend(
+    run_dir: Path, steps: int, cfg: TrainConfig, meta: dict, extra: dict, commit: str
+) -> None:
+    """Turn a run finished at ``steps`` into an unfinished one of ``cfg.n_timesteps``:
+    its final checkpoint is where training continues (a run's updates depend on the
+    step count, not on the total it aims at: tested), its shorter end is kept as
     ``done-<steps>.json``, ``model-<steps>.zip``, ``vecnormalize-<steps>.pkl``, and the
-    config records every length it was extended from."""
-    finished = json.loads((run_dir / "done.json").read_text())
-    steps = int(finished["steps"])
-    (run_dir / "done.json").rename(run_dir / f"done-{steps}.json")
-    for name in ("model.zip", "vecnormalize.pkl"):
+    config, rewritten last, records every length it was extended from (a kill half-way
+    leaves a folder the next call extends again)."""
+    for name in ("done.json", "model.zip", "vecnormalize.pkl"):
         if (run_dir / name).exists():
             stem, _, ext = name.partition(".")
             (run_dir / name).rename(run_dir / f"{stem}-{steps}.{ext}")
@@ -358,12 +358,12 @@ def run(
         if longer.to_dict() != cfg.to_dict() or {k: extra.get(k) for k in meta} != meta:
             raise ValueError(f"{run_dir} holds a run of another config; use another folder")
         if old.n_timesteps != cfg.n_timesteps:
-            if not done.exists():
+            if not (done.exists() or (run_dir / f"done-{old.n_timesteps}.json").exists()):
                 raise ValueError(
                     f"{run_dir} holds an unfinished run of {old.n_timesteps} steps; finish it "
-                    f"before extending it to {cfg.n_timesteps}"
+                    f"before changing its length to {cfg.n_timesteps}"
                 )
-            _extend(run_dir, cfg, meta, extra, commit)
+            _extend(run_dir, old.n_timesteps, cfg, meta, extra, commit)
     else:
         save_config(cfg, cfg_file, **meta, commit=commit)
     if ck.exists():

@@ -162,6 +162,9 @@ def test_a_finished_sac_run_extended_to_more_steps_ends_as_a_longer_run(tmp_path
     _run("--run-dir", str(extended), "--steps", "384", *FIXED)
     short = json.loads((extended / "done.json").read_text())
     assert short["steps"] == 384
+    # an extension killed half-way (its end moved aside, the config not yet rewritten)
+    (extended / "done.json").rename(extended / "done-384.json")
+    (extended / "model.zip").rename(extended / "model-384.zip")
     _run("--run-dir", str(extended), "--steps", "768", *FIXED)
     a, b = _state(longer), _state(extended)
     assert a["num_timesteps"] == b["num_timesteps"] == 768 and a["n_updates"] > 0
@@ -184,7 +187,8 @@ def test_a_finished_sac_run_extended_to_more_steps_ends_as_a_longer_run(tmp_path
         assert np.array_equal(getattr(ra, name), getattr(rb, name)), name
     same_futures(a["venv"], b["venv"])
     assert json.loads((extended / "done-384.json").read_text()) == short
-    assert (extended / "model-384.zip").exists() and (extended / "model.zip").exists()
+    for name in ("model-384.zip", "vecnormalize-384.pkl", "model.zip", "vecnormalize.pkl"):
+        assert (extended / name).exists(), name
     from training.config import load_saved_config
 
     cfg, extra = load_saved_config(extended / "config.yml")
