@@ -12,6 +12,7 @@ network, budget or normalisation. Command-line overrides are dotted keys
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -279,10 +280,15 @@ def load_config(
 
 
 def save_config(cfg: TrainConfig, path: str | Path, **extra: Any) -> None:
-    """Write the resolved config (and ``extra`` top-level keys) as YAML."""
+    """Write the resolved config (and ``extra`` top-level keys) as YAML, atomically (a
+    run folder's config is rewritten when the run is extended: a kill mid-write must
+    leave the old file or the new)."""
     doc = {**extra, CONFIG_ENV_ID: cfg.to_dict()}
-    with open(path, "w", encoding="utf-8") as f:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
         yaml.safe_dump(doc, f, sort_keys=False)
+    os.replace(tmp, path)
 
 
 def load_saved_config(path: str | Path) -> tuple[TrainConfig, dict[str, Any]]:

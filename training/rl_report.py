@@ -180,31 +180,33 @@ def arm_summary(
                 "resolvable_between_conditions_points": (Z95 + Z80) * spread * math.sqrt(2 / k)
                 if k > 1
                 else float("nan"),
-                # how hard the gate is for this design: a fresh run of max(k, 3) seeds, each
-                # with exactly this mean gain, judged on the gate's episodes (test noise only)
-                "gate_pass_probability": _gate_chance(per, float(diffs.mean()), k),
+                # how hard the gate is for this design (test noise only)
+                "gate_pass_probability": _gate_chance(per, k),
             }
         )
     return arms
 
 
-def _gate_chance(per: list[dict], mean_diff_points: float, k: int) -> dict:
-    discordance = float(
-        np.mean(
-            [
-                (p["vs_imu_ankle"]["a_only"] + p["vs_imu_ankle"]["b_only"]) / p["episodes"]
-                for p in per
-            ]
+def _gate_chance(per: list[dict], k: int) -> dict:
+    """The chance that a fresh run of max(k, 3) seeds, each with exactly this arm's mean
+    gain (no seed-to-seed spread), passes the gate on its 200 walks and on as many walks
+    as this arm was tested on (`training.stats.gate_pass_probability`)."""
+    counts = [
+        (p["vs_imu_ankle"]["a_only"], p["vs_imu_ankle"]["b_only"], p["episodes"]) for p in per
+    ]
+    discordance = float(np.mean([(a + b) / n for a, b, n in counts]))
+    gain = float(np.mean([100 * (b - a) / n for a, b, n in counts]))
+    seeds, walks = max(k, 3), min(n for _, _, n in counts)
+    out = {"seeds": seeds, "discordance": discordance, "gain_points": gain}
+    for key, n in (("p", GATE_EPISODES), ("p_at_test_episodes", walks)):
+        # a policy that is (b) on every test walk has no discordance and cannot gain
+        out[key] = (
+            gate_pass_probability(gain, discordance, n, seeds, gate_points=GATE_POINTS)
+            if discordance > 0
+            else 0.0
         )
-    )
-    seeds = max(k, 3)
-    if discordance == 0.0:  # the policy is (b) on every test walk: it cannot gain
-        chance = 0.0
-    else:
-        chance = gate_pass_probability(
-            -mean_diff_points, discordance, GATE_EPISODES, seeds, gate_points=GATE_POINTS
-        )
-    return {"seeds": seeds, "episodes": GATE_EPISODES, "discordance": discordance, "p": chance}
+    out["episodes"], out["test_episodes"] = GATE_EPISODES, walks
+    return out
 
 
 def gate(arms: dict[str, dict]) -> dict:
@@ -309,9 +311,15 @@ def markdown(summary: dict) -> str:
         if "gate_pass_probability" in a:
             c = a["gate_pass_probability"]
             lines[-1] += (
-                " A design whose every seed gained exactly this mean would pass a "
-                f"{c['seeds']}-seed gate on {c['episodes']} walks with probability {c['p']:.2g} "
-                f"(the test's own noise, {100 * c['discordance']:.1f}% of walks discordant)."
+                " A design whose every seed gained exactly this mean (no seed-to-seed spread) "
+                f"would pass a {c['seeds']}-seed gate on {c['episodes']} walks with probability "
+                f"{c['p']:.2g}"
+                + (
+                    f", on {c['test_episodes']} with {c['p_at_test_episodes']:.2g}"
+                    if c["test_episodes"] != c["episodes"]
+                    else ""
+                )
+                + f" (the test's own noise, {100 * c['discordance']:.1f}% of walks discordant)."
             )
     g = summary["gate"]
     lines += [

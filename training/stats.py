@@ -93,7 +93,7 @@ def gate_pass_probability(
     gain as a fraction), and seeds' true gains as normal around ``true_points`` with
     sd ``seed_spread_points``; seeds are independent. The measured gain moves on a lattice
     of 100 / n points, so the gate's threshold takes half a step of continuity correction
-    (a Monte Carlo of paired outcomes agrees within ~0.01). A gate set at the effect it hopes
+    (a Monte Carlo of paired outcomes agrees within ~0.02). A gate set at the effect it hopes
     for passes a design that has exactly that effect with probability ~0.5 per seed.
 
     Raises:
@@ -103,13 +103,13 @@ def gate_pass_probability(
     g = true_points / 100.0
     if not 0.0 < discordance <= 1.0:
         raise ValueError(f"discordance must be in (0, 1], got {discordance}")
-    if discordance < abs(g):
+    if discordance < abs(g) - 1e-12:  # a gain of every discordant walk is its limit
         raise ValueError(f"discordance {discordance} cannot hold a gain of {true_points} points")
     if episodes < 1 or seeds < 1:
         raise ValueError(f"need >= 1 episode and seed, got {episodes}, {seeds}")
     if not seed_spread_points >= 0.0:
         raise ValueError(f"seed_spread_points must be >= 0, got {seed_spread_points}")
-    se_points = 100.0 * math.sqrt((discordance - g * g) / episodes)
+    se_points = 100.0 * math.sqrt(max(discordance - g * g, 0.0) / episodes)
     sd = math.hypot(se_points, seed_spread_points)
     margin = true_points - gate_points + 50.0 / episodes
     per_seed = float(_st.norm.cdf(margin / sd)) if sd > 0 else float(margin >= 0)

@@ -75,6 +75,10 @@ def test_gate_pass_probability_matches_simulated_paired_walks(
 
 def test_gate_pass_probability_rejects_impossible_inputs():
     assert gate_pass_probability(9.0, 0.1, 10**6, 3) == pytest.approx(1.0)
+    # a policy that saves every discordant walk: gain == discordance, up to rounding
+    for falls in (13, 26, 52, 71, 103, 104, 125, 142, 143):
+        gain = 100 * (falls / 600)
+        assert 0.0 <= gate_pass_probability(gain, falls / 600, 600, 3) <= 1.0
     assert gate_pass_probability(1.0, 0.1, 10**6, 3) == pytest.approx(0.0)
     with pytest.raises(ValueError, match="discordance"):
         gate_pass_probability(5.0, 0.0, 200, 3)

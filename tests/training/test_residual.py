@@ -312,9 +312,11 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
     # the gate's difficulty at this arm's gain: 3 seeds on the gate's 200 walks
     v, chance = seed["vs_imu_ankle"], arm["gate_pass_probability"]
     discordance = (v["a_only"] + v["b_only"]) / 2
-    assert (chance["seeds"], chance["episodes"], chance["discordance"]) == (3, 200, discordance)
-    expected = gate_pass_probability(-v["diff_points"], discordance, 200, 3) if discordance else 0.0
-    assert chance["p"] == expected
+    assert (chance["seeds"], chance["episodes"], chance["test_episodes"]) == (3, 200, 2)
+    assert chance["discordance"] == discordance
+    for key, n in (("p", 200), ("p_at_test_episodes", 2)):
+        want = gate_pass_probability(-v["diff_points"], discordance, n, 3) if discordance else 0.0
+        assert chance[key] == pytest.approx(want)
     assert (out / "training_curves.png").stat().st_size > 0
     assert summary["commit"] in (out / "command.txt").read_text()
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if p.name != "summary.json"}
@@ -415,3 +417,25 @@ def test_the_grid_will_not_extend_a_run_under_its_old_test_chunks(tmp_path, caps
     err = capsys.readouterr().err
     assert "finished at 512 steps" in err and "new --out" in err
     assert not (tmp_path / "command.txt").exists()  # refused before anything ran
+
+
+def test_a_kept_test_chunk_must_be_the_current_policys(tmp_path, capsys):
+    """A run extended after its test (e.g. by `rl_run --steps` in the grid's folder) must
+    not have its shorter self's walks reported as the longer policy's."""
+    from training.tools.rl_grid import _check_chunk
+
+    run, chunk = tmp_path / "runs" / "none-s0", tmp_path / "test-2000000.json"
+    run.mkdir(parents=True)
+    (run / "done.json").write_text(json.dumps({"steps": 512}))
+    chunk.write_text(json.dumps({"rows": []}))  # written before chunks named their policy
+    assert _check_chunk(chunk, run) == 0
+    chunk.write_text(json.dumps({"rows": [], "policy_steps": 512}))
+    assert _check_chunk(chunk, run) == 0
+    (run / "done.json").rename(run / "done-512.json")  # extended to 768
+    (run / "done.json").write_text(json.dumps({"steps": 768}))
+    assert _check_chunk(chunk, run) == 1
+    assert "policy of 512 steps, the run now has 768" in capsys.readouterr().out
+    chunk.write_text(json.dumps({"rows": []}))
+    assert _check_chunk(chunk, run) == 1
+    chunk.write_text(json.dumps({"rows": [], "policy_steps": 768}))
+    assert _check_chunk(chunk, run) == 0

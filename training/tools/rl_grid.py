@@ -117,7 +117,10 @@ def _episodes(job: tuple) -> str:
     rows = [run_episode(env, ctrl, s) for s in seeds]
     env.close()
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_json(path, {"arm": arm, "split": split, "rows": rows, "wall_s": time.time() - t0})
+    doc = {"arm": arm, "split": split, "rows": rows, "wall_s": time.time() - t0}
+    if arm != "imu-ankle":  # which policy played them (a run can be extended later)
+        doc["policy_steps"] = _trained_steps(Path(out) / "runs" / arm)
+    write_json(path, doc)
     return str(path)
 
 
@@ -141,10 +144,13 @@ def episode_jobs(out: Path, runs: list[str], test_episodes: int, monitor_episode
 def _chunk_task(job: tuple, wait) -> int:
     """Run one chunk in its own process once its source run has trained."""
     out, arm, split, seeds, source = job
-    if _chunk_path(Path(out), arm, split, seeds[0]).exists():
+    path = _chunk_path(Path(out), arm, split, seeds[0])
+    if path.exists() and arm == "imu-ankle":
         return 0
     if wait.result():
         return 1
+    if path.exists():
+        return _check_chunk(path, Path(out) / "runs" / arm)
     cmd = [
         sys.executable,
         "-m",
@@ -169,6 +175,22 @@ def _chunk_task(job: tuple, wait) -> int:
         flush=True,
     )
     return rc
+
+
+def _check_chunk(path: Path, run: Path) -> int:
+    """0 if a kept test chunk was played by the run's current policy, else 1 with the
+    reason: a run extended after its test must not report its shorter self's walks."""
+    recorded = json.loads(path.read_text()).get("policy_steps")
+    steps = _trained_steps(run)
+    extended = any(run.glob("done-*.json"))
+    if recorded == steps or (recorded is None and not extended):
+        return 0
+    print(
+        f"  {path}: played by the policy of {recorded or 'an earlier'} steps, the run now "
+        f"has {steps}; move {path.parent} aside to test the longer policy",
+        flush=True,
+    )
+    return 1
 
 
 def claim(out: Path) -> None:
