@@ -14,7 +14,8 @@ One file, written atomically, for either learner:
 
 Restored in that order, with the RNG states last, a run continues bit-identically
 (`tests/training/test_residual.py`). `load_model` and `load_policy` read a finished
-run's final model.
+run's final model. `extend_finished_run` turns a finished run into an unfinished
+longer one (`training.rl_train.run` with more steps).
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from training.config import TrainConfig, save_config
 
 FORMAT = 2
 """1: PPO only (the pilot and design 2); 2: adds ``algo`` and SAC's state."""
@@ -173,3 +176,20 @@ def load_policy(run_dir: str | Path):
         )
 
     return factory, cfg, extra
+
+
+def extend_finished_run(
+    run_dir: Path, steps: int, cfg: TrainConfig, meta: dict, extra: dict, commit: str
+) -> None:
+    """Turn a run finished at ``steps`` into an unfinished one of ``cfg.n_timesteps``:
+    its final checkpoint is where training continues (a run's updates depend on the
+    step count, not on the total it aims at: tested), its shorter end is kept as
+    ``done-<steps>.json``, ``model-<steps>.zip``, ``vecnormalize-<steps>.pkl``, and the
+    config, rewritten last, records every length it was extended from (a kill half-way
+    leaves a folder the next call extends again)."""
+    for name in ("done.json", "model.zip", "vecnormalize.pkl"):
+        if (run_dir / name).exists():
+            stem, _, ext = name.partition(".")
+            (run_dir / name).rename(run_dir / f"{stem}-{steps}.{ext}")
+    history = [*extra.get("extended_from", []), {"steps": steps, "commit": extra.get("commit")}]
+    save_config(cfg, run_dir / "config.yml", **meta, commit=commit, extended_from=history)

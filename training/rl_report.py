@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from training.stats import Z80, Z95, gate_pass_probability, paired, wilson
+from training.rl_markdown import markdown
+from training.stats import Z80, Z95, gate_chance, paired, wilson
 
 PART1_EPISODES = Path(__file__).resolve().parents[1] / "docs/results/feedback/test_episodes.json"
 GATE_POINTS = 5.0
@@ -181,32 +182,18 @@ def arm_summary(
                 if k > 1
                 else float("nan"),
                 # how hard the gate is for this design (test noise only)
-                "gate_pass_probability": _gate_chance(per, k),
+                "gate_pass_probability": gate_chance(
+                    [
+                        (p["vs_imu_ankle"]["a_only"], p["vs_imu_ankle"]["b_only"], p["episodes"])
+                        for p in per
+                    ],
+                    max(k, 3),
+                    gate_episodes=GATE_EPISODES,
+                    gate_points=GATE_POINTS,
+                ),
             }
         )
     return arms
-
-
-def _gate_chance(per: list[dict], k: int) -> dict:
-    """The chance that a fresh run of max(k, 3) seeds, each with exactly this arm's mean
-    gain (no seed-to-seed spread), passes the gate on its 200 walks and on as many walks
-    as this arm was tested on (`training.stats.gate_pass_probability`)."""
-    counts = [
-        (p["vs_imu_ankle"]["a_only"], p["vs_imu_ankle"]["b_only"], p["episodes"]) for p in per
-    ]
-    discordance = float(np.mean([(a + b) / n for a, b, n in counts]))
-    gain = float(np.mean([100 * (b - a) / n for a, b, n in counts]))
-    seeds, walks = max(k, 3), min(n for _, _, n in counts)
-    out = {"seeds": seeds, "discordance": discordance, "gain_points": gain}
-    for key, n in (("p", GATE_EPISODES), ("p_at_test_episodes", walks)):
-        # a policy that is (b) on every test walk has no discordance and cannot gain
-        out[key] = (
-            gate_pass_probability(gain, discordance, n, seeds, gate_points=GATE_POINTS)
-            if discordance > 0
-            else 0.0
-        )
-    out["episodes"], out["test_episodes"] = GATE_EPISODES, walks
-    return out
 
 
 def gate(arms: dict[str, dict]) -> dict:
@@ -275,64 +262,6 @@ def plot_curves(
     plt.close(fig)
 
 
-def markdown(summary: dict) -> str:
-    """``results.md`` of the RL arms."""
-    lines = [
-        "# Residual policies on controller (b)",
-        "",
-        f"Commands: `{summary['command']}`; commit `{summary['commit']}`.",
-        "",
-        "| arm | seed | test episodes | fall rate % [95% Wilson] | vs imu-ankle, points "
-        "[95% CI] | policy fell, (b) not | (b) fell, policy not | McNemar p | frames/s |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for name, a in summary["arms"].items():
-        for p in a["per_seed"]:
-            v, (lo, hi) = p["vs_imu_ankle"], p["ci95"]
-            fps = p["frames_per_s"]
-            lines.append(
-                f"| {name} | {p['seed']} | {p['episodes']} | {100 * p['fall_rate']:.1f} "
-                f"[{100 * lo:.1f}, {100 * hi:.1f}] | {v['diff_points']:+.1f} [{v['ci95'][0]:+.1f}, "
-                f"{v['ci95'][1]:+.1f}] | {v['a_only']} | {v['b_only']} | {v['p']:.2g} | "
-                f"{'-' if fps is None else f'{fps:.0f}'} |"
-            )
-    for name, a in summary["arms"].items():
-        lines += [
-            "",
-            f"`{name}`: mean fall rate {100 * a['fall_rate']:.1f}% over "
-            f"{len(a['seeds'])} seeds, seed spread {a['seed_spread_points']:.1f} points; "
-            f"mean change against imu-ankle {a['mean_diff_vs_imu_ankle_points']:+.1f} points. "
-            f"With this spread, {len(a['seeds'])} seeds per condition resolve differences of "
-            f"~{a['resolvable_between_conditions_points']:.1f} points between two conditions' "
-            "seed means (power 0.8, alpha 0.05). Controller (b)'s outcomes: "
-            f"{a['b_outcomes']['source']}"
-            + (f"; {a['b_outcomes']['rerun_check']}." if "rerun_check" in a["b_outcomes"] else "."),
-        ]
-        if "gate_pass_probability" in a:
-            c = a["gate_pass_probability"]
-            lines[-1] += (
-                " A design whose every seed gained exactly this mean (no seed-to-seed spread) "
-                f"would pass a {c['seeds']}-seed gate on {c['episodes']} walks with probability "
-                f"{c['p']:.2g}"
-                + (
-                    f", on {c['test_episodes']} with {c['p_at_test_episodes']:.2g}"
-                    if c["test_episodes"] != c["episodes"]
-                    else ""
-                )
-                + f" (the test's own noise, {100 * c['discordance']:.1f}% of walks discordant)."
-            )
-    g = summary["gate"]
-    lines += [
-        "",
-        f"Pilot gate ({g['criterion']}): {g['seeds_passing']}/{g['seeds']} seeds pass: "
-        f"{'passed' if g['passed'] else 'not passed'}.",
-        "",
-        "![training curves](training_curves.png)",
-        "",
-    ]
-    return "\n".join(lines)
-
-
 def write_report(out: Path, runs: list[str], test_episodes: int, design: str = "pilot") -> dict:
     """Write ``summary.json``, ``results.md`` and ``training_curves.png`` into ``out``."""
     command = (out / "command.txt").read_text() if (out / "command.txt").exists() else ""
@@ -375,62 +304,3 @@ def merge_into(summary: dict, path: Path) -> dict:
     }
     path.write_text(json.dumps(doc, indent=1))
     return doc
-
-
-def rl_section(doc: dict) -> list[str]:
-    """Markdown lines on a feedback summary's RL arms: per seed against (b), the seed
-    spread and what it resolves, each design's gate and command (empty: no RL arm)."""
-    arms = {n: a for n, a in doc["arms"].items() if a.get("kind") == "rl"}
-    if not arms:
-        return []
-    lines = [
-        "",
-        "## Residual policies on imu-ankle (the RL arms)",
-        "",
-        "Each a residual policy on controller (b) (PPO or SAC: the design's `algo`), the final "
-        "model of each seed, tested on the "
-        "first test episodes of the arms above (the number in the table); paired against (b) "
-        "on the same episodes, per seed (a minus b).",
-        "",
-        "| arm | seed | fall rate % [95% Wilson] | vs imu-ankle, points [95% CI] | "
-        "policy fell, (b) not | (b) fell, policy not | McNemar p |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for name, a in arms.items():
-        for p in a["per_seed"]:
-            v, (lo, hi) = p["vs_imu_ankle"], p["ci95"]
-            lines.append(
-                f"| {name} | {p['seed']} | {100 * p['fall_rate']:.1f} [{100 * lo:.1f}, "
-                f"{100 * hi:.1f}] | {v['diff_points']:+.1f} [{v['ci95'][0]:+.1f}, "
-                f"{v['ci95'][1]:+.1f}] | {v['a_only']} | {v['b_only']} | {v['p']:.2g} |"
-            )
-    lines.append("")
-    for name, a in arms.items():
-        k = len(a["seeds"])
-        cfg = ", ".join(f"{key} {val}" for key, val in a.get("design_config", {}).items())
-        lines.append(
-            f"- `{name}` (design `{a.get('design', 'pilot')}`: {cfg or 'the pilot config'}): "
-            f"{k} seeds of {a['steps']} steps; mean fall rate {100 * a['fall_rate']:.1f}%, "
-            f"seed spread {a['seed_spread_points']:.1f} points, mean change against "
-            f"imu-ankle {a['mean_diff_vs_imu_ankle_points']:+.1f} points; {k} seeds per "
-            f"condition resolve ~{a['resolvable_between_conditions_points']:.1f} points "
-            "between two conditions' seed means (power 0.8, alpha 0.05)."
-        )
-    for design, g in doc.get("rl_gates", {}).items():
-        run = doc.get("rl_runs", {}).get(design, {})
-        lines.append(
-            f"- Gate of design `{design}` ({g['criterion']}): {g['seeds_passing']}/{g['seeds']} "
-            f"seeds pass, {'passed' if g['passed'] else 'not passed'}. Command: "
-            f"`{run.get('command', '?')}`, commit `{run.get('commit', '?')}`."
-        )
-    videos: dict[str, list[dict]] = {}
-    for m in doc.get("media", []):
-        if m["arm"] in arms:
-            videos.setdefault(m["file"], []).append(m)
-    for file, recs in videos.items():
-        fell = ", ".join(f"s{m['run_seed']} {'fell' if m['fell'] else 'walked on'}" for m in recs)
-        lines.append(
-            f"- Video [{file}]({file}): controller (b) and `{recs[0]['arm']}`'s seeds on test "
-            f"walk {recs[0]['seed']}, the first (b) falls in ({fell})."
-        )
-    return lines

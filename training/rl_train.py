@@ -33,7 +33,7 @@ import numpy as np
 from training.config import TrainConfig, load_config, save_config
 from training.residual import ResidualTask
 from training.resume import write_json
-from training.rl_checkpoint import load_checkpoint, save_checkpoint
+from training.rl_checkpoint import extend_finished_run, load_checkpoint, save_checkpoint
 
 CONFIGS = Path(__file__).resolve().parent / "configs"
 CONFIG_PATHS = {"ppo": CONFIGS / "residual.yml", "sac": CONFIGS / "residual_sac.yml"}
@@ -301,23 +301,6 @@ def episode_log_callback(log: dict):
     return EpisodeLog()
 
 
-def _extend(
-    run_dir: Path, steps: int, cfg: TrainConfig, meta: dict, extra: dict, commit: str
-) -> None:
-    """Turn a run finished at ``steps`` into an unfinished one of ``cfg.n_timesteps``:
-    its final checkpoint is where training continues (a run's updates depend on the
-    step count, not on the total it aims at: tested), its shorter end is kept as
-    ``done-<steps>.json``, ``model-<steps>.zip``, ``vecnormalize-<steps>.pkl``, and the
-    config, rewritten last, records every length it was extended from (a kill half-way
-    leaves a folder the next call extends again)."""
-    for name in ("done.json", "model.zip", "vecnormalize.pkl"):
-        if (run_dir / name).exists():
-            stem, _, ext = name.partition(".")
-            (run_dir / name).rename(run_dir / f"{stem}-{steps}.{ext}")
-    history = [*extra.get("extended_from", []), {"steps": steps, "commit": extra.get("commit")}]
-    save_config(cfg, run_dir / "config.yml", **meta, commit=commit, extended_from=history)
-
-
 # ---------------------------------------------------------------------- run
 def run(
     feedback: str,
@@ -363,7 +346,7 @@ def run(
                     f"{run_dir} holds an unfinished run of {old.n_timesteps} steps; finish it "
                     f"before changing its length to {cfg.n_timesteps}"
                 )
-            _extend(run_dir, old.n_timesteps, cfg, meta, extra, commit)
+            extend_finished_run(run_dir, old.n_timesteps, cfg, meta, extra, commit)
     else:
         save_config(cfg, cfg_file, **meta, commit=commit)
     if ck.exists():

@@ -114,3 +114,47 @@ def gate_pass_probability(
     margin = true_points - gate_points + 50.0 / episodes
     per_seed = float(_st.norm.cdf(margin / sd)) if sd > 0 else float(margin >= 0)
     return per_seed**seeds
+
+
+def gate_chance(
+    counts: Sequence[tuple[int, int, int]],
+    seeds: int,
+    *,
+    gate_episodes: int = 200,
+    gate_points: float = 5.0,
+) -> dict[str, float | int]:
+    """The chance that a fresh run of ``seeds`` seeds, each with exactly the mean gain
+    these measured seeds show (no seed-to-seed spread), passes the gate, on
+    ``gate_episodes`` walks and on as many walks as the fewest of these were tested on.
+
+    Args:
+        counts: per measured seed ``(a_only, b_only, episodes)``: walks only the policy
+            fell on, walks only the baseline fell on, paired walks (`paired`'s counts).
+        seeds: how many seeds the gate asks to pass.
+
+    Returns:
+        ``seeds``, the mean ``discordance`` (share of discordant walks), ``gain_points``
+        (mean of 100 (b_only - a_only) / episodes), ``p`` (on ``gate_episodes``),
+        ``p_at_test_episodes``, ``episodes`` and ``test_episodes``. A policy that is its
+        baseline on every walk (no discordance) cannot gain: both chances are 0.
+
+    Raises:
+        ValueError: no counts, or counts that are negative or exceed their episodes.
+    """
+    if not counts:
+        raise ValueError("gate_chance needs the counts of at least one seed")
+    for a, b, n in counts:
+        if min(a, b) < 0 or n < 1 or a + b > n:
+            raise ValueError(f"bad paired counts (a_only, b_only, episodes) = {(a, b, n)}")
+    discordance = float(np.mean([(a + b) / n for a, b, n in counts]))
+    gain = float(np.mean([100.0 * (b - a) / n for a, b, n in counts]))
+    walks = min(n for _, _, n in counts)
+    out: dict[str, float | int] = {"seeds": seeds, "discordance": discordance, "gain_points": gain}
+    for key, n in (("p", gate_episodes), ("p_at_test_episodes", walks)):
+        out[key] = (
+            gate_pass_probability(gain, discordance, n, seeds, gate_points=gate_points)
+            if discordance > 0
+            else 0.0
+        )
+    out["episodes"], out["test_episodes"] = gate_episodes, walks
+    return out

@@ -11,7 +11,7 @@ import pytest
 from training.config import TaskConfig
 from training.controllers import CopFeedbackStabiliser, ImuAnkleStabiliser, ZeroAction
 from training.envs import make_env
-from training.stats import gate_pass_probability, mcnemar_exact, paired, wilson
+from training.stats import gate_chance, gate_pass_probability, mcnemar_exact, paired, wilson
 
 
 def test_wilson_interval_matches_the_closed_form():
@@ -88,6 +88,23 @@ def test_gate_pass_probability_rejects_impossible_inputs():
         gate_pass_probability(5.0, 0.1, 200, 0)
     with pytest.raises(ValueError, match="seed_spread_points"):
         gate_pass_probability(5.0, 0.1, 200, 3, seed_spread_points=-1.0)
+
+
+def test_gate_chance_pools_the_seeds_counts():
+    # two seeds: 4 / 50 and 8 / 37 discordant walks of 600 -> mean gain 6.25 points
+    got = gate_chance([(4, 50, 600), (8, 37, 600)], 3)
+    assert got["gain_points"] == pytest.approx(100 * ((50 - 4) + (37 - 8)) / 1200)
+    assert got["discordance"] == pytest.approx((54 + 45) / 1200)
+    assert (got["episodes"], got["test_episodes"], got["seeds"]) == (200, 600, 3)
+    assert got["p"] == pytest.approx(gate_pass_probability(6.25, 99 / 1200, 200, 3))
+    # more walks measure the same gain more precisely: above the gate, a better chance
+    assert got["p_at_test_episodes"] > got["p"]
+    # a policy that is its baseline on every walk cannot pass
+    assert gate_chance([(0, 0, 200)], 3)["p"] == 0.0
+    with pytest.raises(ValueError, match="at least one seed"):
+        gate_chance([], 3)
+    with pytest.raises(ValueError, match="bad paired counts"):
+        gate_chance([(150, 60, 200)], 3)
 
 
 def _task(**kw) -> TaskConfig:

@@ -173,7 +173,7 @@ def markdown(summary: dict, command: str) -> str:
                 for s in a["selection"]
             )
             lines.append(f"- `{name}` ({a['selection_episodes']} episodes): {pts}")
-    from training.rl_report import rl_section
+    from training.rl_markdown import rl_section
 
     return "\n".join(lines + rl_section(summary)) + "\n"
 
