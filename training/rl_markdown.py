@@ -7,6 +7,8 @@ Both read only the summary documents, never the grid's files, so a committed
 
 from __future__ import annotations
 
+from training.rl_compare import markdown_lines
+
 
 def markdown(summary: dict) -> str:
     """``results.md`` of the RL arms."""
@@ -61,8 +63,8 @@ def markdown(summary: dict) -> str:
         f"{'passed' if g['passed'] else 'not passed'}.",
         "",
         "![training curves](training_curves.png)",
-        "",
     ]
+    lines += [*markdown_lines(summary.get("conditions", {})), ""]
     return "\n".join(lines)
 
 
@@ -122,4 +124,6 @@ def rl_section(doc: dict) -> list[str]:
             f"- Video [{file}]({file}): controller (b) and `{recs[0]['arm']}`'s seeds on test "
             f"walk {recs[0]['seed']}, the first (b) falls in ({fell})."
         )
+    for design, comparison in doc.get("rl_conditions", {}).items():
+        lines += markdown_lines(comparison, f"### Feedback conditions of design `{design}`")
     return lines

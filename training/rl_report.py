@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from training.rl_compare import compare_conditions
 from training.rl_markdown import markdown
 from training.stats import Z80, Z95, gate_chance, paired, wilson
 
@@ -196,6 +197,18 @@ def arm_summary(
     return arms
 
 
+def run_falls(out: Path, runs: list[str], test_episodes: int) -> dict[tuple[str, int], dict]:
+    """``(feedback, seed) -> {test walk seed: fell}`` of each run's first test walks."""
+    from training.config import load_saved_config
+
+    falls = {}
+    for name in runs:
+        _, extra = load_saved_config(out / "runs" / name / "config.yml")
+        rows = _rows(out, name, "test")[:test_episodes]
+        falls[(extra["feedback"], int(extra["seed"]))] = {r["seed"]: bool(r["fell"]) for r in rows}
+    return falls
+
+
 def gate(arms: dict[str, dict]) -> dict:
     """The pilot gate: every seed beats (b) by >= 5 points on >= 200 paired episodes."""
     seeds = [p for a in arms.values() for p in a["per_seed"]]
@@ -273,6 +286,7 @@ def write_report(out: Path, runs: list[str], test_episodes: int, design: str = "
         "design": design,
         "arms": arms,
         "gate": gate(arms),
+        "conditions": compare_conditions(run_falls(out, runs, test_episodes)),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     plot_curves(out, runs, out / "training_curves.png")
@@ -298,6 +312,8 @@ def merge_into(summary: dict, path: Path) -> dict:
     doc["arms"].update(summary["arms"])
     design = summary.get("design", "pilot")
     doc.setdefault("rl_gates", {})[design] = summary["gate"]
+    if summary.get("conditions", {}).get("pairs"):
+        doc.setdefault("rl_conditions", {})[design] = summary["conditions"]
     doc.setdefault("rl_runs", {})[design] = {
         "command": summary["command"],
         "commit": summary["commit"],

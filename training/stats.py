@@ -158,3 +158,44 @@ def gate_chance(
         )
     out["episodes"], out["test_episodes"] = gate_episodes, walks
     return out
+
+
+def fieller_ratio(
+    x: Sequence[float], y: Sequence[float], *, level: float = 0.95, df: int | None = None
+) -> dict[str, float | bool | None]:
+    """Fieller's interval for the ratio of two paired means, ``mean(x) / mean(y)``.
+
+    ``x`` and ``y`` are measured on the same units (walks, or seeds): e.g. per walk the
+    estimated arm's gain over `none` (1 if `none` fell and it did not, -1 the reverse,
+    else 0) and the sensed arm's gain on the same walk. The interval is every ratio r
+    whose linear combination ``mean(x) - r mean(y)`` a t (``df`` given) or normal test
+    does not reject at ``level``: it accounts for the noise of the denominator and for
+    the correlation of x and y, which a delta-method interval around the ratio does not.
+
+    Returns:
+        ``ratio`` (None when mean(y) is 0), ``lo`` and ``hi``, and ``bounded``: False when
+        mean(y) is not significantly different from 0, so no finite interval holds the
+        ratio (``lo``/``hi`` are then None; the data cannot tell the ratio).
+
+    Raises:
+        ValueError: unequal or empty inputs, fewer than two units, or a level outside (0, 1).
+    """
+    a, b = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if a.shape != b.shape or a.ndim != 1 or a.size < 2:
+        raise ValueError(f"need two equal 1-d samples of >= 2 units, got {a.shape}, {b.shape}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    n = a.size
+    q = _st.t.ppf(0.5 + level / 2, df) if df is not None else _st.norm.ppf(0.5 + level / 2)
+    mx, my = float(a.mean()), float(b.mean())
+    cov = np.cov(a, b, ddof=1) / n  # variances and covariance of the two means
+    vxx, vxy, vyy = float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+    ratio = mx / my if my != 0 else None
+    # (mx - r my)^2 <= q^2 (vxx - 2 r vxy + r^2 vyy): a r^2 - 2 b r + c <= 0
+    qa, qb, qc = my * my - q * q * vyy, mx * my - q * q * vxy, mx * mx - q * q * vxx
+    disc = qb * qb - qa * qc
+    if qa <= 0 or disc < 0:
+        return {"ratio": ratio, "lo": None, "hi": None, "bounded": False}
+    root = math.sqrt(disc)
+    lo, hi = (qb - root) / qa, (qb + root) / qa
+    return {"ratio": ratio, "lo": float(lo), "hi": float(hi), "bounded": True}

@@ -11,7 +11,14 @@ import pytest
 from training.config import TaskConfig
 from training.controllers import CopFeedbackStabiliser, ImuAnkleStabiliser, ZeroAction
 from training.envs import make_env
-from training.stats import gate_chance, gate_pass_probability, mcnemar_exact, paired, wilson
+from training.stats import (
+    fieller_ratio,
+    gate_chance,
+    gate_pass_probability,
+    mcnemar_exact,
+    paired,
+    wilson,
+)
 
 
 def test_wilson_interval_matches_the_closed_form():
@@ -105,6 +112,46 @@ def test_gate_chance_pools_the_seeds_counts():
         gate_chance([], 3)
     with pytest.raises(ValueError, match="bad paired counts"):
         gate_chance([(150, 60, 200)], 3)
+
+
+def test_fieller_ratio_reduces_to_the_plain_interval_for_an_exact_denominator():
+    # y known exactly (no variance): the interval is mean(x) / mean(y) +- z se(x) / mean(y)
+    x = np.array([1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0])
+    y = np.full(8, 2.0)
+    se = x.std(ddof=1) / np.sqrt(8)
+    got = fieller_ratio(x, y)
+    assert got["bounded"] and got["ratio"] == pytest.approx(x.mean() / 2)
+    assert got["lo"] == pytest.approx((x.mean() - 1.959964 * se) / 2, rel=1e-6)
+    assert got["hi"] == pytest.approx((x.mean() + 1.959964 * se) / 2, rel=1e-6)
+    # a t quantile widens it
+    assert fieller_ratio(x, y, df=7)["hi"] > got["hi"]
+
+
+def test_fieller_ratio_covers_the_true_ratio_of_simulated_paired_walks():
+    # independent truth: per walk, `none` falls with 14%; arm s saves half of its falls,
+    # arm e 40%, each spoils 1% of its survivals; true ratio of their mean gains is known
+    rng = np.random.default_rng(3)
+    pn, n, reps = 0.14, 600, 300
+    true = (pn * 0.4 - (1 - pn) * 0.01) / (pn * 0.5 - (1 - pn) * 0.01)
+    covered = 0
+    for _ in range(reps):
+        none = rng.random(n) < pn
+        s = np.where(none, rng.random(n) < 0.5, rng.random(n) < 0.01)
+        e = np.where(none, rng.random(n) < 0.6, rng.random(n) < 0.01)
+        got = fieller_ratio(none.astype(float) - e, none.astype(float) - s)
+        covered += (not got["bounded"]) or got["lo"] <= true <= got["hi"]
+    assert covered / reps == pytest.approx(0.95, abs=0.03)
+
+
+def test_fieller_ratio_says_when_the_denominator_cannot_be_told_from_zero():
+    # the sensed arm gains nothing measurable: no finite interval holds the ratio
+    y = np.array([1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0])
+    got = fieller_ratio(np.ones(8), y)
+    assert not got["bounded"] and got["lo"] is None and got["ratio"] is None
+    with pytest.raises(ValueError, match="2 units"):
+        fieller_ratio([1.0], [1.0])
+    with pytest.raises(ValueError, match="level"):
+        fieller_ratio([1.0, 0.0], [1.0, 1.0], level=1.0)
 
 
 def _task(**kw) -> TaskConfig:

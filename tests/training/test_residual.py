@@ -324,6 +324,23 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
     assert json.loads((out / "summary.json").read_text())["arms"] == summary["arms"]
 
+    # archived without model or checkpoint, the report rebuilds the same arms from it
+    from training.rl_report import write_report
+    from training.tools.rl_archive import archive
+
+    arch = tmp_path / "archive"
+    assert archive(out, arch) == ["none-s0"]
+    assert not list(arch.rglob("*.pt")) and not list(arch.rglob("*.zip"))
+    rebuilt = write_report(arch, ["none-s0"], 2, "small")["arms"]
+    assert json.loads(json.dumps(rebuilt)) == summary["arms"]  # via JSON: NaN is one object
+    assert archive(out, arch) == []  # already there: nothing copied
+    chunk = arch / "episodes/none-s0/test-2000000.json"
+    doc = json.loads(chunk.read_text())
+    doc["rows"][0]["fell"] = not doc["rows"][0]["fell"]
+    chunk.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="another run"):
+        archive(out, arch)
+
     # merged into (a copy of) part 1's summary under a design's name, rendered with it
     import shutil
 
