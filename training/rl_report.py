@@ -205,7 +205,10 @@ def run_falls(out: Path, runs: list[str], test_episodes: int) -> dict[tuple[str,
     for name in runs:
         _, extra = load_saved_config(out / "runs" / name / "config.yml")
         rows = _rows(out, name, "test")[:test_episodes]
-        falls[(extra["feedback"], int(extra["seed"]))] = {r["seed"]: bool(r["fell"]) for r in rows}
+        key = (extra["feedback"], int(extra["seed"]))
+        if key in falls:
+            raise ValueError(f"{name}: a second run of {key[0]} seed {key[1]} in --runs")
+        falls[key] = {r["seed"]: bool(r["fell"]) for r in rows}
     return falls
 
 
@@ -314,6 +317,8 @@ def merge_into(summary: dict, path: Path) -> dict:
     doc.setdefault("rl_gates", {})[design] = summary["gate"]
     if summary.get("conditions", {}).get("pairs"):
         doc.setdefault("rl_conditions", {})[design] = summary["conditions"]
+    else:  # re-merged without pairs: no stale comparison of the design stays
+        doc.get("rl_conditions", {}).pop(design, None)
     doc.setdefault("rl_runs", {})[design] = {
         "command": summary["command"],
         "commit": summary["commit"],

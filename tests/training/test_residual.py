@@ -325,15 +325,37 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
     assert json.loads((out / "summary.json").read_text())["arms"] == summary["arms"]
 
     # archived without model or checkpoint, the report rebuilds the same arms from it
+    import shutil
+
     from training.rl_report import write_report
     from training.tools.rl_archive import archive
 
     arch = tmp_path / "archive"
-    assert archive(out, arch) == ["none-s0"]
+    assert archive(out, arch) == {"none-s0": 2}
     assert not list(arch.rglob("*.pt")) and not list(arch.rglob("*.zip"))
     rebuilt = write_report(arch, ["none-s0"], 2, "small")["arms"]
     assert json.loads(json.dumps(rebuilt)) == summary["arms"]  # via JSON: NaN is one object
-    assert archive(out, arch) == []  # already there: nothing copied
+    assert archive(out, arch) == {}  # already there: nothing copied, no command repeated
+    assert (arch / "command.txt").read_text() == (out / "command.txt").read_text()
+    # a second grid (here: the same files under another run name, run later) merges in
+    other = tmp_path / "other"
+    shutil.copytree(out, other, ignore=shutil.ignore_patterns("*.pt", "*.zip", "*.pkl"))
+    (other / "runs/none-s0").rename(other / "runs/none-s9")
+    (other / "episodes/none-s0").rename(other / "episodes/none-s9")
+    with (other / "command.txt").open("a") as f:
+        f.write("2099-01-01 00:00:00 UTC: python -m training.tools.rl_grid ...\ncommit abc\n")
+    assert archive(other, arch) == {"none-s9": 2}
+    assert (arch / "command.txt").read_text().count("rl_grid") == 3  # 2 here, 1 new
+    # a grid whose (b) fell elsewhere is another experiment: refused before any copy
+    (other / "runs/none-s9").rename(other / "runs/none-s8")
+    (other / "episodes/none-s9").rename(other / "episodes/none-s8")
+    b_chunk = other / "episodes/imu-ankle/test-2000000.json"
+    doc = json.loads(b_chunk.read_text())
+    doc["rows"][0]["fell"] = not doc["rows"][0]["fell"]
+    b_chunk.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="not one experiment"):
+        archive(other, arch)
+    assert not (arch / "runs/none-s8").exists()
     chunk = arch / "episodes/none-s0/test-2000000.json"
     doc = json.loads(chunk.read_text())
     doc["rows"][0]["fell"] = not doc["rows"][0]["fell"]
@@ -342,8 +364,6 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
         archive(out, arch)
 
     # merged into (a copy of) part 1's summary under a design's name, rendered with it
-    import shutil
-
     docs = tmp_path / "feedback"
     shutil.copytree(ROOT / "docs/results/feedback", docs, ignore=shutil.ignore_patterns("media"))
     before = json.loads((docs / "summary.json").read_text())["arms"]

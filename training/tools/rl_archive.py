@@ -36,34 +36,61 @@ def _same_file(a: Path, b: Path) -> bool:
     return a.read_bytes() == b.read_bytes()
 
 
+def _entries(text: str) -> list[str]:
+    """A ``command.txt``'s entries: a stamped command line with the lines (its commit)
+    that follow it."""
+    entries: list[str] = []
+    for line in text.splitlines(keepends=True):
+        if entries and line.startswith("commit "):
+            entries[-1] += line
+        else:
+            entries.append(line)
+    return entries
+
+
 def _b_rows(path: Path) -> list:
     return [(r["seed"], bool(r["fell"])) for r in json.loads(path.read_text())["rows"]]
 
 
-def archive(out: Path, dest: Path, runs: list[str] | None = None) -> list[str]:
+def _check_chunks(out: Path, name: str) -> int:
+    """The run's test walks; refuses chunks a shorter policy of an extended run played."""
+    steps = json.loads((out / "runs" / name / "done.json").read_text())["steps"]
+    extended = any((out / "runs" / name).glob("done-*.json"))
+    chunks = sorted((out / "episodes" / name).glob("test-*.json"))
+    if not chunks:
+        raise ValueError(f"{name} has no test chunks in {out / 'episodes'}: test it first")
+    walks = 0
+    for c in chunks:
+        doc = json.loads(c.read_text())
+        played = doc.get("policy_steps")
+        if played != steps and not (played is None and not extended):
+            raise ValueError(
+                f"{c}: played by the policy of {played or 'an earlier'} steps, the run has "
+                f"{steps}: not this run's walks"
+            )
+        walks += len(doc["rows"])
+    return walks
+
+
+def archive(out: Path, dest: Path, runs: list[str] | None = None) -> dict[str, int]:
     """Copy ``runs`` (default: every finished run of ``out``) into ``dest``; returns the
-    runs copied (a run already in ``dest`` identically is skipped).
+    runs copied with their test walks (a run already in ``dest`` identically is skipped).
+    Every check runs before anything is copied, so a refused archive leaves ``dest`` as
+    it was.
 
     Raises:
-        ValueError: a run that is not finished, or one whose files differ from the same
-            run already in ``dest``, or (b) chunks that disagree with ``dest``'s.
+        ValueError: a run that is not finished or not tested, test chunks a shorter
+            policy played, a run whose files differ from the same run in ``dest``, or
+            (b) chunks that disagree with ``dest``'s.
     """
     names = _finished(out) if runs is None else runs
+    b_dir = out / "episodes" / "imu-ankle"
+    plan: dict[str, list[tuple[Path, Path]]] = {}
+    walks: dict[str, int] = {}
     for name in names:
         if not (out / "runs" / name / "done.json").exists():
             raise ValueError(f"{out / 'runs' / name} is not a finished run (no done.json)")
-        chunks = sorted((out / "episodes" / name).glob("test-*.json"))
-        if not chunks:
-            raise ValueError(f"{name} has no test chunks in {out / 'episodes'}: test it first")
-    b_dir = out / "episodes" / "imu-ankle"
-    for src in sorted(b_dir.glob("*.json")):
-        there = dest / "episodes" / "imu-ankle" / src.name
-        if there.exists() and _b_rows(there) != _b_rows(src):
-            raise ValueError(
-                f"controller (b)'s {src.name} differs from {there}: not one experiment"
-            )
-    copied = []
-    for name in names:
+        walks[name] = _check_chunks(out, name)
         pairs = [(out / "runs" / name / f, dest / "runs" / name / f) for f in RUN_FILES]
         pairs = [(a, b) for a, b in pairs if a.exists()]
         pairs += [
@@ -71,23 +98,29 @@ def archive(out: Path, dest: Path, runs: list[str] | None = None) -> list[str]:
             for c in sorted((out / "episodes" / name).glob("test-*.json"))
         ]
         kept = [(a, b) for a, b in pairs if b.exists()]
-        if kept and not all(_same_file(a, b) for a, b in kept if b.name != "curve.json"):
+        if not all(_same_file(a, b) for a, b in kept if b.name != "curve.json"):
             raise ValueError(f"{dest / 'runs' / name} holds another run of that name")
-        if len(kept) == len(pairs):
-            continue
-        for a, b in pairs:
-            b.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(a, b)
-        copied.append(name)
-    for src in sorted(b_dir.glob("*.json")):
-        there = dest / "episodes" / "imu-ankle" / src.name
-        if not there.exists():
-            there.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, there)
-    if copied and (out / "command.txt").exists():
+        if len(kept) < len(pairs):
+            plan[name] = pairs
+    b_pairs = [(c, dest / "episodes" / "imu-ankle" / c.name) for c in sorted(b_dir.glob("*.json"))]
+    for src, there in b_pairs:
+        if there.exists() and _b_rows(there) != _b_rows(src):
+            raise ValueError(
+                f"controller (b)'s {src.name} differs from {there}: not one experiment"
+            )
+    copies = [p for pairs in plan.values() for p in pairs]
+    copies += [(a, b) for a, b in b_pairs if not b.exists()]
+    for a, b in copies:
+        b.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(a, b)
+    commands = (out / "command.txt").read_text() if (out / "command.txt").exists() else ""
+    kept_cmds = (dest / "command.txt").read_text() if (dest / "command.txt").exists() else ""
+    # each grid invocation once: its stamped line with the commit line after it
+    entries = [e for e in _entries(commands) if e not in _entries(kept_cmds)]
+    if plan and entries:
         with (dest / "command.txt").open("a") as f:
-            f.write((out / "command.txt").read_text())
-    return copied
+            f.write("".join(entries))
+    return {name: walks[name] for name in plan}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
         copied = archive(args.out, args.dest, args.runs)
     except ValueError as err:
         ap.error(str(err))
-    print(f"archived {len(copied)} run(s) into {args.dest}: {' '.join(copied) or '-'}")
+    done = ", ".join(f"{n} ({w} test walks)" for n, w in copied.items()) or "nothing new"
+    print(f"archived into {args.dest}: {done}")
     return 0
 
 
