@@ -28,6 +28,7 @@ from training.stats import Z80, Z95, gate_chance, paired, wilson
 PART1_EPISODES = Path(__file__).resolve().parents[1] / "docs/results/feedback/test_episodes.json"
 GATE_POINTS = 5.0
 GATE_EPISODES = 200
+GATE_SEEDS = 3
 REWARD_ONLY = ("com_tolerance_m", "com_weight", "upright_weight", "action_weight", "fall_penalty")
 """Task config keys that only weigh the reward (`training.actions.FootstepAnkleTask`)."""
 B_IDLE = ("trunk_tilt_scale_rad",)
@@ -213,18 +214,21 @@ def run_falls(out: Path, runs: list[str], test_episodes: int) -> dict[tuple[str,
 
 
 def gate(arms: dict[str, dict]) -> dict:
-    """The pilot gate: every seed beats (b) by >= 5 points on >= 200 paired episodes."""
-    seeds = [p for a in arms.values() for p in a["per_seed"]]
+    """The pilot gate: every seed of the `none` condition (the gate's, when present; else
+    every arm's) beats (b) by >= 5 points on >= 200 paired episodes. The conditions of
+    one seed are not separate seeds."""
+    pool = [a for a in arms.values() if a["feedback"] == "none"] or list(arms.values())
+    seeds = [p for a in pool for p in a["per_seed"]]
     ok = [
         p["vs_imu_ankle"]["diff_points"] <= -GATE_POINTS and p["episodes"] >= GATE_EPISODES
         for p in seeds
     ]
     return {
-        "criterion": f"every seed beats imu-ankle by >= {GATE_POINTS:g} points on >= "
-        f"{GATE_EPISODES} paired test episodes",
+        "criterion": f"every seed (>= {GATE_SEEDS}) beats imu-ankle by >= {GATE_POINTS:g} "
+        f"points on >= {GATE_EPISODES} paired test episodes",
         "seeds_passing": int(sum(ok)),
         "seeds": len(ok),
-        "passed": bool(ok) and all(ok),
+        "passed": len(ok) >= GATE_SEEDS and all(ok),
     }
 
 
