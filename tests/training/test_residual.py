@@ -289,6 +289,13 @@ def test_checkpoint_interval_is_checked():
 
 
 @pytest.mark.slow
+def _flip_first_outcome(chunk) -> None:
+    """Make a test chunk file say its first walk ended the other way."""
+    doc = json.loads(chunk.read_text())
+    doc["rows"][0]["fell"] = not doc["rows"][0]["fell"]
+    chunk.write_text(json.dumps(doc))
+
+
 def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
     """The small grid end to end: the RL arm in summary.json (kind rl, seeds), its
     figures recomputed here from the episode files, and a second run that redoes nothing."""
@@ -349,17 +356,11 @@ def test_the_grid_tests_pairs_and_reports_and_resumes(tmp_path):
     # a grid whose (b) fell elsewhere is another experiment: refused before any copy
     (other / "runs/none-s9").rename(other / "runs/none-s8")
     (other / "episodes/none-s9").rename(other / "episodes/none-s8")
-    b_chunk = other / "episodes/imu-ankle/test-2000000.json"
-    doc = json.loads(b_chunk.read_text())
-    doc["rows"][0]["fell"] = not doc["rows"][0]["fell"]
-    b_chunk.write_text(json.dumps(doc))
+    _flip_first_outcome(other / "episodes/imu-ankle/test-2000000.json")
     with pytest.raises(ValueError, match="not one experiment"):
         archive(other, arch)
     assert not (arch / "runs/none-s8").exists()
-    chunk = arch / "episodes/none-s0/test-2000000.json"
-    doc = json.loads(chunk.read_text())
-    doc["rows"][0]["fell"] = not doc["rows"][0]["fell"]
-    chunk.write_text(json.dumps(doc))
+    _flip_first_outcome(arch / "episodes/none-s0/test-2000000.json")
     with pytest.raises(ValueError, match="another run"):
         archive(out, arch)
 
